@@ -1,0 +1,30 @@
+"""swarm_env: large micro-robot swarms on a grid, as a fast array core and a PettingZoo env.
+
+The world of "A formation behavior for large-scale micro-robot force deployment"
+(see ``SPEC.md``): ``Swarm`` is the vectorised array core; ``parallel_env`` and
+``env`` are the PettingZoo ParallelEnv and AEC forms over it.
+"""
+
+from .config import (
+    PRESETS,
+    ConfigError,
+    DeathConfig,
+    DispersionConfig,
+    RewardConfig,
+    SensingConfig,
+    SwarmConfig,
+)
+from .core import RESET_OPTIONS, STATE_COLUMNS, Swarm
+from .directions import ACTION_NAMES, MOVES, N_ACTIONS
+from .dispersions import PositionsError
+from .metrics import TABLE1_COLUMNS, SwarmMetrics
+from .sensors import HeadingSensor, NeighbourDetector, ObjectDetector, Sensor, SensingContext
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ACTION_NAMES", "MOVES", "N_ACTIONS", "PRESETS", "RESET_OPTIONS", "STATE_COLUMNS",
+    "TABLE1_COLUMNS", "ConfigError", "DeathConfig", "DispersionConfig", "HeadingSensor",
+    "NeighbourDetector", "ObjectDetector", "PositionsError", "RewardConfig", "Sensor",
+    "SensingConfig", "SensingContext", "Swarm", "SwarmConfig", "SwarmMetrics",
+]

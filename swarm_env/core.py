@@ -1,0 +1,374 @@
+"""The array core: the whole swarm as arrays of shape (N, ...), stepped at once.
+
+``Swarm(config).reset(seed)`` -> obs (N, obs_dim) float32;
+``Swarm.step(actions)`` with actions (N,) ints in 0..8 ->
+``(obs, rewards, terminated, truncated, info)``. All randomness comes from one
+``numpy.random.Generator`` seeded at reset; the same seed gives the same
+rollout, to the bit, whatever the number of threads.
+
+Order of one step (SPEC.md):
+1. every active agent's action is resolved against the occupancy at the start
+   of the step (blocked / contested / moved), headings follow successful moves;
+2. the clock advances; agents whose lifetime has run out die (``terminated``)
+   and vanish; dormant agents whose activation step has come become active;
+3. rewards of the agents that acted, then the observations of the agents alive
+   now and of those that just died (their last observation); rows of agents
+   dead before this step, or still dormant, are zero;
+4. at ``max_steps`` every agent still alive is ``truncated``.
+
+Agent status: *active* (alive and acting), *dormant* (present, occupying its
+cell and seen by object detectors, but not acting, not ageing and not seen by
+neighbour detectors until its activation step), *dead* (gone).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from . import kernels
+from .config import SwarmConfig
+from .coverage import SweptArea, covered_area
+from .directions import EAST, MOVES, N_ACTIONS
+from .dispersions import PositionsError, initial_positions, validate_positions
+from .metrics import SwarmMetrics, in_tolerance, motion_columns
+from .sensors import Sensor, SensingContext, default_sensors
+
+RESET_OPTIONS: tuple[str, ...] = ("positions", "activation_step", "types")
+"""Keys allowed in ``reset(options=...)``."""
+
+STATE_COLUMNS: tuple[str, ...] = ("x", "y", "heading", "alive", "dormant", "life_left")
+"""Columns of :meth:`Swarm.state` (cells, cells, heading index 0..7, flag, flag, steps)."""
+
+
+class Swarm:
+    """N robots on the integer plane (or a walled arena), stepped as arrays.
+
+    Parameters
+    ----------
+    config:
+        The world; ``SwarmConfig()`` (the paper's perfect run) by default.
+    sensors:
+        The agents' sensor components, in observation order; by default
+        ``default_sensors(config.sensing, config.n_types)``.
+    """
+
+    def __init__(self, config: SwarmConfig | None = None,
+                 sensors: Sequence[Sensor] | None = None) -> None:
+        self.config = config if config is not None else SwarmConfig()
+        if not isinstance(self.config, SwarmConfig):
+            raise TypeError(f"config must be a SwarmConfig, got {type(self.config).__name__}")
+        self.sensors: tuple[Sensor, ...] = tuple(
+            sensors if sensors is not None
+            else default_sensors(self.config.sensing, self.config.n_types))
+        for sensor in self.sensors:
+            if not isinstance(sensor, Sensor):
+                raise TypeError(f"sensor {sensor!r} does not implement the Sensor protocol")
+        self.n_agents = self.config.n_agents
+        self.obs_slices: dict[str, slice] = {}
+        """Name of each sensor's class -> its columns of the observation."""
+        start = 0
+        for sensor in self.sensors:
+            name = type(sensor).__name__
+            if name in self.obs_slices:
+                name = f"{name}_{len(self.obs_slices)}"
+            self.obs_slices[name] = slice(start, start + sensor.width)
+            start += sensor.width
+        self.obs_dim = start
+        lows, highs = zip(*(s.bounds() for s in self.sensors)) if self.sensors else ((), ())
+        self.obs_low = np.concatenate(lows).astype(np.float32) if lows else np.zeros(0, np.float32)
+        self.obs_high = np.concatenate(highs).astype(np.float32) if highs else np.zeros(0, np.float32)
+        self.obs_columns: tuple[str, ...] = tuple(c for s in self.sensors for c in s.columns())
+        arena = self.config.arena
+        self._arena_w, self._arena_h = (np.int64(arena[0]), np.int64(arena[1])) if arena else (
+            np.int64(-1), np.int64(-1))
+        self._grid_cell = max(1, int(np.ceil(self.config.sensing.max_range)))
+        self._rng: np.random.Generator | None = None
+        self._swept = SweptArea(self.config.rewards.coverage_radius)
+        self._t = -1
+
+    # -- public state -------------------------------------------------------------------------
+    @property
+    def t(self) -> int:
+        """Steps taken since reset (-1 before the first reset)."""
+        return self._t
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        if self._rng is None:
+            self._rng = np.random.default_rng()
+        return self._rng
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(N, 2) int64 cells (a copy); meaningless for the dead."""
+        return np.stack([self._x, self._y], axis=1)
+
+    @property
+    def headings(self) -> np.ndarray:
+        """(N,) int64 heading index 0..7 (a copy)."""
+        return self._heading.copy()
+
+    @property
+    def alive(self) -> np.ndarray:
+        """(N,) bool: alive and active (a copy)."""
+        return self._active.copy()
+
+    @property
+    def dormant(self) -> np.ndarray:
+        """(N,) bool: present but not yet active (a copy)."""
+        return self._dormant.copy()
+
+    @property
+    def types(self) -> np.ndarray:
+        return self._types.copy()
+
+    @property
+    def done(self) -> bool:
+        """True once the time limit is reached or nobody is left to act or wake."""
+        return self._t >= self.config.max_steps or not (self._active.any() or self._dormant.any())
+
+    # -- reset ------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None,
+              options: Mapping[str, Any] | None = None) -> np.ndarray:
+        """Start an episode; returns obs (N, obs_dim) float32.
+
+        ``options``: ``"positions"`` (N, 2) distinct integer cells;
+        ``"activation_step"`` an int or (N,) ints >= 0 (agents stay dormant until
+        that step); ``"types"`` (N,) ints in 0..n_types-1. Any other key is an error.
+        """
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}: allowed {list(RESET_OPTIONS)}")
+        if seed is not None:
+            if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+                raise ValueError(f"seed={seed!r} is invalid: allowed None or an int >= 0")
+            self._rng = np.random.default_rng(int(seed))
+        n = self.n_agents
+        cfg = self.config
+        # Check everything given before drawing anything, so a bad option changes nothing.
+        given_pos = (validate_positions(options["positions"], n, cfg.arena)
+                     if "positions" in options else None)
+        activation = self._parse_activation(options.get("activation_step", 0))
+        types = self._parse_types(options.get("types"))
+        rng = self.np_random
+        positions = given_pos if given_pos is not None else initial_positions(rng, cfg)
+        conflict = kernels.first_occupant_conflict(
+            positions[:, 0].copy(), positions[:, 1].copy(), np.ones(n, bool),
+            np.int64(kernels.table_bits(n)))
+        if conflict >= 0:
+            raise PositionsError(f"options['positions']: agent {conflict} shares cell "
+                                 f"{tuple(int(v) for v in positions[conflict])} with another agent")
+        lifetime = (rng.exponential(cfg.death.mean_lifetime, size=n) if cfg.death.enabled
+                    else np.full(n, np.inf))
+        self._sensor_states = [s.init_state(rng, n) for s in self.sensors]
+        self._x = np.ascontiguousarray(positions[:, 0], dtype=np.int64)
+        self._y = np.ascontiguousarray(positions[:, 1], dtype=np.int64)
+        self._heading = np.full(n, EAST, dtype=np.int64)
+        self._types = types
+        self._lifetime = lifetime
+        self._activation = activation
+        self._dormant = activation > 0
+        self._present = np.ones(n, dtype=bool)
+        self._active = ~self._dormant
+        self._start_x = self._x.copy()
+        self._start_y = self._y.copy()
+        self._x_motion = np.zeros(n, dtype=np.int64)
+        self._y_motion = np.zeros(n, dtype=np.int64)
+        self._blocked_total = 0
+        self._deaths = 0
+        self._t = 0
+        self._swept.reset()
+        if cfg.track_coverage:
+            self._swept.add(self._x, self._y, self._active)
+        obs, self._action_mask = self._observe(self._active, self._next_key())
+        return obs
+
+    def _parse_activation(self, value: Any) -> np.ndarray:
+        array = np.asarray(value)
+        if array.ndim == 0:
+            array = np.full(self.n_agents, array)
+        if array.shape != (self.n_agents,) or array.dtype.kind not in "iu" or (array < 0).any():
+            raise ValueError(f"options['activation_step'] is invalid: allowed an int >= 0 or "
+                             f"({self.n_agents},) ints >= 0; got {value!r:.80}")
+        return array.astype(np.int64)
+
+    def _parse_types(self, value: Any) -> np.ndarray:
+        if value is None:
+            return np.zeros(self.n_agents, dtype=np.int64)
+        array = np.asarray(value)
+        k = self.config.n_types
+        if (array.shape != (self.n_agents,) or array.dtype.kind not in "iu"
+                or (array < 0).any() or (array >= k).any()):
+            raise ValueError(f"options['types'] is invalid: allowed ({self.n_agents},) ints in "
+                             f"0..{k - 1} (n_types={k}); got {value!r:.80}")
+        return array.astype(np.int64)
+
+    def _next_key(self) -> np.uint64:
+        return self.np_random.integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True)
+
+    # -- step -------------------------------------------------------------------------------
+    def validate_actions(self, actions: Any) -> np.ndarray:
+        """Check an action array: shape (N,), integers in 0..8. Returns it as int64."""
+        array = np.asarray(actions)
+        if array.shape != (self.n_agents,):
+            raise ValueError(f"actions has shape {array.shape}: allowed ({self.n_agents},)")
+        if array.dtype.kind not in "iu":
+            raise ValueError(f"actions has dtype {array.dtype}: allowed integers 0..{N_ACTIONS - 1}")
+        bad = (array < 0) | (array >= N_ACTIONS)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"actions[{i}]={int(array[i])} is invalid: allowed 0..{N_ACTIONS - 1}")
+        return array.astype(np.int64, copy=False)
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                          dict[str, Any]]:
+        """Advance one step. See the module docstring for the order of events.
+
+        Returns obs (N, obs_dim) float32, rewards (N,) float32, terminated (N,)
+        bool (died this step), truncated (N,) bool (alive at the time limit), and
+        info: ``alive``, ``dormant``, ``died``, ``moved``, ``blocked`` (N,) bool,
+        ``action_mask`` (N, 9) bool for the next step, ``reward_terms`` (dict of
+        (N,) float32), ``t``.
+        """
+        if self._t < 0:
+            raise RuntimeError("step() called before reset()")
+        if self.done:
+            raise RuntimeError(f"the episode is over (t={self._t}, max_steps="
+                               f"{self.config.max_steps}): call reset()")
+        acts = self.validate_actions(actions)
+        cfg = self.config
+        acted = self._active.copy()
+        bits = np.int64(kernels.table_bits(self.n_agents))
+        keys, values = kernels.build_occupancy(self._x, self._y, self._present, bits)
+        new_x = np.empty_like(self._x)
+        new_y = np.empty_like(self._y)
+        moved = np.empty(self.n_agents, dtype=bool)
+        blocked = np.empty(self.n_agents, dtype=bool)
+        move_key = self._next_key()
+        kernels.resolve_moves(self._x, self._y, acts, acted, keys, values, bits, MOVES,
+                              self._arena_w, self._arena_h, move_key, new_x, new_y, moved, blocked)
+        dx = new_x - self._x
+        self._x_motion += np.abs(dx)
+        self._y_motion += np.abs(new_y - self._y)
+        self._x, self._y = new_x, new_y
+        self._heading[moved] = acts[moved] - 1
+        self._blocked_total += int(blocked.sum())
+        self._t += 1
+        t = self._t
+        # Death, then waking.
+        age = t - self._activation
+        died = acted & (age >= self._lifetime)
+        self._active &= ~died
+        self._present &= ~died
+        self._deaths += int(died.sum())
+        woke = self._dormant & (self._activation <= t)
+        if woke.any():
+            self._dormant &= ~woke
+            self._active |= woke
+            self._start_x[woke] = self._x[woke]
+            self._start_y[woke] = self._y[woke]
+        # Rewards of the agents that acted.
+        new_cells = 0
+        if cfg.track_coverage:
+            new_cells = self._swept.add(self._x, self._y, self._active & (moved | woke))
+        terms = self._reward_terms(acted, dx, blocked, new_cells)
+        w = cfg.rewards
+        rewards = (w.progress * terms["progress"] + w.spacing * terms["spacing"]
+                   + w.blocked * terms["blocked"] + w.coverage * terms["coverage"]
+                   ).astype(np.float32)
+        observers = self._active | died
+        obs, self._action_mask = self._observe(observers, self._next_key())
+        truncated = self._active & (t >= cfg.max_steps)
+        info = {
+            "alive": self._active.copy(), "dormant": self._dormant.copy(), "died": died,
+            "moved": moved, "blocked": blocked, "action_mask": self._action_mask.copy(),
+            "reward_terms": terms, "t": t,
+        }
+        return obs, rewards, died, truncated, info
+
+    def _reward_terms(self, acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray,
+                      new_cells: int) -> dict[str, np.ndarray]:
+        n_acted = int(acted.sum())
+        in_band = self.spacing_ok(observer=acted)
+        f32 = np.float32
+        return {
+            "progress": np.where(acted, dx, 0).astype(f32),
+            "spacing": in_band.astype(f32),
+            "blocked": (blocked & acted).astype(f32),
+            "coverage": np.where(acted, new_cells / max(n_acted, 1), 0.0).astype(f32),
+        }
+
+    def nearest_neighbour_sq(self, observer: np.ndarray | None = None,
+                             radius: float | None = None) -> np.ndarray:
+        """(N,) int64: squared distance to the true nearest active agent within ``radius``
+        (default: the spacing band's upper edge), -1 if none or not an observer."""
+        w = self.config.rewards
+        radius = float(w.spacing_target + w.spacing_tolerance) if radius is None else float(radius)
+        observer = self._active if observer is None else observer
+        cell = max(1, int(np.ceil(radius)))
+        bits = np.int64(kernels.table_bits(int(self._active.sum())))
+        starts, items = kernels.build_grid(self._x, self._y, self._active, np.int64(cell), bits)
+        out = np.empty(self.n_agents, dtype=np.int64)
+        kernels.nearest_distance_sq(self._x, self._y, observer, starts, items, np.int64(cell),
+                                    bits, radius, out)
+        return out
+
+    def spacing_ok(self, observer: np.ndarray | None = None) -> np.ndarray:
+        """(N,) bool: true nearest neighbour within spacing_target +/- spacing_tolerance."""
+        w = self.config.rewards
+        observer = self._active if observer is None else observer
+        return in_tolerance(self.nearest_neighbour_sq(observer), w.spacing_target,
+                            w.spacing_tolerance) & observer
+
+    # -- observation ------------------------------------------------------------------------
+    def _observe(self, observer: np.ndarray, key: np.uint64) -> tuple[np.ndarray, np.ndarray]:
+        n = self.n_agents
+        bits = np.int64(kernels.table_bits(n))
+        keys, values = kernels.build_occupancy(self._x, self._y, self._present, bits)
+        occupied = np.zeros((n, 8), dtype=bool)
+        kernels.adjacent_occupancy(self._x, self._y, observer, keys, values, bits, MOVES,
+                                   self._arena_w, self._arena_h, occupied)
+        ctx = SensingContext(x=self._x, y=self._y, heading=self._heading, types=self._types,
+                             observer=observer, visible=self._active,
+                             adjacent_occupied=occupied, key=key, grid_cell=self._grid_cell)
+        obs = np.zeros((n, self.obs_dim), dtype=np.float32)
+        for sensor, state, cols in zip(self.sensors, self._sensor_states,
+                                       self.obs_slices.values()):
+            sensor.observe(ctx, state, obs[:, cols])
+        mask = np.zeros((n, N_ACTIONS), dtype=bool)
+        mask[:, 0] = True
+        mask[:, 1:] = self._active[:, None] & ~occupied
+        return obs, mask
+
+    @property
+    def action_mask(self) -> np.ndarray:
+        """(N, 9) bool: moves into free cells (stay always allowed) for the next step."""
+        return self._action_mask.copy()
+
+    # -- true state and metrics -------------------------------------------------------------
+    def state(self) -> np.ndarray:
+        """(N, 6) float32 true state, columns ``STATE_COLUMNS``; dead rows are zero."""
+        life_left = np.where(np.isfinite(self._lifetime),
+                             self._lifetime - np.maximum(self._t - self._activation, 0), -1.0)
+        out = np.stack([self._x, self._y, self._heading, self._active, self._dormant,
+                        life_left], axis=1).astype(np.float32)
+        out[~self._present] = 0.0
+        return out
+
+    def metrics(self) -> SwarmMetrics:
+        """The episode so far, over the agents active now (SPEC.md, Table 1 and spacing)."""
+        live = self._active
+        cols = motion_columns(self._x[live] - self._start_x[live],
+                              self._y[live] - self._start_y[live],
+                              self._x_motion[live], self._y_motion[live])
+        n_live = int(live.sum())
+        spacing = float(self.spacing_ok().sum()) / n_live if n_live else 0.0
+        disc = self._swept.disc
+        return SwarmMetrics(
+            step=self._t, alive=n_live, deaths=self._deaths, spacing_in_tolerance=spacing,
+            covered_area=covered_area(self._x, self._y, live, disc),
+            swept_area=self._swept.total, blocked_moves=self._blocked_total, **cols)

@@ -1,0 +1,88 @@
+"""Initial dispersions: where the agents stand at reset.
+
+Each function returns (N, 2) int64 positions in distinct cells.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import DispersionConfig, SwarmConfig
+
+
+class PositionsError(ValueError):
+    """Positions passed in ``reset(options={"positions": ...})`` that cannot be used."""
+
+
+def _distinct_cells_in_square(rng: np.random.Generator, n: int, side: int,
+                              origin: tuple[int, int], field: str) -> np.ndarray:
+    cells = side * side
+    if n > cells:
+        raise PositionsError(f"{field}={side} is too small: {n} agents need at least "
+                             f"{n} cells, the square has {cells}")
+    flat = rng.choice(cells, size=n, replace=False).astype(np.int64)
+    return np.stack([flat % side + origin[0], flat // side + origin[1]], axis=1)
+
+
+def batch_drop(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
+    """The paper's batch drop: distinct cells uniform in a ``side`` x ``side`` square."""
+    return _distinct_cells_in_square(rng, n, cfg.side, cfg.origin, "side")
+
+
+def uniform_spread(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
+    """Distinct cells uniform over a larger square (one agent per uniform_spacing**2 by default)."""
+    side = cfg.spread_side or max(1, int(math.ceil(cfg.uniform_spacing * math.sqrt(n))))
+    return _distinct_cells_in_square(rng, n, side, cfg.origin, "spread_side")
+
+
+def line(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
+    """A north-south line of agents ``line_spacing`` apart (no randomness)."""
+    del rng
+    ys = np.arange(n, dtype=np.int64) * cfg.line_spacing + cfg.origin[1]
+    return np.stack([np.full(n, cfg.origin[0], dtype=np.int64), ys], axis=1)
+
+
+DISPERSION_FUNCTIONS = {"batch": batch_drop, "uniform": uniform_spread, "line": line}
+
+
+def initial_positions(rng: np.random.Generator, config: SwarmConfig) -> np.ndarray:
+    """Positions (N, 2) int64 from the configured dispersion, checked against the arena."""
+    positions = DISPERSION_FUNCTIONS[config.dispersion.kind](rng, config.n_agents, config.dispersion)
+    check_in_arena(positions, config.arena, "dispersion")
+    return positions
+
+
+def check_in_arena(positions: np.ndarray, arena: tuple[int, int] | None, field: str) -> None:
+    if arena is None:
+        return
+    width, height = arena
+    outside = ((positions[:, 0] < 0) | (positions[:, 0] >= width)
+               | (positions[:, 1] < 0) | (positions[:, 1] >= height))
+    if outside.any():
+        i = int(np.flatnonzero(outside)[0])
+        raise PositionsError(f"{field}: agent {i} at {tuple(int(v) for v in positions[i])} is "
+                             f"outside the arena 0..{width - 1} x 0..{height - 1}")
+
+
+def validate_positions(value: object, n_agents: int, arena: tuple[int, int] | None) -> np.ndarray:
+    """Check explicit positions: shape (N, 2), integers, inside the arena.
+
+    Collisions are checked by the caller. Returns a fresh int64 copy.
+    """
+    array = np.asarray(value)
+    if array.shape != (n_agents, 2):
+        raise PositionsError(f"options['positions'] has shape {array.shape}: allowed "
+                             f"({n_agents}, 2), one (x, y) row per agent")
+    if array.dtype.kind == "f":
+        if not np.all(np.isfinite(array)) or not np.all(array == np.round(array)):
+            raise PositionsError("options['positions'] must hold whole numbers (cells): "
+                                 "found a non-integer value")
+    elif array.dtype.kind not in "iu":
+        raise PositionsError(f"options['positions'] has dtype {array.dtype}: allowed integers")
+    if np.abs(array).max(initial=0) >= 2**30:
+        raise PositionsError("options['positions'] out of range: allowed |x|, |y| < 2**30")
+    positions = array.astype(np.int64)
+    check_in_arena(positions, arena, "options['positions']")
+    return positions

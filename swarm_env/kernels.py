@@ -1,0 +1,367 @@
+"""Compiled kernels of the array core (numba, cached on disk).
+
+Everything here works on plain arrays of shape (N, ...). Randomness inside a
+step comes from counter-based hashing (splitmix64) of a per-step key drawn from
+the swarm's ``numpy.random.Generator``, so a result never depends on the order
+in which agents are visited, nor on the number of threads.
+
+Coordinates are int64 cells with ``|x|, |y| < 2**30``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_INV_2_53 = 1.0 / 9007199254740992.0
+_LOW32 = np.int64(0xFFFFFFFF)
+_S32 = np.int64(32)
+EMPTY = np.int64(-(2**63))
+"""Sentinel key of an empty hash-table slot (no cell packs to it)."""
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True, inline="always")
+def splitmix64(z: np.uint64) -> np.uint64:
+    """The splitmix64 finaliser: a bijective 64-bit mix."""
+    z = z + _GOLDEN
+    z = (z ^ (z >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    return z ^ (z >> _S31)
+
+
+@njit(cache=True, inline="always")
+def pair_uniform(key: np.uint64, i: np.int64, j: np.int64) -> float:
+    """A uniform float in [0, 1) determined by (key, i, j)."""
+    h = splitmix64(splitmix64(key ^ np.uint64(i)) ^ np.uint64(j))
+    return np.float64(h >> _S11) * _INV_2_53
+
+
+@njit(cache=True, inline="always")
+def agent_priority(key: np.uint64, i: np.int64) -> np.uint64:
+    """A random 64-bit priority of agent i under key (lowest wins a contested cell)."""
+    return splitmix64(key ^ np.uint64(i))
+
+
+@njit(cache=True, inline="always")
+def pack_cell(x: np.int64, y: np.int64) -> np.int64:
+    return (x << _S32) | (y & _LOW32)
+
+
+@njit(cache=True, inline="always")
+def _slot(key: np.int64, bits: np.int64) -> np.int64:
+    h = np.uint64(key) * _GOLDEN
+    return np.int64(h >> np.uint64(64 - bits))
+
+
+def table_bits(n: int) -> int:
+    """Bits of a hash table with at least 2 n slots (and at least 16)."""
+    return max(4, int(2 * max(n, 1) - 1).bit_length())
+
+
+# -- occupancy: one agent per cell ---------------------------------------------------------
+@njit(cache=True)
+def build_occupancy(x, y, occupant, bits):
+    """Open-addressing table cell -> agent for the agents with ``occupant`` True.
+
+    Returns (keys, values): (2**bits,) int64 each; empty slots hold ``EMPTY``, -1.
+    """
+    size = np.int64(1) << bits
+    mask = size - 1
+    keys = np.full(size, EMPTY, np.int64)
+    values = np.full(size, -1, np.int64)
+    for i in range(x.shape[0]):
+        if occupant[i]:
+            k = pack_cell(x[i], y[i])
+            h = _slot(k, bits)
+            while keys[h] != EMPTY:
+                h = (h + 1) & mask
+            keys[h] = k
+            values[h] = i
+    return keys, values
+
+
+@njit(cache=True, inline="always")
+def lookup(keys, values, bits, k):
+    """The agent at packed cell k, or -1."""
+    mask = (np.int64(1) << bits) - 1
+    h = _slot(k, bits)
+    while keys[h] != EMPTY:
+        if keys[h] == k:
+            return values[h]
+        h = (h + 1) & mask
+    return np.int64(-1)
+
+
+@njit(cache=True)
+def first_occupant_conflict(x, y, occupant, bits):
+    """Index of the first occupant sharing its cell with an earlier one, or -1."""
+    size = np.int64(1) << bits
+    mask = size - 1
+    keys = np.full(size, EMPTY, np.int64)
+    for i in range(x.shape[0]):
+        if occupant[i]:
+            k = pack_cell(x[i], y[i])
+            h = _slot(k, bits)
+            while keys[h] != EMPTY:
+                if keys[h] == k:
+                    return i
+                h = (h + 1) & mask
+            keys[h] = k
+    return -1
+
+
+@njit(cache=True, parallel=True)
+def adjacent_occupancy(x, y, active, keys, values, bits, moves, arena_w, arena_h, out):
+    """out[i, k] = cell (x, y) + moves[k + 1] is occupied or outside the arena, for active i.
+
+    ``out``: (N, 8) bool, rows of inactive agents left False. arena_w < 0: unbounded.
+    """
+    for i in prange(x.shape[0]):
+        if not active[i]:
+            continue
+        for k in range(8):
+            tx = x[i] + moves[k + 1, 0]
+            ty = y[i] + moves[k + 1, 1]
+            if arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h):
+                out[i, k] = True
+            else:
+                out[i, k] = lookup(keys, values, bits, pack_cell(tx, ty)) >= 0
+
+
+# -- simultaneous moves -------------------------------------------------------------------
+@njit(cache=True)
+def resolve_moves(x, y, actions, active, keys, values, bits, moves, arena_w, arena_h, key,
+                  new_x, new_y, moved, blocked):
+    """Apply one step of simultaneous moves (SPEC.md, "Simultaneous moves").
+
+    A move into a cell occupied at the start of the step, or outside the arena,
+    is blocked. Among several agents moving into the same free cell, the one of
+    lowest ``agent_priority(key, i)`` gets it; the others are blocked. Writes
+    new_x, new_y (N,) int64 and moved, blocked (N,) bool.
+    """
+    n = x.shape[0]
+    n_claims = 0
+    for i in range(n):
+        new_x[i] = x[i]
+        new_y[i] = y[i]
+        moved[i] = False
+        blocked[i] = False
+        if active[i] and actions[i] != 0:
+            n_claims += 1
+    cbits = max(np.int64(4), np.int64(math.ceil(math.log2(2 * n_claims + 2))))
+    csize = np.int64(1) << cbits
+    cmask = csize - 1
+    ckeys = np.full(csize, EMPTY, np.int64)
+    cbest = np.full(csize, -1, np.int64)
+    cprio = np.zeros(csize, np.uint64)
+    target = np.full(n, EMPTY, np.int64)
+    for i in range(n):
+        if not active[i] or actions[i] == 0:
+            continue
+        tx = x[i] + moves[actions[i], 0]
+        ty = y[i] + moves[actions[i], 1]
+        if arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h):
+            blocked[i] = True
+            continue
+        k = pack_cell(tx, ty)
+        if lookup(keys, values, bits, k) >= 0:
+            blocked[i] = True
+            continue
+        target[i] = k
+        prio = agent_priority(key, i)
+        h = _slot(k, cbits)
+        while ckeys[h] != EMPTY and ckeys[h] != k:
+            h = (h + 1) & cmask
+        if ckeys[h] == EMPTY:
+            ckeys[h] = k
+            cbest[h] = i
+            cprio[h] = prio
+        elif prio < cprio[h] or (prio == cprio[h] and i < cbest[h]):
+            cbest[h] = i
+            cprio[h] = prio
+    for i in range(n):
+        k = target[i]
+        if k == EMPTY:
+            continue
+        h = _slot(k, cbits)
+        while ckeys[h] != k:
+            h = (h + 1) & cmask
+        if cbest[h] == i:
+            new_x[i] = x[i] + moves[actions[i], 0]
+            new_y[i] = y[i] + moves[actions[i], 1]
+            moved[i] = True
+        else:
+            blocked[i] = True
+
+
+# -- spatial grid over the visible agents -------------------------------------------------
+@njit(cache=True, inline="always")
+def _bucket(cx, cy, mask):
+    return ((cx * np.int64(73856093)) ^ (cy * np.int64(19349663))) & mask
+
+
+@njit(cache=True)
+def build_grid(x, y, member, cell, bits):
+    """Bucket the member agents by square cell of side ``cell`` (counting sort).
+
+    Returns (starts, items): agents of bucket b are items[starts[b]:starts[b + 1]],
+    in increasing index order. Different cells may share a bucket; callers
+    filter by the exact cell.
+    """
+    size = np.int64(1) << bits
+    mask = size - 1
+    counts = np.zeros(size + 1, np.int64)
+    for i in range(x.shape[0]):
+        if member[i]:
+            counts[_bucket(x[i] // cell, y[i] // cell, mask) + 1] += 1
+    for b in range(size):
+        counts[b + 1] += counts[b]
+    fill = counts[:-1].copy()
+    items = np.empty(counts[size], np.int64)
+    for i in range(x.shape[0]):
+        if member[i]:
+            b = _bucket(x[i] // cell, y[i] // cell, mask)
+            items[fill[b]] = i
+            fill[b] += 1
+    return counts, items
+
+
+@njit(cache=True, parallel=True)
+def sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits, max_range,
+                     heading_angles, sector_lo, sector_hi, offsets, imperfect, mean_range,
+                     key, out):
+    """The 5-sector neighbour detector for every observer (SPEC.md, "Sensors").
+
+    Sector s of agent i covers relative bearings [sector_lo[s] + offsets[i, s],
+    sector_hi[s] + offsets[i, s]) (radians, counter-clockwise from the heading)
+    and reports the nearest detected grid member within ``max_range``; ties in
+    distance go to the lower index. Under imperfect sensing, candidate j is
+    detected by i with probability exp(-d / mean_range), decided by
+    ``pair_uniform(key, i, j)``. The reported bearing is the true relative
+    bearing plus the sector's offset.
+
+    ``out``: (N, 4 * S) float32; per sector: detected (0/1), range (inches),
+    bearing (radians), type. Rows of non-observers are left as they are.
+    """
+    n_sectors = sector_lo.shape[0]
+    mask = (np.int64(1) << bits) - 1
+    r2 = max_range * max_range
+    span = np.int64(math.ceil(max_range / cell))
+    for i in prange(x.shape[0]):
+        if not observer[i]:
+            continue
+        best_d2 = np.full(n_sectors, np.int64(-1))
+        best_j = np.full(n_sectors, np.int64(-1))
+        best_rel = np.zeros(n_sectors)
+        xi = x[i]
+        yi = y[i]
+        h_angle = heading_angles[heading[i]]
+        cxi = xi // cell
+        cyi = yi // cell
+        for qx in range(cxi - span, cxi + span + 1):
+            for qy in range(cyi - span, cyi + span + 1):
+                b = _bucket(qx, qy, mask)
+                for t in range(starts[b], starts[b + 1]):
+                    j = items[t]
+                    if j == i or x[j] // cell != qx or y[j] // cell != qy:
+                        continue
+                    dx = x[j] - xi
+                    dy = y[j] - yi
+                    d2 = dx * dx + dy * dy
+                    if np.float64(d2) > r2:
+                        continue
+                    rel = math.atan2(np.float64(dy), np.float64(dx)) - h_angle
+                    if rel < -math.pi:
+                        rel += TWO_PI
+                    elif rel >= math.pi:
+                        rel -= TWO_PI
+                    detection = 0  # 0: not yet drawn, 1: detected, -1: missed
+                    for s in range(n_sectors):
+                        lo = sector_lo[s] + offsets[i, s]
+                        hi = sector_hi[s] + offsets[i, s]
+                        if rel < lo or rel >= hi:
+                            continue
+                        if best_j[s] >= 0 and (d2 > best_d2[s] or (d2 == best_d2[s] and j > best_j[s])):
+                            continue
+                        if imperfect and detection == 0:
+                            p = math.exp(-math.sqrt(np.float64(d2)) / mean_range)
+                            detection = 1 if pair_uniform(key, i, j) < p else -1
+                        if detection == -1:
+                            continue
+                        best_d2[s] = d2
+                        best_j[s] = j
+                        best_rel[s] = rel
+        for s in range(n_sectors):
+            c = 4 * s
+            if best_j[s] >= 0:
+                out[i, c] = 1.0
+                out[i, c + 1] = math.sqrt(np.float64(best_d2[s]))
+                out[i, c + 2] = best_rel[s] + offsets[i, s]
+                out[i, c + 3] = types[best_j[s]]
+            else:
+                out[i, c] = 0.0
+                out[i, c + 1] = 0.0
+                out[i, c + 2] = 0.0
+                out[i, c + 3] = 0.0
+
+
+@njit(cache=True, parallel=True)
+def nearest_distance_sq(x, y, observer, starts, items, cell, bits, radius, out):
+    """out[i] = squared distance from observer i to its nearest grid member within
+    ``radius`` (any direction, itself excluded), or -1 if none. (N,) int64."""
+    mask = (np.int64(1) << bits) - 1
+    r2 = radius * radius
+    span = np.int64(math.ceil(radius / cell))
+    for i in prange(x.shape[0]):
+        best = np.int64(-1)
+        if observer[i]:
+            xi = x[i]
+            yi = y[i]
+            cxi = xi // cell
+            cyi = yi // cell
+            for qx in range(cxi - span, cxi + span + 1):
+                for qy in range(cyi - span, cyi + span + 1):
+                    b = _bucket(qx, qy, mask)
+                    for t in range(starts[b], starts[b + 1]):
+                        j = items[t]
+                        if j == i or x[j] // cell != qx or y[j] // cell != qy:
+                            continue
+                        dx = x[j] - xi
+                        dy = y[j] - yi
+                        d2 = dx * dx + dy * dy
+                        if np.float64(d2) <= r2 and (best < 0 or d2 < best):
+                            best = d2
+        out[i] = best
+
+
+# -- coverage -----------------------------------------------------------------------------
+@njit(cache=True)
+def stamp_discs(bitmap, origin_x, origin_y, x, y, member, disc):
+    """Set the cells of a disc (offsets ``disc``, (K, 2)) around each member agent.
+
+    ``bitmap``: (H, W) uint8 over cells [origin_x, origin_x + W) x [origin_y, origin_y + H).
+    Returns the number of cells that went from 0 to 1.
+    """
+    new = 0
+    for i in range(x.shape[0]):
+        if not member[i]:
+            continue
+        bx = x[i] - origin_x
+        by = y[i] - origin_y
+        for k in range(disc.shape[0]):
+            r = by + disc[k, 1]
+            c = bx + disc[k, 0]
+            if bitmap[r, c] == 0:
+                bitmap[r, c] = 1
+                new += 1
+    return new

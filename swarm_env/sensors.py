@@ -1,0 +1,189 @@
+"""Sensors as components (the paper's "plug-in" sensor models).
+
+A sensor declares its output ``width``, its column names and bounds, may draw
+per-agent state at reset (``init_state``, e.g. the offset errors), and fills
+its columns of the observation (``observe``). An agent's observation is the
+concatenation of its sensors' columns, in order. Sensors see only what an
+agent perceives, through a :class:`SensingContext`; they never change the world.
+
+The default sensors and their columns (``obs_dim`` = 4 * n_sectors + 8 + 2 = 30):
+
+=========  ===========================  =========  =======================================
+columns    what                         units      range
+=========  ===========================  =========  =======================================
+4s + 0     sector s: detected           flag       {0, 1}
+4s + 1     sector s: range              inches     [0, max_range]; 0 if nothing detected
+4s + 2     sector s: relative bearing   radians    [-pi, pi], counter-clockwise from the
+                                                   heading; includes the offset error;
+                                                   0 if nothing detected
+4s + 3     sector s: neighbour type     index      [0, n_types - 1]; 0 if nothing detected
+20 + k     adjacent cell k occupied     flag       {0, 1}; k = 0..7 is E, NE, N, NW, W, SW,
+                                                   S, SE (world frame, action k + 1); a
+                                                   wall counts as occupied
+28, 29     cos, sin of own heading      unitless   [-1, 1]; world frame
+=========  ===========================  =========  =======================================
+
+Sector s = 0..4 is centred on relative bearing (s - 2) * 45 degrees: 0 is the
+right-hand sensor (-90), 2 looks straight ahead, 4 is the left-hand one (+90).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from . import kernels
+from .config import SensingConfig
+from .directions import HEADING_ANGLES
+
+
+@dataclass
+class SensingContext:
+    """What sensors may query at one instant. Arrays of shape (N,) unless stated."""
+
+    x: np.ndarray
+    """int64 cell x of every agent (meaningful where present)."""
+    y: np.ndarray
+    heading: np.ndarray
+    """int64 heading index 0..7 (E, NE, ..., SE)."""
+    types: np.ndarray
+    """int64 neighbour type of every agent."""
+    observer: np.ndarray
+    """bool: rows to fill."""
+    visible: np.ndarray
+    """bool: agents a neighbour detector can see (alive and active)."""
+    adjacent_occupied: np.ndarray
+    """(N, 8) bool: adjacent cells (E, NE, ..., SE) occupied or walled, for observers."""
+    key: np.uint64
+    """Per-step random key for detection draws."""
+    grid_cell: int
+    _grid: tuple[np.ndarray, np.ndarray, int] | None = field(default=None, repr=False)
+
+    def grid(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """(starts, items, bits) of the spatial grid over the visible agents (built once)."""
+        if self._grid is None:
+            bits = kernels.table_bits(int(self.visible.sum()))
+            starts, items = kernels.build_grid(self.x, self.y, self.visible,
+                                               np.int64(self.grid_cell), np.int64(bits))
+            self._grid = (starts, items, bits)
+        return self._grid
+
+
+@runtime_checkable
+class Sensor(Protocol):
+    """The interface every sensor component implements."""
+
+    width: int
+    """Number of observation columns the sensor fills."""
+
+    def columns(self) -> tuple[str, ...]:
+        """One name per column."""
+        ...
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high), each (width,) float32."""
+        ...
+
+    def init_state(self, rng: np.random.Generator, n_agents: int) -> Any:
+        """Per-episode, per-agent state drawn at reset (or None)."""
+        ...
+
+    def observe(self, ctx: SensingContext, state: Any, out: np.ndarray) -> None:
+        """Fill ``out`` (N, width) float32 for the observer rows."""
+        ...
+
+
+class NeighbourDetector:
+    """Five (``n_sectors``) 45-degree sensors centred on the heading (SPEC.md).
+
+    Each returns the nearest detected visible agent inside its sector and within
+    ``max_range``: detected flag, range (inches), relative bearing (radians)
+    and type. Imperfect sensing adds a constant per-sensor offset (uniform in
+    +/- max_offset_deg, drawn at reset) that rotates the sector and biases the
+    reported bearing by the same angle, and a per-step detection of each
+    candidate with probability exp(-d / mean_detection_range).
+    """
+
+    def __init__(self, sensing: SensingConfig, n_types: int = 1) -> None:
+        self.sensing = sensing
+        self.n_types = n_types
+        self.n_sectors = sensing.n_sectors
+        self.width = 4 * sensing.n_sectors
+        width = math.radians(sensing.sector_width_deg)
+        half_span = width * sensing.n_sectors / 2.0
+        self.sector_lo = np.array([-half_span + s * width for s in range(self.n_sectors)])
+        self.sector_hi = self.sector_lo + width
+
+    def columns(self) -> tuple[str, ...]:
+        return tuple(f"sector{s}_{what}" for s in range(self.n_sectors)
+                     for what in ("detected", "range", "bearing", "type"))
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        low = np.tile(np.array([0.0, 0.0, -np.pi, 0.0], dtype=np.float32), self.n_sectors)
+        high = np.tile(np.array([1.0, self.sensing.max_range, np.pi, self.n_types - 1],
+                                dtype=np.float32), self.n_sectors)
+        return low, high
+
+    def init_state(self, rng: np.random.Generator, n_agents: int) -> np.ndarray:
+        """Offsets (N, n_sectors) float64 radians; zero under perfect sensing."""
+        if not self.sensing.imperfect:
+            return np.zeros((n_agents, self.n_sectors))
+        limit = self.sensing.max_offset_deg
+        return np.radians(rng.uniform(-limit, limit, size=(n_agents, self.n_sectors)))
+
+    def observe(self, ctx: SensingContext, state: np.ndarray, out: np.ndarray) -> None:
+        starts, items, bits = ctx.grid()
+        kernels.sense_neighbours(
+            ctx.x, ctx.y, ctx.heading, ctx.types, ctx.observer, starts, items,
+            np.int64(ctx.grid_cell), np.int64(bits), float(self.sensing.max_range),
+            HEADING_ANGLES, self.sector_lo, self.sector_hi, state, self.sensing.imperfect,
+            float(self.sensing.mean_detection_range), np.uint64(ctx.key), out)
+
+
+class ObjectDetector:
+    """Whether each of the 8 adjacent cells is occupied (by any agent present, or a wall).
+
+    Columns in world directions E, NE, N, NW, W, SW, S, SE; no error.
+    """
+
+    width = 8
+
+    def columns(self) -> tuple[str, ...]:
+        return tuple(f"occupied_{d}" for d in ("E", "NE", "N", "NW", "W", "SW", "S", "SE"))
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(8, dtype=np.float32), np.ones(8, dtype=np.float32)
+
+    def init_state(self, rng: np.random.Generator, n_agents: int) -> None:
+        return None
+
+    def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
+        out[ctx.observer] = ctx.adjacent_occupied[ctx.observer]
+
+
+class HeadingSensor:
+    """The agent's own heading as (cos, sin), world frame (a compass)."""
+
+    width = 2
+
+    def columns(self) -> tuple[str, ...]:
+        return ("heading_cos", "heading_sin")
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return -np.ones(2, dtype=np.float32), np.ones(2, dtype=np.float32)
+
+    def init_state(self, rng: np.random.Generator, n_agents: int) -> None:
+        return None
+
+    def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
+        angle = HEADING_ANGLES[ctx.heading[ctx.observer]]
+        out[ctx.observer, 0] = np.cos(angle)
+        out[ctx.observer, 1] = np.sin(angle)
+
+
+def default_sensors(sensing: SensingConfig, n_types: int = 1) -> tuple[Sensor, ...]:
+    """The paper's agent: neighbour detector, object detector, heading."""
+    return (NeighbourDetector(sensing, n_types), ObjectDetector(), HeadingSensor())
