@@ -13,7 +13,6 @@ import sys
 from collections.abc import Sequence
 
 COMMANDS: dict[str, str] = {
-    "demo": "swarm_env.demo",
     "bench": "swarm_env.bench",
     "table1": "baselines.table1",
     "figures": "baselines.figures",

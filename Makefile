@@ -1,0 +1,40 @@
+# Two commands on a fresh machine (each makes its own virtual environment):
+#   make demo   the scripted baseline on the paper's scenario: Table 1 and the figures, in out/
+#   make test   the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+SEEDS  ?= 0 1 2 3 4
+OUT    ?= out
+
+.PHONY: demo test bench lint clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+# One stamp per set of extras; re-installs when pyproject.toml changes.
+$(VENV)/.demo-installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[plot]"
+	touch $@
+
+$(VENV)/.test-installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[plot,train,dev]"
+	touch $@
+
+demo: $(VENV)/.demo-installed
+	mkdir -p $(OUT)
+	$(BIN)/swarm table1 --seeds $(SEEDS) --json $(OUT)/table1.json
+	$(BIN)/swarm figures --out $(OUT)/figures
+
+test: $(VENV)/.test-installed
+	$(BIN)/python -m pytest -q
+
+bench: $(VENV)/.demo-installed
+	$(BIN)/swarm bench --json $(OUT)/bench.json
+
+lint: $(VENV)/.test-installed
+	$(BIN)/ruff check swarm_env baselines training tests
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache
