@@ -1,0 +1,170 @@
+"""The paper's behaviours as components of a subsumption stack (section 3.4).
+
+Every behaviour has the same interface: ``behaviour(obs, layout, proposed) ->
+actions``, where ``obs`` is (N, obs_dim), ``proposed`` (N,) int64 is what the
+layers below it want (``NO_ACTION`` = -1 where none of them has an opinion),
+and the result (N,) int64 is what this layer passes up: ``proposed`` where the
+behaviour is not triggered, its own action where it suppresses the layers
+below. Actions are 0..8 (stay, E, NE, N, NW, W, SW, S, SE). Nothing here loops
+over agents; nothing reads the world, only the observation rows.
+
+- :class:`Wandering` (lowest): move in a fixed direction (east by default), or
+  a seeded random walk.
+- :class:`GroupFormation`: the social potential field F(A); if |F(A)| exceeds
+  the critical force, move in the direction of F(A) rounded to the nearest of
+  the eight moves; otherwise (the neutral zone) leave the lower layers' action.
+- :class:`CollisionAvoidance` (highest): if the intended cell is occupied, try
+  90 degrees to the right (clockwise), then again, up to a full circle; if all
+  are occupied, stay.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from swarm_env.directions import ACTION_NAMES, action_of_angle
+
+from .forces import ForceField, ForceFunction, net_force
+from .layout import ObsLayout
+
+NO_ACTION: int = -1
+"""A layer's "no opinion": the controller turns what is left of it into stay (0)."""
+
+STAY: int = 0
+
+
+@runtime_checkable
+class Behaviour(Protocol):
+    """One layer of the subsumption stack."""
+
+    name: str
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start of an episode: reseed any randomness, clear any memory."""
+        ...
+
+    def __call__(self, obs: np.ndarray, layout: ObsLayout, proposed: np.ndarray) -> np.ndarray:
+        """obs (N, obs_dim), proposed (N,) int64 (-1: none) -> actions (N,) int64 (-1: none)."""
+        ...
+
+
+def parse_direction(direction: int | str) -> int:
+    """A move as an action 1..8, from its name (``"E"``, ``"NE"``, ...) or its number."""
+    if isinstance(direction, str) and direction.upper() in ACTION_NAMES[1:]:
+        return ACTION_NAMES.index(direction.upper())
+    if isinstance(direction, (int, np.integer)) and not isinstance(direction, bool) \
+            and 1 <= direction <= 8:
+        return int(direction)
+    raise ValueError(f"direction={direction!r} is invalid: allowed one of "
+                     f"{list(ACTION_NAMES[1:])} or an action 1..8")
+
+
+class Wandering:
+    """Move when nothing else does: a fixed direction, or a uniform random walk.
+
+    ``direction``: a move name or action 1..8 (default ``"E"``, the paper's), or
+    ``"random"``: each agent picks one of the 8 moves uniformly each step, from
+    a generator seeded by ``reset(seed)``.
+    """
+
+    name = "wandering"
+
+    def __init__(self, direction: int | str = "E", seed: int | None = None) -> None:
+        self.random_walk = isinstance(direction, str) and direction.lower() == "random"
+        self.action = STAY if self.random_walk else parse_direction(direction)
+        self._rng = np.random.default_rng(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def __call__(self, obs: np.ndarray, layout: ObsLayout, proposed: np.ndarray) -> np.ndarray:
+        n = len(obs)
+        mine = (self._rng.integers(1, 9, size=n, dtype=np.int64) if self.random_walk
+                else np.full(n, self.action, dtype=np.int64))
+        return np.where(proposed == NO_ACTION, mine, proposed)
+
+    def __repr__(self) -> str:
+        return f"Wandering({'random' if self.random_walk else ACTION_NAMES[self.action]!r})"
+
+
+class GroupFormation:
+    """Reif and Wang's social potential field with the paper's critical force.
+
+    ``force``: a ForceFunction (every neighbour type alike; the paper's by
+    default), a ForceField, or a mapping neighbour type -> ForceFunction.
+    ``critical_force``: |F(A)| must exceed it (strictly) to act (>= 0; 5 in the
+    paper); at or below it the agent is in the neutral zone and the lower
+    layers decide.
+    """
+
+    name = "group_formation"
+
+    def __init__(self, force: ForceFunction | ForceField | Mapping[int, ForceFunction]
+                 | None = None, critical_force: float = 5.0) -> None:
+        self.field = ForceField.of(force if force is not None else ForceFunction())
+        if not isinstance(critical_force, (int, float, np.number)) or isinstance(
+                critical_force, bool) or not np.isfinite(critical_force) or critical_force < 0:
+            raise ValueError(f"critical_force={critical_force!r} is invalid: allowed a finite "
+                             f"number >= 0")
+        self.critical_force = float(critical_force)
+
+    def reset(self, seed: int | None = None) -> None:
+        return None
+
+    def force(self, obs: np.ndarray, layout: ObsLayout) -> np.ndarray:
+        """F(A) of every row, (N, 2) float64, world frame."""
+        return net_force(layout, obs, self.field)
+
+    def __call__(self, obs: np.ndarray, layout: ObsLayout, proposed: np.ndarray) -> np.ndarray:
+        f = self.force(obs, layout)
+        active = np.hypot(f[:, 0], f[:, 1]) > self.critical_force
+        return np.where(active, action_of_angle(np.arctan2(f[:, 1], f[:, 0])), proposed)
+
+    def __repr__(self) -> str:
+        return f"GroupFormation(field={self.field!r}, critical_force={self.critical_force})"
+
+
+class CollisionAvoidance:
+    """Look at the intended cell; if occupied, turn right (clockwise) and look again.
+
+    ``turn_deg``: the turn between tries, one of 45, 90 (the paper's), 180
+    degrees; the agent tries 360 / turn_deg directions in all (a full circle)
+    and stays if every one is occupied. ``clockwise``: turn right (True, the
+    paper's) or left. Occupancy comes from the object-detector columns.
+    """
+
+    name = "collision_avoidance"
+
+    def __init__(self, turn_deg: int = 90, clockwise: bool = True) -> None:
+        if turn_deg not in (45, 90, 180) or isinstance(turn_deg, bool):
+            raise ValueError(f"turn_deg={turn_deg!r} is invalid: allowed one of 45, 90, 180")
+        if not isinstance(clockwise, bool):
+            raise TypeError(f"clockwise={clockwise!r} is invalid: allowed True or False")
+        self.turn_deg = int(turn_deg)
+        self.clockwise = clockwise
+        step = (-1 if clockwise else 1) * (self.turn_deg // 45)
+        self._turns = step * np.arange(360 // self.turn_deg, dtype=np.int64)
+        """Octant offsets of the tries, the intended direction first."""
+
+    def reset(self, seed: int | None = None) -> None:
+        return None
+
+    def __call__(self, obs: np.ndarray, layout: ObsLayout, proposed: np.ndarray) -> np.ndarray:
+        moving = proposed > STAY
+        if not moving.any():
+            return proposed
+        rows = np.flatnonzero(moving)
+        occupied = layout.occupied_flags(obs[rows])                       # (M, 8)
+        tries = (proposed[rows, None] - 1 + self._turns[None, :]) % 8     # (M, T) octants
+        free = ~np.take_along_axis(occupied, tries, axis=1)
+        first = np.argmax(free, axis=1)
+        chosen = np.where(free.any(axis=1), tries[np.arange(len(rows)), first] + 1, STAY)
+        out = proposed.copy()
+        out[rows] = chosen
+        return out
+
+    def __repr__(self) -> str:
+        return f"CollisionAvoidance(turn_deg={self.turn_deg}, clockwise={self.clockwise})"

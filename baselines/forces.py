@@ -1,0 +1,160 @@
+"""Social potential force functions (Reif and Wang; the paper's equations 1-4).
+
+``f(d) = -c1 / d**a1 + c2 / d**a2`` with ``c1, c2 >= 0`` and ``a1 > a2 > 0``:
+negative values repel, positive attract; distances in inches. The paper's
+function is ``ForceFunction()`` (c1 = 30000, a1 = 2, c2 = 1000, a2 = 1), whose
+equilibrium is at 30 inches. A :class:`ForceField` maps neighbour types to
+force functions (heterogeneous swarms), and :func:`net_force` sums the field
+over the perceived neighbours of every agent at once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .layout import ObsLayout
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, bool) and math.isfinite(value)
+
+
+@dataclass(frozen=True)
+class ForceFunction:
+    """f(d) = -c1 / d**a1 + c2 / d**a2 (force units per neighbour, d in inches)."""
+
+    c1: float = 30000.0
+    """Repulsion strength (>= 0)."""
+    a1: float = 2.0
+    """Repulsion exponent (> a2)."""
+    c2: float = 1000.0
+    """Attraction strength (>= 0)."""
+    a2: float = 1.0
+    """Attraction exponent (> 0)."""
+
+    def __post_init__(self) -> None:
+        for name in ("c1", "a1", "c2", "a2"):
+            value = getattr(self, name)
+            if not _is_real(value):
+                raise ValueError(f"ForceFunction {name}={value!r} is invalid: allowed a finite "
+                                 f"number")
+        if self.c1 < 0:
+            raise ValueError(f"ForceFunction c1={self.c1!r} is invalid: allowed c1 >= 0")
+        if self.c2 < 0:
+            raise ValueError(f"ForceFunction c2={self.c2!r} is invalid: allowed c2 >= 0")
+        if not self.a2 > 0:
+            raise ValueError(f"ForceFunction a2={self.a2!r} is invalid: allowed a2 > 0")
+        if not self.a1 > self.a2:
+            raise ValueError(f"ForceFunction a1={self.a1!r} is invalid: allowed a1 > a2 "
+                             f"(a2={self.a2!r})")
+
+    @property
+    def equilibrium(self) -> float:
+        """Distance where f changes sign, (c1 / c2) ** (1 / (a1 - a2)), inches.
+
+        ``inf`` when c2 = 0 < c1 (repulsion everywhere), 0 when c1 = 0 < c2,
+        ``nan`` when both are 0 (no force at all).
+        """
+        if self.c1 == 0 and self.c2 == 0:
+            return math.nan
+        if self.c2 == 0:
+            return math.inf
+        return (self.c1 / self.c2) ** (1.0 / (self.a1 - self.a2))
+
+    def __call__(self, d: np.ndarray | float) -> np.ndarray:
+        """f at distances ``d`` (> 0, inches); float64 array of the same shape."""
+        d = np.asarray(d, dtype=np.float64)
+        if np.any(~(d > 0)):
+            raise ValueError("ForceFunction: distances d must be > 0 (inches)")
+        return -self.c1 * d ** -self.a1 + self.c2 * d ** -self.a2
+
+
+@dataclass(frozen=True)
+class ForceField:
+    """Neighbour type -> force function; types without an entry use ``default``.
+
+    ``default=None`` makes neighbours of unlisted types exert no force.
+    """
+
+    by_type: Mapping[int, ForceFunction] = field(default_factory=dict)
+    default: ForceFunction | None = field(default_factory=ForceFunction)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.by_type, Mapping):
+            raise TypeError(f"ForceField by_type={self.by_type!r} is invalid: allowed a mapping "
+                             f"neighbour type (int >= 0) -> ForceFunction")
+        for kind, fn in self.by_type.items():
+            if not isinstance(kind, (int, np.integer)) or isinstance(kind, bool) or kind < 0:
+                raise ValueError(f"ForceField by_type key {kind!r} is invalid: allowed an int >= 0"
+                                 f" (a neighbour type)")
+            if not isinstance(fn, ForceFunction):
+                raise TypeError(f"ForceField by_type[{kind}]={fn!r} is invalid: allowed a "
+                                 f"ForceFunction")
+        if self.default is not None and not isinstance(self.default, ForceFunction):
+            raise ValueError(f"ForceField default={self.default!r} is invalid: allowed a "
+                             f"ForceFunction or None")
+        object.__setattr__(self, "by_type", dict(self.by_type))
+        object.__setattr__(self, "_table", self._coefficient_table())
+
+    @classmethod
+    def of(cls, force: ForceFunction | ForceField | Mapping[int, ForceFunction]) -> ForceField:
+        """A field from one function (every type alike), a field, or a type mapping."""
+        if isinstance(force, ForceField):
+            return force
+        if isinstance(force, ForceFunction):
+            return cls(default=force)
+        if isinstance(force, Mapping):
+            return cls(by_type=force, default=None)
+        raise ValueError(f"force={force!r} is invalid: allowed a ForceFunction, a ForceField or a"
+                         f" mapping neighbour type -> ForceFunction")
+
+    def _coefficient_table(self) -> np.ndarray:
+        """(K + 1, 4) float64 rows (c1, a1, c2, a2) per type 0..K-1, the last row the default."""
+        size = max(self.by_type, default=-1) + 1
+        rows = np.zeros((size + 1, 4))
+        rows[:, 1] = 2.0
+        rows[:, 3] = 1.0  # valid exponents for rows whose c1 = c2 = 0 (no force)
+        fallback = self.default
+        for kind in range(size):
+            fn = self.by_type.get(kind, fallback)
+            if fn is not None:
+                rows[kind] = (fn.c1, fn.a1, fn.c2, fn.a2)
+        if fallback is not None:
+            rows[size] = (fallback.c1, fallback.a1, fallback.c2, fallback.a2)
+        return rows
+
+    def __call__(self, d: np.ndarray, kind: np.ndarray) -> np.ndarray:
+        """f of each neighbour: distances ``d`` (> 0, inches) and types ``kind`` (ints >= 0),
+        same shape; float64 array of that shape."""
+        d = np.asarray(d, dtype=np.float64)
+        kind = np.asarray(kind, dtype=np.int64)
+        if not self.by_type:  # one function for every type: scalar coefficients, fast path
+            if self.default is None:
+                return np.zeros_like(d)
+            return self.default(d)
+        if np.any(~(d > 0)):
+            raise ValueError("ForceField: distances d must be > 0 (inches)")
+        table: np.ndarray = self._table  # type: ignore[attr-defined]
+        row = np.where((kind >= 0) & (kind < table.shape[0] - 1), kind, table.shape[0] - 1)
+        c1, a1, c2, a2 = (table[row, j] for j in range(4))
+        return -c1 * d ** -a1 + c2 * d ** -a2
+
+
+def net_force(layout: ObsLayout, obs: np.ndarray, force: ForceField) -> np.ndarray:
+    """F(A) for every row: (N, 2) float64 world-frame (x east, y north).
+
+    F(A) = sum over perceived neighbours i of f(d_i) times the unit vector
+    towards i, whose world angle is the agent's heading plus the perceived
+    relative bearing. Sectors that detected nothing contribute nothing.
+    """
+    detected, distance, angle, kind = layout.neighbours(obs)
+    safe = np.where(detected & (distance > 0), distance, 1.0)
+    magnitude = np.where(detected & (distance > 0), force(safe, kind), 0.0)
+    return np.stack([(magnitude * np.cos(angle)).sum(axis=1),
+                     (magnitude * np.sin(angle)).sum(axis=1)], axis=1)
