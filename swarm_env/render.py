@@ -1,0 +1,260 @@
+"""Pictures of the swarm: an RGB frame in pure numpy, and a window to show it.
+
+:class:`SwarmRenderer` draws one (H, W, 3) uint8 frame of the world as the
+paper's figures show it: a white plane, light grid lines every 100 inches
+(world x and y multiples of ``grid_spacing``), alive agents as filled blue
+dots, dormant agents as hollow orange rings, dead agents not at all. North is
+up. The view follows the swarm: it fits the bounding box of the agents present
+(alive or dormant) plus ``margin`` inches, keeps one scale for x and y, and
+centres the box in the frame; the frame size stays fixed, so frames can go
+straight into a video. Everything is vectorised: about a millisecond per frame
+for thousands of agents.
+
+:class:`HumanViewer` shows frames in a matplotlib window. Where matplotlib is
+missing, or its backend is non-interactive (a headless machine picks ``agg``),
+or the window cannot be opened, it warns once and shows nothing; it never raises.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+GRID_SPACING: float = 100.0
+"""Inches between grid lines, as in the paper's figures."""
+
+BACKGROUND = np.array([255, 255, 255], dtype=np.uint8)
+GRID_COLOUR = np.array([205, 205, 205], dtype=np.uint8)
+ALIVE_COLOUR = np.array([31, 119, 180], dtype=np.uint8)
+"""Filled dots: agents alive and acting."""
+DORMANT_COLOUR = np.array([255, 127, 14], dtype=np.uint8)
+"""Hollow rings: agents present but not yet active."""
+
+
+@dataclass(frozen=True)
+class View:
+    """The world window of one frame: world point (x, y) -> pixel (row, col).
+
+    ``col = floor((x - x0) * scale)``, ``row = floor((y_top - y) * scale)``;
+    ``scale`` in pixels per inch, the same along x and y.
+    """
+
+    x0: float
+    """World x at the left edge of the frame, inches."""
+    y_top: float
+    """World y at the top edge of the frame, inches."""
+    scale: float
+    """Pixels per inch (> 0)."""
+    height: int
+    width: int
+
+    @property
+    def x1(self) -> float:
+        """World x at the right edge, inches."""
+        return self.x0 + self.width / self.scale
+
+    @property
+    def y_bottom(self) -> float:
+        """World y at the bottom edge, inches."""
+        return self.y_top - self.height / self.scale
+
+    def to_pixel(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) int64 of world points (arrays of the same shape); may lie off-frame."""
+        cols = np.floor((np.asarray(x, dtype=np.float64) - self.x0) * self.scale)
+        rows = np.floor((self.y_top - np.asarray(y, dtype=np.float64)) * self.scale)
+        return rows.astype(np.int64), cols.astype(np.int64)
+
+
+def fit_view(x: np.ndarray, y: np.ndarray, member: np.ndarray, size: tuple[int, int],
+             margin: float = 50.0, min_extent: float = 200.0) -> View:
+    """The view of a (height, width) frame that fits the member agents plus ``margin``.
+
+    ``x``, ``y``: (N,) cells; ``member``: (N,) bool. The box is at least
+    ``min_extent`` inches on a side; with no member it is centred on the origin.
+    """
+    height, width = size
+    if member.any():
+        xs, ys = x[member], y[member]
+        lo_x, hi_x = float(xs.min()), float(xs.max())
+        lo_y, hi_y = float(ys.min()), float(ys.max())
+    else:
+        lo_x = hi_x = lo_y = hi_y = 0.0
+    extent_x = max(hi_x - lo_x + 2.0 * margin, min_extent)
+    extent_y = max(hi_y - lo_y + 2.0 * margin, min_extent)
+    scale = min(width / extent_x, height / extent_y)
+    cx, cy = (lo_x + hi_x) / 2.0, (lo_y + hi_y) / 2.0
+    return View(x0=cx - width / (2.0 * scale), y_top=cy + height / (2.0 * scale), scale=scale,
+                height=height, width=width)
+
+
+def _disc(radius: int, hollow: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(K,) row and column offsets of a pixel disc (or ring, one pixel wide) of ``radius``."""
+    d = np.arange(-radius, radius + 1)
+    dr, dc = np.meshgrid(d, d, indexing="ij")
+    dist2 = dr * dr + dc * dc
+    inside = dist2 <= radius * radius + radius  # a rounder disc than <= r**2
+    if hollow:
+        inside &= dist2 > (radius - 1) * (radius - 1) + (radius - 1)
+    return dr[inside].astype(np.int64), dc[inside].astype(np.int64)
+
+
+def _stamp(frame: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+           offsets: tuple[np.ndarray, np.ndarray], colour: np.ndarray) -> None:
+    """Paint ``offsets`` around each (row, col) with ``colour``, clipped to the frame."""
+    if rows.size == 0:
+        return
+    r = (rows[:, None] + offsets[0][None, :]).ravel()
+    c = (cols[:, None] + offsets[1][None, :]).ravel()
+    keep = (r >= 0) & (r < frame.shape[0]) & (c >= 0) & (c < frame.shape[1])
+    frame[r[keep], c[keep]] = colour
+
+
+def _grid_lines(lo: float, hi: float, spacing: float) -> np.ndarray:
+    """World coordinates k * spacing inside [lo, hi]."""
+    first, last = math.ceil(lo / spacing), math.floor(hi / spacing)
+    return np.arange(first, last + 1, dtype=np.float64) * spacing
+
+
+class SwarmRenderer:
+    """Draws frames of a swarm; ``view`` is the window of the latest frame.
+
+    Parameters
+    ----------
+    size: (height, width) of every frame, pixels (each >= 16).
+    margin: inches kept around the swarm's bounding box (>= 0).
+    dot_radius: radius of an agent's dot, pixels (>= 1).
+    grid_spacing: inches between grid lines (> 0).
+    """
+
+    def __init__(self, size: tuple[int, int] = (480, 480), margin: float = 50.0,
+                 dot_radius: int = 2, grid_spacing: float = GRID_SPACING) -> None:
+        if (not isinstance(size, tuple) or len(size) != 2
+                or not all(isinstance(v, int) and not isinstance(v, bool) and 16 <= v <= 8192
+                           for v in size)):
+            raise ValueError(f"render size={size!r} is invalid: allowed a tuple (height, width) "
+                             "of ints in 16..8192")
+        if not (isinstance(margin, (int, float)) and math.isfinite(margin) and margin >= 0):
+            raise ValueError(f"render margin={margin!r} is invalid: allowed a number >= 0 (inches)")
+        if not (isinstance(dot_radius, int) and 1 <= dot_radius <= 32):
+            raise ValueError(f"dot_radius={dot_radius!r} is invalid: allowed an int in 1..32")
+        if not (isinstance(grid_spacing, (int, float)) and math.isfinite(grid_spacing)
+                and grid_spacing > 0):
+            raise ValueError(f"grid_spacing={grid_spacing!r} is invalid: allowed a number > 0")
+        self.size = size
+        self.margin = float(margin)
+        self.grid_spacing = float(grid_spacing)
+        self._filled = _disc(dot_radius, hollow=False)
+        self._ring = _disc(dot_radius, hollow=True)
+        self.view: View | None = None
+        """The window of the latest frame (None before the first)."""
+
+    def render(self, x: np.ndarray, y: np.ndarray, alive: np.ndarray,
+               dormant: np.ndarray) -> np.ndarray:
+        """(H, W, 3) uint8 frame. ``x``, ``y``: (N,) cells; ``alive``, ``dormant``: (N,) bool.
+
+        Agents neither alive nor dormant (the dead) are not drawn and do not move the view.
+        """
+        present = alive | dormant
+        view = fit_view(x, y, present, self.size, self.margin,
+                        min_extent=2.0 * self.grid_spacing)
+        self.view = view
+        frame = np.empty((view.height, view.width, 3), dtype=np.uint8)
+        frame[:] = BACKGROUND
+        _, cols = view.to_pixel(_grid_lines(view.x0, view.x1, self.grid_spacing), 0.0)
+        rows, _ = view.to_pixel(0.0, _grid_lines(view.y_bottom, view.y_top, self.grid_spacing))
+        frame[:, cols[(cols >= 0) & (cols < view.width)]] = GRID_COLOUR
+        frame[rows[(rows >= 0) & (rows < view.height)], :] = GRID_COLOUR
+        r, c = view.to_pixel(x[dormant], y[dormant])
+        _stamp(frame, r, c, self._ring, DORMANT_COLOUR)
+        r, c = view.to_pixel(x[alive], y[alive])
+        _stamp(frame, r, c, self._filled, ALIVE_COLOUR)
+        return frame
+
+
+class HumanViewer:
+    """A matplotlib window showing frames; a warning and a no-op where none can open."""
+
+    def __init__(self, fps: float, title: str = "swarm") -> None:
+        self.fps = float(fps)
+        self.title = title
+        self._figure: Any = None
+        self._image: Any = None
+        self._disabled = False
+
+    @property
+    def available(self) -> bool:
+        """False once it is known that no window can be shown here."""
+        return not self._disabled
+
+    def _disable(self, why: str) -> None:
+        self._disabled = True
+        warnings.warn(f"render_mode='human' shows nothing: {why}. Use render_mode='rgb_array' "
+                      "to get frames as arrays.", RuntimeWarning, stacklevel=4)
+
+    def _open(self, frame: np.ndarray) -> bool:
+        try:
+            import matplotlib
+        except ImportError:
+            self._disable("matplotlib is not installed")
+            return False
+        backend = str(matplotlib.get_backend()).lower()
+        if backend in _non_interactive_backends():
+            self._disable(f"matplotlib's backend {backend!r} is non-interactive "
+                          "(no display on this machine?)")
+            return False
+        try:
+            import matplotlib.pyplot as plt
+
+            plt.ion()
+            self._figure, ax = plt.subplots(num=self.title)
+            ax.set_axis_off()
+            self._image = ax.imshow(frame, interpolation="nearest")
+            self._figure.tight_layout()
+        except Exception as err:  # noqa: BLE001  (a window that cannot open must not crash)
+            self._disable(f"the window could not be opened ({type(err).__name__}: {err})")
+            return False
+        return True
+
+    def show(self, frame: np.ndarray) -> None:
+        """Show ``frame`` (H, W, 3) uint8 and wait 1 / fps seconds for the window to draw."""
+        if self._disabled:
+            return
+        if self._figure is None:
+            if not self._open(frame):
+                return
+        else:
+            self._image.set_data(frame)
+        try:
+            import matplotlib.pyplot as plt
+
+            if not plt.fignum_exists(self._figure.number):  # the user closed the window
+                self._disabled = True
+                return
+            plt.pause(1.0 / self.fps)
+        except Exception as err:  # noqa: BLE001
+            self._disable(f"drawing failed ({type(err).__name__}: {err})")
+
+    def close(self) -> None:
+        if self._figure is not None:
+            try:
+                import matplotlib.pyplot as plt
+
+                plt.close(self._figure)
+            except Exception:  # noqa: BLE001,S110  (closing a broken window is best effort)
+                pass
+        self._figure = None
+        self._image = None
+
+
+def _non_interactive_backends() -> set[str]:
+    """Names of matplotlib's built-in non-interactive backends (lower case)."""
+    try:
+        from matplotlib.backends import BackendFilter, backend_registry
+
+        return {b.lower() for b in backend_registry.list_builtin(BackendFilter.NON_INTERACTIVE)}
+    except ImportError:  # matplotlib < 3.9
+        return {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
