@@ -1,0 +1,100 @@
+"""Command-line pieces shared by ``swarm table1`` and ``swarm figures``.
+
+The paper's four runs are ``SwarmConfig.preset(name)``; ``--n-agents``,
+``--steps`` and any number of ``--set FIELD=VALUE`` change them. A VALUE is
+read as a Python literal (``60``, ``2.5``, ``true``, ``none``, ``(800, 800)``)
+and otherwise kept as text.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from swarm_env.config import PRESETS, SwarmConfig, flat_field_names
+
+_WORDS = {"true": True, "false": False, "none": None, "null": None}
+_RESERVED = {"n_agents": "--n-agents", "max_steps": "--steps"}
+
+
+def parse_value(text: str) -> Any:
+    """A --set value: a Python literal (lists become tuples), true/false/none, else the text."""
+    if text.strip().lower() in _WORDS:
+        return _WORDS[text.strip().lower()]
+    try:
+        value = ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+    return tuple(value) if isinstance(value, list) else value
+
+
+def parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
+    """``["FIELD=VALUE", ...]`` -> {field: value}; ValueError on a malformed or reserved item."""
+    allowed = sorted(n for n in flat_field_names() if n not in _RESERVED)
+    out: dict[str, Any] = {}
+    for item in items or ():
+        name, sep, text = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or not name:
+            raise ValueError(f"--set {item!r} is invalid: allowed FIELD=VALUE with FIELD one of "
+                             f"{allowed}")
+        if name in _RESERVED:
+            raise ValueError(f"--set {name}=... is invalid: use {_RESERVED[name]} instead")
+        out[name] = parse_value(text)
+    return out
+
+
+def add_world_arguments(parser: argparse.ArgumentParser) -> None:
+    """--configs, --n-agents, --steps, --set."""
+    parser.add_argument("--configs", nargs="+", choices=PRESETS, default=list(PRESETS),
+                        metavar="NAME", help=f"which runs (default all four: {', '.join(PRESETS)})")
+    parser.add_argument("--n-agents", type=int, default=350, help="agents per run (default 350)")
+    parser.add_argument("--steps", type=int, default=500, help="steps per run (default 500)")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        dest="overrides",
+                        help="change any other field of the presets, e.g. --set side=600 "
+                             "--set mean_detection_range=60 (repeatable; names as in "
+                             "SwarmConfig.replace)")
+
+
+def build_configs(args: argparse.Namespace) -> dict[str, SwarmConfig]:
+    """Preset name -> its SwarmConfig with the command line's changes (ValueError if bad)."""
+    overrides = parse_sets(args.overrides)
+    return {name: SwarmConfig.preset(name, n_agents=args.n_agents, max_steps=args.steps,
+                                     **overrides)
+            for name in args.configs}
+
+
+def fail(command: str, err: Exception) -> int:
+    """Report a bad argument on stderr; the exit status 2."""
+    print(f"swarm {command}: error: {err}", file=sys.stderr)
+    return 2
+
+
+class Progress:
+    """Progress of a sequence of runs on stderr: one line per finished run,
+    updated in place while a run goes on when stderr is a terminal."""
+
+    def __init__(self, total_runs: int, enabled: bool = True) -> None:
+        self.total = total_runs
+        self.enabled = enabled
+        self.done = 0
+        self.label = ""
+        self.tty = sys.stderr.isatty()
+
+    def start(self, label: str) -> None:
+        self.label = label
+
+    def step(self, t: int, max_steps: int) -> None:
+        if self.enabled and self.tty and (t % 25 == 0 or t == max_steps):
+            print(f"\r[{self.done + 1}/{self.total}] {self.label}: step {t}/{max_steps}",
+                  end="", file=sys.stderr, flush=True)
+
+    def finish(self, summary: str) -> None:
+        self.done += 1
+        if self.enabled:
+            line = f"[{self.done}/{self.total}] {self.label}: {summary}"
+            print(f"\r{line:<70}" if self.tty else line, file=sys.stderr, flush=True)

@@ -1,0 +1,151 @@
+"""``swarm table1``: the paper's Table 1, reproduced with its own controller.
+
+Runs the four configurations (``perfect``, ``death``, ``imperfect``,
+``death+imperfect``: 350 agents, batch drop, 500 steps) with
+``paper_controller`` over several seeds and prints, per configuration, the
+mean +/- standard deviation (sample, over seeds) of the paper's columns plus
+motion efficiency, the fraction of agents within the spacing tolerance and the
+number alive, beside the paper's own numbers. ``--json PATH`` (``-``: stdout)
+writes ``{"rows": [{"config", "seeds", <column>: mean over seeds, ...,
+"std": {<column>: std}}, ...]}``.
+
+Seeds: ``--seeds 0 1 2`` runs exactly those; ``--n-seeds K`` runs 0..K-1
+(default 5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from swarm_env.config import SwarmConfig
+from swarm_env.metrics import TABLE1_COLUMNS, SwarmMetrics
+
+from .cli_common import Progress, add_world_arguments, build_configs, fail
+from .controller import paper_controller
+from .rollout import run_episode
+
+HELP = "Reproduce the paper's Table 1 (four runs, mean +/- std over seeds, beside the paper's)."
+
+COLUMNS: tuple[str, ...] = (*TABLE1_COLUMNS, "spacing_in_tolerance", "alive")
+"""Numbers of each row, in order."""
+
+HEADERS: dict[str, str] = {
+    "easterly": "easterly", "x_dist": "X dist", "x_motion": "X motion", "y_dist": "Y dist",
+    "y_motion": "Y motion", "total_dist": "total dist", "efficiency": "efficiency",
+    "spacing_in_tolerance": "spacing ok", "alive": "alive",
+}
+
+_PAPER_RAW: dict[str, tuple[float, ...]] = {
+    # easterly, X dist, X motion, Y dist, Y motion, total dist (inches): the paper's Table 1.
+    "perfect": (392.07, 392.07, 465.07, 11.94, 90.25, 392.41),
+    "death": (364.95, 364.95, 448.06, 25.36, 134.52, 366.45),
+    "imperfect": (53.22, 53.95, 367.27, 22.83, 310.55, 60.69),
+    "death+imperfect": (61.51, 61.74, 366.35, 17.67, 306.38, 70.46),
+}
+PAPER_TABLE1: dict[str, dict[str, float]] = {
+    name: {**dict(zip(TABLE1_COLUMNS[:6], raw)), "efficiency": raw[0] / raw[2]}
+    for name, raw in _PAPER_RAW.items()
+}
+"""The paper's numbers per configuration; efficiency = easterly / X motion."""
+
+
+def run_table1(configs: Mapping[str, SwarmConfig], seeds: Sequence[int],
+               progress: Progress | None = None,
+               controller: Callable[[SwarmConfig], Any] = paper_controller
+               ) -> list[dict[str, Any]]:
+    """One row per configuration: {"config", "seeds", column: mean, "std": {column: std},
+    "per_seed": {column: [value per seed]}}; std is the sample std (0 for one seed)."""
+    rows = []
+    for name, config in configs.items():
+        finals: list[SwarmMetrics] = []
+        for seed in seeds:
+            if progress is not None:
+                progress.start(f"{name} seed {seed}")
+            t0 = time.perf_counter()
+            final, _, _ = run_episode(config, controller(config), seed,
+                                      progress=progress.step if progress else None)
+            finals.append(final)
+            if progress is not None:
+                progress.finish(f"easterly {final.easterly:.1f}, efficiency "
+                                f"{final.efficiency:.2f} ({time.perf_counter() - t0:.1f} s)")
+        values = {c: np.array([float(getattr(m, c)) for m in finals]) for c in COLUMNS}
+        rows.append({
+            "config": name, "seeds": [int(s) for s in seeds],
+            **{c: float(v.mean()) for c, v in values.items()},
+            "std": {c: float(v.std(ddof=1)) if len(v) > 1 else 0.0 for c, v in values.items()},
+        })
+    return rows
+
+
+def _fmt(column: str, value: float) -> str:
+    return f"{value:.2f}" if column in ("efficiency", "spacing_in_tolerance") else f"{value:.1f}"
+
+
+def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """A Markdown table: each configuration's mean +/- std, then the paper's row."""
+    head = ["configuration", "seeds", *(HEADERS[c] for c in COLUMNS)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in rows:
+        cells = [f"{row['config']} (ours)", str(len(row["seeds"]))]
+        for c in COLUMNS:
+            std = row["std"][c]
+            cells.append(_fmt(c, row[c]) + (f" ± {_fmt(c, std)}" if len(row["seeds"]) > 1 else ""))
+        lines.append("| " + " | ".join(cells) + " |")
+        paper = PAPER_TABLE1.get(row["config"])
+        if paper is not None:
+            cells = [f"{row['config']} (paper)", "1",
+                     *(_fmt(c, paper[c]) if c in paper else "–" for c in COLUMNS)]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    seeds = parser.add_mutually_exclusive_group()
+    seeds.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
+                       help="the seeds to run, e.g. --seeds 0 1 2")
+    seeds.add_argument("--n-seeds", type=int, default=5, metavar="K",
+                       help="run seeds 0..K-1 (default 5; ignored when --seeds is given)")
+    add_world_arguments(parser)
+    parser.add_argument("--json", metavar="PATH",
+                        help="also write the rows as JSON to PATH ('-': stdout, the table "
+                             "then goes to stderr)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    seeds = list(args.seeds) if args.seeds is not None else list(range(args.n_seeds))
+    try:
+        if not seeds or any(s < 0 for s in seeds):
+            raise ValueError(f"seeds={seeds} is invalid: allowed one or more ints >= 0 "
+                             f"(--seeds 0 1 2, or --n-seeds K >= 1)")
+        configs = build_configs(args)
+    except ValueError as err:
+        return fail("table1", err)
+    progress = Progress(len(configs) * len(seeds), enabled=not args.quiet)
+    t0 = time.perf_counter()
+    rows = run_table1(configs, seeds, progress)
+    if not args.quiet:
+        print(f"table1: {len(configs) * len(seeds)} runs in {time.perf_counter() - t0:.1f} s",
+              file=sys.stderr)
+    any_config = next(iter(configs.values()))
+    title = (f"Table 1: {any_config.n_agents} agents, {any_config.max_steps} steps, "
+             f"seeds {seeds}; mean ± std over seeds")
+    table = f"{title}\n\n{format_table(rows)}"
+    document = {"n_agents": any_config.n_agents, "steps": any_config.max_steps, "rows": rows}
+    if args.json == "-":
+        print(table, file=sys.stderr)
+        json.dump(document, sys.stdout, indent=2)
+        print()
+    else:
+        print(table)
+        if args.json:
+            with open(args.json, "w", encoding="utf-8") as handle:
+                json.dump(document, handle, indent=2)
+    return 0
