@@ -191,7 +191,7 @@ class SwarmParallelEnv(ParallelEnv):
         per_agent_lo = {"x": lo_xy, "y": lo_xy, "heading": 0.0, "alive": 0.0, "dormant": 0.0,
                         "life_left": -1.0}
         per_agent_hi = {"x": hi_x, "y": hi_y, "heading": 7.0, "alive": 1.0, "dormant": 1.0,
-                        "life_left": np.inf}
+                        "life_left": float(np.finfo(np.float32).max)}  # finite: a float32
         lo = np.array([per_agent_lo[c] for c in STATE_COLUMNS], dtype=np.float32)
         hi = np.array([per_agent_hi[c] for c in STATE_COLUMNS], dtype=np.float32)
         n = self._swarm.n_agents
