@@ -7,8 +7,8 @@ dots, dormant agents as hollow orange rings, dead agents not at all. North is
 up. The view follows the swarm: it fits the bounding box of the agents present
 (alive or dormant) plus ``margin`` inches, keeps one scale for x and y, and
 centres the box in the frame; the frame size stays fixed, so frames can go
-straight into a video. Everything is vectorised: about a millisecond per frame
-for thousands of agents.
+straight into a video. Everything is vectorised (a palette image, then one lookup):
+a few milliseconds per 480 x 480 frame for thousands of agents.
 
 :class:`HumanViewer` shows frames in a matplotlib window. Where matplotlib is
 missing, or its backend is non-interactive (a headless machine picks ``agg``),
@@ -33,6 +33,10 @@ ALIVE_COLOUR = np.array([31, 119, 180], dtype=np.uint8)
 """Filled dots: agents alive and acting."""
 DORMANT_COLOUR = np.array([255, 127, 14], dtype=np.uint8)
 """Hollow rings: agents present but not yet active."""
+
+_PALETTE = np.stack([BACKGROUND, GRID_COLOUR, DORMANT_COLOUR, ALIVE_COLOUR])
+"""(4, 3) uint8: the colours of the palette image's values 0..3."""
+_GRID, _DORMANT, _ALIVE = 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -102,15 +106,16 @@ def _disc(radius: int, hollow: bool) -> tuple[np.ndarray, np.ndarray]:
     return dr[inside].astype(np.int64), dc[inside].astype(np.int64)
 
 
-def _stamp(frame: np.ndarray, rows: np.ndarray, cols: np.ndarray,
-           offsets: tuple[np.ndarray, np.ndarray], colour: np.ndarray) -> None:
-    """Paint ``offsets`` around each (row, col) with ``colour``, clipped to the frame."""
+def _stamp(index: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+           offsets: tuple[np.ndarray, np.ndarray], value: int) -> None:
+    """Set ``offsets`` around each (row, col) of the (H, W) palette image to ``value``, clipped."""
     if rows.size == 0:
         return
     r = (rows[:, None] + offsets[0][None, :]).ravel()
     c = (cols[:, None] + offsets[1][None, :]).ravel()
-    keep = (r >= 0) & (r < frame.shape[0]) & (c >= 0) & (c < frame.shape[1])
-    frame[r[keep], c[keep]] = colour
+    height, width = index.shape
+    keep = (r >= 0) & (r < height) & (c >= 0) & (c < width)
+    index.reshape(-1)[r[keep] * width + c[keep]] = value
 
 
 def _grid_lines(lo: float, hi: float, spacing: float) -> np.ndarray:
@@ -162,17 +167,16 @@ class SwarmRenderer:
         view = fit_view(x, y, present, self.size, self.margin,
                         min_extent=2.0 * self.grid_spacing)
         self.view = view
-        frame = np.empty((view.height, view.width, 3), dtype=np.uint8)
-        frame[:] = BACKGROUND
+        index = np.zeros((view.height, view.width), dtype=np.uint8)  # palette image
         _, cols = view.to_pixel(_grid_lines(view.x0, view.x1, self.grid_spacing), 0.0)
         rows, _ = view.to_pixel(0.0, _grid_lines(view.y_bottom, view.y_top, self.grid_spacing))
-        frame[:, cols[(cols >= 0) & (cols < view.width)]] = GRID_COLOUR
-        frame[rows[(rows >= 0) & (rows < view.height)], :] = GRID_COLOUR
+        index[:, cols[(cols >= 0) & (cols < view.width)]] = _GRID
+        index[rows[(rows >= 0) & (rows < view.height)], :] = _GRID
         r, c = view.to_pixel(x[dormant], y[dormant])
-        _stamp(frame, r, c, self._ring, DORMANT_COLOUR)
+        _stamp(index, r, c, self._ring, _DORMANT)
         r, c = view.to_pixel(x[alive], y[alive])
-        _stamp(frame, r, c, self._filled, ALIVE_COLOUR)
-        return frame
+        _stamp(index, r, c, self._filled, _ALIVE)
+        return np.take(_PALETTE, index, axis=0)  # (H, W, 3); much faster than _PALETTE[index]
 
 
 class HumanViewer:
