@@ -58,10 +58,30 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
                         help="change any other field of the presets, e.g. --set side=600 "
                              "--set mean_detection_range=60 (repeatable; names as in "
                              "SwarmConfig.replace)")
+    parser.add_argument("--threads", type=int, default=None, metavar="N",
+                        help="numba threads for the world's kernels (default: numba's own); "
+                             "results do not depend on it, speed does (1 is fastest on a "
+                             "busy machine)")
+
+
+def set_threads(n: int | None) -> None:
+    """Use ``n`` numba threads (None: leave as is); ValueError outside 1..the maximum."""
+    if n is None:
+        return
+    import numba
+
+    top = numba.config.NUMBA_NUM_THREADS
+    if not 1 <= n <= top:
+        raise ValueError(f"--threads={n} is invalid: allowed 1..{top}")
+    numba.set_num_threads(n)
 
 
 def build_configs(args: argparse.Namespace) -> dict[str, SwarmConfig]:
-    """Preset name -> its SwarmConfig with the command line's changes (ValueError if bad)."""
+    """Preset name -> its SwarmConfig with the command line's changes (ValueError if bad).
+
+    Also applies ``--threads``.
+    """
+    set_threads(args.threads)
     overrides = parse_sets(args.overrides)
     return {name: SwarmConfig.preset(name, n_agents=args.n_agents, max_steps=args.steps,
                                      **overrides)
