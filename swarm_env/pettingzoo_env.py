@@ -43,7 +43,8 @@ At ``max_cycles`` every live agent gets ``truncations[a] = True`` and
 wakes it appears in the returned dicts (reward 0, its first observation) and joins
 ``env.agents``; one never woken by the time limit never joins. Note that
 ``env.agents`` can be empty while dormant agents are still to wake (everyone
-else died): stepping goes on (with ``{}``) until they wake or time runs out.
+else died): stepping goes on (with ``{}``) until they wake or time runs out
+(the AEC form cannot do this: its agent loop ends when ``env.agents`` empties).
 
 Bad input (everything is checked before the world changes)
 ----------------------------------------------------------
@@ -243,19 +244,21 @@ class SwarmParallelEnv(ParallelEnv):
               ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         """Start an episode -> (observations, infos) of the agents active at step 0."""
         forwarded: dict[str, Any] = {}
+        if options is not None and not isinstance(options, Mapping):
+            raise TypeError(f"options={options!r:.80} is invalid: allowed None or a dict")
         if options:
             unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
             if unknown:
                 warnings.warn(f"reset options {unknown} are not used by {ENV_ID} and are "
                               f"ignored: allowed {list(RESET_OPTIONS)}", UserWarning, stacklevel=2)
             forwarded = {k: v for k, v in options.items() if k in RESET_OPTIONS}
-        if self._swarm.config.max_steps != self._max_cycles:
-            old = self._swarm
-            self._swarm = Swarm(old.config.replace(max_steps=self._max_cycles),
-                                sensors=self._sensors)
-            if seed is None and old.t >= 0:  # carry the stream on, deterministically
-                seed = int(old.np_random.integers(0, 2**63))
-        obs = self._swarm.reset(seed=seed, options=forwarded)
+        swarm = self._swarm
+        if swarm.config.max_steps != self._max_cycles:  # max_cycles was set since
+            swarm = Swarm(swarm.config.replace(max_steps=self._max_cycles), sensors=self._sensors)
+            if seed is None and self._swarm.t >= 0:  # carry the stream on, deterministically
+                seed = int(self._swarm.np_random.integers(0, 2**63))
+        obs = swarm.reset(seed=seed, options=forwarded)  # raises before changing anything
+        self._swarm = swarm
         self._obs = obs
         self._live = self._swarm.alive
         self.last_step_info = {}

@@ -330,6 +330,22 @@ def test_dormant_agents_join_when_they_wake() -> None:
     assert e.agents == sorted(e.agents, key=lambda a: int(a.split("_")[1]))
 
 
+def test_stepping_goes_on_while_only_dormant_agents_remain() -> None:
+    e = parallel_env(n_agents=3, enabled=True, mean_lifetime=1.0, max_cycles=200)
+    e.reset(seed=0, options={"activation_step": np.array([0, 0, 40])})
+    t = 0
+    while e.agents:
+        e.step({})
+        t += 1
+    assert t < 40 and not e.swarm.done  # everyone active died; robot_2 still to wake
+    while "robot_2" not in e.agents:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            obs = e.step({})[0]
+        t += 1
+    assert t == 40 and list(obs) == ["robot_2"]
+
+
 # -- infos, state, observe, metrics ---------------------------------------------------------
 def test_infos_hold_the_action_mask_and_what_each_agent_did() -> None:
     e = small(side=6)  # 20 agents in 36 cells: many occupied neighbour cells
