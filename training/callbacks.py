@@ -1,0 +1,109 @@
+"""Training callbacks: swarm metrics in the logs, throughput, checkpoints.
+
+- :class:`SwarmMetricsCallback` logs, after every rollout, the mean
+  :class:`swarm_env.SwarmMetrics` of the swarm episodes that ended in it
+  (``swarm/spacing_in_tolerance``, ``swarm/efficiency``, ``swarm/easterly``, ...)
+  and the agent-samples per second of the whole loop so far
+  (``time/agent_samples_per_s``), into every configured logger format (CSV,
+  TensorBoard): the learning curve.
+- :class:`SaveCallback` writes a checkpoint every ``every`` timesteps with
+  :func:`save_model` (model, metadata sidecar, VecNormalize statistics).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecNormalize
+
+from swarm_env.config import SwarmConfig
+
+from .hparams import HyperParams
+from .run_files import sidecar_paths, write_metadata
+
+LOGGED_METRICS: tuple[str, ...] = (
+    "spacing_in_tolerance", "efficiency", "easterly", "x_motion", "y_motion",
+    "blocked_moves", "covered_area", "alive", "deaths",
+)
+"""SwarmMetrics fields logged under ``swarm/`` (means over the swarm episodes ended)."""
+
+
+def save_model(model: BaseAlgorithm, path: str | Path, config: SwarmConfig,
+               hparams: HyperParams, extra: dict[str, Any] | None = None) -> Path:
+    """Save ``model`` at ``path`` (.zip) with its sidecars; returns the .zip path."""
+    zip_path, _, norm_path = sidecar_paths(path)
+    zip_path.parent.mkdir(parents=True, exist_ok=True)
+    model.save(zip_path)
+    norm = model.get_vec_normalize_env()
+    if isinstance(norm, VecNormalize):
+        norm.save(str(norm_path))
+    write_metadata(zip_path, config, hparams, model.num_timesteps, extra)
+    return zip_path
+
+
+class SwarmMetricsCallback(BaseCallback):
+    """Logs swarm episode metrics and throughput after each rollout (module docstring)."""
+
+    def __init__(self, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.history: list[dict[str, float]] = []
+        """One row per rollout with ended episodes: timesteps, then the LOGGED_METRICS means."""
+        self._start_time = 0.0
+        self._start_steps = 0
+
+    def _on_training_start(self) -> None:
+        self._start_time = time.perf_counter()
+        self._start_steps = self.model.num_timesteps
+
+    def _on_step(self) -> bool:
+        return True
+
+    @property
+    def samples_per_second(self) -> float:
+        """Agent-samples per second of the whole loop since training started."""
+        elapsed = time.perf_counter() - self._start_time
+        return (self.model.num_timesteps - self._start_steps) / elapsed if elapsed > 0 else 0.0
+
+    def _on_rollout_end(self) -> None:
+        self.logger.record("time/agent_samples_per_s", round(self.samples_per_second, 1))
+        pop = getattr(self.training_env, "pop_episode_metrics", None)
+        ended = pop() if pop is not None else []
+        if not ended:
+            return
+        row: dict[str, float] = {"timesteps": float(self.model.num_timesteps)}
+        for name in LOGGED_METRICS:
+            value = float(np.mean([getattr(m, name) for m in ended]))
+            row[name] = value
+            self.logger.record(f"swarm/{name}", value)
+        self.history.append(row)
+
+
+class SaveCallback(BaseCallback):
+    """Checkpoint every ``every`` timesteps to ``folder/step_<timesteps>.zip`` (+ sidecars)."""
+
+    def __init__(self, folder: str | Path, every: int, config: SwarmConfig,
+                 hparams: HyperParams, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if not (isinstance(every, int) and every >= 1):
+            raise ValueError(f"checkpoint every={every!r} is invalid: allowed an int >= 1")
+        self.folder = Path(folder)
+        self.every = every
+        self.config = config
+        self.hparams = hparams
+        self._next = 0
+        self.saved: list[Path] = []
+
+    def _on_training_start(self) -> None:
+        self._next = (self.model.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps >= self._next:
+            path = self.folder / f"step_{self.model.num_timesteps:011d}.zip"
+            self.saved.append(save_model(self.model, path, self.config, self.hparams))
+            self._next = (self.model.num_timesteps // self.every + 1) * self.every
+        return True

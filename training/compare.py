@@ -1,0 +1,144 @@
+"""``swarm compare``: policies side by side on the same presets and seeds.
+
+By default: the paper's scripted SPF controller, a random policy and the
+always-east policy, plus every ``--model PATH`` (a model saved by ``swarm
+train``), on the ``imperfect`` preset over seeds 1000..1004 (seeds the
+training run never used: it seeds its swarms 0, 1, ...). Prints one table per
+preset, mean +/- standard deviation over seeds of: easterly motion (inches),
+motion efficiency, spacing within tolerance (fraction of agents), covered
+area now and swept area (square inches), blocked moves and deaths.
+``--json PATH`` writes the same numbers (and each seed's value); a figure
+(``--figure``, default ``runs/compare-<preset>.png``) shows each policy's
+swarm at the end of the first seed's episode side by side, and the metrics
+over time (means over seeds).
+
+Any :class:`swarm_env.policies.Policy` can join: ``--policies
+mypackage.mymodule:make_policy`` calls ``make_policy(config)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from swarm_env.config import PRESETS, SwarmConfig
+
+from .evaluation import TABLE_METRICS, PolicyRuns, policy_factory, run_policy
+
+HELP = "Compare the scripted controller, trained models, random and always-east on the same seeds."
+
+DEFAULT_SEEDS: tuple[int, ...] = (1000, 1001, 1002, 1003, 1004)
+DEFAULT_POLICIES: tuple[str, ...] = ("paper", "random", "east")
+
+_HEADERS: dict[str, str] = {
+    "easterly": "easterly (in)", "efficiency": "efficiency",
+    "spacing_in_tolerance": "spacing ok", "covered_area": "covered (in^2)",
+    "swept_area": "swept (in^2)", "blocked_moves": "blocked", "deaths": "deaths",
+}
+_FORMATS: dict[str, str] = {
+    "easterly": "{:.1f}", "efficiency": "{:.3f}", "spacing_in_tolerance": "{:.3f}",
+    "covered_area": "{:.0f}", "swept_area": "{:.0f}", "blocked_moves": "{:.0f}",
+    "deaths": "{:.1f}",
+}
+
+
+def compare(config: SwarmConfig, policies: Sequence[str], seeds: Sequence[int],
+            deterministic: bool = False, record_every: int = 10) -> list[PolicyRuns]:
+    """Run every policy spec on ``config`` for every seed; one PolicyRuns per policy."""
+    if len(policies) == 0:
+        raise ValueError("policies is empty: allowed one or more policy specs")
+    factories = [policy_factory(spec, deterministic) for spec in policies]
+    return [run_policy(name, factory, config, seeds, record_every) for name, factory in factories]
+
+
+def format_table(preset: str, runs: Sequence[PolicyRuns]) -> str:
+    """A Markdown table: one row per policy, mean +/- std over seeds per metric."""
+    n_seeds = len(runs[0].seeds) if runs else 0
+    head = ["policy"] + [_HEADERS[m] for m in TABLE_METRICS]
+    lines = [f"{preset}, {n_seeds} seeds (mean +/- std)", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for run in runs:
+        summary = run.summary()
+        cells = [run.policy]
+        for metric in TABLE_METRICS:
+            fmt = _FORMATS[metric]
+            cells.append(f"{fmt.format(summary[metric]['mean'])} +/- "
+                         f"{fmt.format(summary[metric]['std'])}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def to_json(results: dict[str, list[PolicyRuns]], seeds: Sequence[int]) -> dict[str, Any]:
+    """{"seeds", "metrics", "presets": {preset: {policy: {metric: {mean, std, values}}}}}."""
+    return {"seeds": [int(s) for s in seeds], "metrics": list(TABLE_METRICS),
+            "presets": {preset: {run.policy: run.summary() for run in runs}
+                        for preset, runs in results.items()}}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--presets", nargs="+", choices=PRESETS, default=["imperfect"],
+                        help="Worlds to compare on (default: imperfect).")
+    parser.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES),
+                        help="Policy specs: paper, random, east, model:PATH or module:function "
+                             f"(default: {' '.join(DEFAULT_POLICIES)}).")
+    parser.add_argument("--model", action="append", default=[], metavar="PATH",
+                        help="A trained model (.zip or run directory); repeatable.")
+    parser.add_argument("--seeds", nargs="+", type=int, default=list(DEFAULT_SEEDS),
+                        help="Evaluation seeds (default: 1000..1004).")
+    parser.add_argument("--n-agents", type=int, default=None,
+                        help="Robots per swarm (default: the preset's 350).")
+    parser.add_argument("--max-steps", type=int, default=None,
+                        help="Episode length (default: the preset's 500).")
+    parser.add_argument("--deterministic", action="store_true",
+                        help="Models take their most likely action (default: sampled, seeded).")
+    parser.add_argument("--json", default=None, metavar="PATH", help="Write the numbers here.")
+    parser.add_argument("--figure", default=None, metavar="PATH",
+                        help="Figure path (default: runs/compare-<preset>.png; several presets "
+                             "get -<preset> appended).")
+    parser.add_argument("--no-figure", action="store_true", help="Do not draw the figure.")
+    parser.add_argument("--threads", type=int, default=1, help="Torch and numba threads.")
+
+
+def _figure_path(args: argparse.Namespace, preset: str) -> Path:
+    safe = preset.replace("+", "_")
+    if args.figure is None:
+        return Path("runs") / f"compare-{safe}.png"
+    path = Path(args.figure)
+    if len(args.presets) == 1:
+        return path
+    return path.with_name(f"{path.stem}-{safe}{path.suffix or '.png'}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from .train import set_threads
+
+    overrides: dict[str, Any] = {}
+    if args.n_agents is not None:
+        overrides["n_agents"] = args.n_agents
+    if args.max_steps is not None:
+        overrides["max_steps"] = args.max_steps
+    policies = list(args.policies) + [f"model:{path}" for path in args.model]
+    try:
+        set_threads(args.threads)
+        configs = {p: SwarmConfig.preset(p, **overrides) for p in args.presets}
+        results = {p: compare(c, policies, args.seeds, args.deterministic)
+                   for p, c in configs.items()}
+    except (ValueError, FileNotFoundError) as err:
+        print(f"swarm compare: {err}")
+        return 2
+    for preset, runs in results.items():
+        print(format_table(preset, runs))
+        print()
+        if not args.no_figure:
+            from .compare_figure import draw_comparison
+
+            path = draw_comparison(preset, runs, _figure_path(args, preset))
+            print(f"figure: {path}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(to_json(results, args.seeds), indent=2) + "\n")
+        print(f"json: {args.json}")
+    return 0

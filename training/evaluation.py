@@ -1,0 +1,138 @@
+"""Run interchangeable policies on the same worlds and seeds; aggregate the metrics.
+
+Every policy is a :class:`swarm_env.policies.Policy` (observations (N,
+obs_dim) -> actions (N,)), built for a world by a *factory* ``config ->
+Policy``. The built-in names (:data:`POLICIES`): ``paper`` (the scripted SPF
+controller, ``baselines.paper_controller``), ``random``, ``east`` (always
+move east); ``model:PATH`` loads a trained model (:class:`ModelPolicy`);
+``package.module:function`` calls ``function(config)`` for a user's own
+policy; :func:`register_policy` adds a name.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarm_env.config import SwarmConfig
+from swarm_env.metrics import SwarmMetrics
+from swarm_env.policies import ConstantPolicy, Policy, RandomPolicy
+
+PolicyFactory = Callable[[SwarmConfig], Policy]
+
+TABLE_METRICS: tuple[str, ...] = (
+    "easterly", "efficiency", "spacing_in_tolerance", "covered_area", "swept_area",
+    "blocked_moves", "deaths",
+)
+"""The comparison's columns (SwarmMetrics fields at the end of the episode)."""
+
+CURVE_METRICS: tuple[str, ...] = ("spacing_in_tolerance", "efficiency", "easterly")
+"""Metrics kept over time for the figure."""
+
+
+def _paper(config: SwarmConfig) -> Policy:
+    from baselines import paper_controller
+
+    return paper_controller(config)
+
+
+POLICIES: dict[str, PolicyFactory] = {
+    "paper": _paper,
+    "random": lambda config: RandomPolicy(),
+    "east": lambda config: ConstantPolicy(1),
+}
+"""Built-in policy names -> factories."""
+
+
+def register_policy(name: str, factory: PolicyFactory) -> None:
+    """Make ``name`` usable wherever a policy name is (e.g. ``swarm compare --policies``)."""
+    if not isinstance(name, str) or not name or ":" in name:
+        raise ValueError(f"policy name={name!r} is invalid: allowed a non-empty name without ':'")
+    POLICIES[name] = factory
+
+
+def policy_factory(spec: str, deterministic: bool = False) -> tuple[str, PolicyFactory]:
+    """(display name, factory) of a policy spec: a name of POLICIES, ``model:PATH`` or
+    ``module:function``."""
+    if spec in POLICIES:
+        return spec, POLICIES[spec]
+    if spec.startswith("model:"):
+        path = spec[len("model:"):]
+
+        def load(config: SwarmConfig) -> Policy:
+            from .model_policy import ModelPolicy
+
+            return ModelPolicy(path, config=config, deterministic=deterministic)
+
+        return _model_name(path), load
+    if ":" in spec:
+        module_name, _, attr = spec.partition(":")
+        try:
+            factory = getattr(importlib.import_module(module_name), attr)
+        except (ImportError, AttributeError) as err:
+            raise ValueError(f"policy {spec!r} is invalid: {err}") from err
+        return attr, factory
+    raise ValueError(f"policy {spec!r} is invalid: allowed one of {sorted(POLICIES)}, "
+                     "'model:PATH' or 'module:function'")
+
+
+def _model_name(path: str) -> str:
+    """``model:<run dir>`` for ``.../<run dir>/model.zip`` or a run dir, else ``model:<stem>``."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.name in ("model.zip", "model"):
+        return f"model:{p.parent.name}"
+    return f"model:{p.stem}" if p.suffix == ".zip" else f"model:{p.name}"
+
+
+@dataclass
+class PolicyRuns:
+    """One policy on one world over several seeds."""
+
+    policy: str
+    seeds: list[int]
+    finals: list[SwarmMetrics] = field(default_factory=list)
+    """Final metrics, one per seed."""
+    steps: np.ndarray | None = None
+    """(T,) steps at which the curves were recorded."""
+    curves: dict[str, np.ndarray] = field(default_factory=dict)
+    """Metric -> (n_seeds, T) values over time."""
+    final_positions: list[np.ndarray] = field(default_factory=list)
+    """(M, 2) positions of the agents present at the end, one per seed."""
+
+    def summary(self) -> dict[str, dict[str, float | list[float]]]:
+        """Metric -> {"mean", "std", "values"} over seeds (std: population, ddof=0)."""
+        out: dict[str, dict[str, float | list[float]]] = {}
+        for name in TABLE_METRICS:
+            values = np.array([float(getattr(m, name)) for m in self.finals])
+            out[name] = {"mean": float(values.mean()), "std": float(values.std()),
+                         "values": values.tolist()}
+        return out
+
+
+def run_policy(name: str, factory: PolicyFactory, config: SwarmConfig, seeds: Sequence[int],
+               record_every: int = 10) -> PolicyRuns:
+    """One episode per seed of ``factory(config)`` on ``config`` (baselines.run_episode)."""
+    from baselines import run_episode
+
+    if len(seeds) == 0:
+        raise ValueError("seeds is empty: allowed one or more ints >= 0")
+    policy = factory(config)
+    if not isinstance(policy, Policy):
+        raise TypeError(f"policy {name!r}: {policy!r} does not implement swarm_env.policies."
+                        "Policy (name, reset(seed), __call__(obs))")
+    runs = PolicyRuns(policy=name, seeds=[int(s) for s in seeds])
+    series_list = []
+    for seed in runs.seeds:
+        result = run_episode(config, policy, seed, record_every=record_every)
+        runs.finals.append(result.final)
+        runs.final_positions.append(result.snapshots[-1][1])
+        series_list.append(result.series)
+    runs.steps = series_list[0]["step"]
+    for metric in CURVE_METRICS:
+        runs.curves[metric] = np.stack([s[metric] for s in series_list]).astype(np.float64)
+    return runs

@@ -1,0 +1,119 @@
+"""A trained model as a :class:`swarm_env.policies.Policy`: ``ModelPolicy(path)``.
+
+It loads a model saved by ``swarm train`` (the ``.zip``, or its run
+directory), its metadata sidecar (observation features, whether it is a
+MaskablePPO) and its VecNormalize statistics if any, and maps raw
+observations (N, obs_dim) to actions (N,) exactly as training fed the network:
+the same :class:`~training.features.FeaturePipeline` (its frame history is kept
+per agent and cleared by ``reset``), the same normalisation. A masked model
+gets its action masks from the observation's object-detector columns (a move
+into an occupied cell is illegal), so it needs nothing beyond the Policy
+interface.
+
+Actions: ``deterministic=True`` takes the most likely action; otherwise the
+action is sampled from the policy's distribution with a generator seeded by
+``reset(seed)`` (Gumbel-max on the logits), so a run is reproducible.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarm_env.config import SwarmConfig
+from swarm_env.core import Swarm
+from swarm_env.directions import N_ACTIONS
+
+from .features import FeaturePipeline, FeatureSpec
+from .run_files import read_metadata, sidecar_paths
+
+OCCUPANCY_COLUMNS: tuple[str, ...] = tuple(
+    f"occupied_{d}" for d in ("E", "NE", "N", "NW", "W", "SW", "S", "SE"))
+
+
+class ModelPolicy:
+    """A saved model behind the Policy interface (module docstring).
+
+    Parameters
+    ----------
+    path:
+        The model's ``.zip`` (or a run directory holding ``model.zip``).
+    config:
+        The world it will act in (default: the one it was trained on); it fixes
+        the observation layout, which must match training's.
+    deterministic:
+        Most likely action (True) or a seeded sample (False).
+    name:
+        Shown in tables (default: ``"model:<file stem>"``).
+    """
+
+    def __init__(self, path: str | Path, config: SwarmConfig | None = None,
+                 deterministic: bool = False, name: str | None = None) -> None:
+        import pickle
+
+        import torch
+
+        from .train import algorithm_class
+
+        zip_path, _, norm_path = sidecar_paths(path)
+        if not zip_path.exists():
+            raise FileNotFoundError(f"model path={str(path)!r}: {zip_path} not found")
+        meta = read_metadata(zip_path)
+        self.hparams = meta["hparams"]
+        self.trained_config: SwarmConfig = meta["config"]
+        self.config = config if config is not None else self.trained_config
+        self.deterministic = bool(deterministic)
+        self.name = name or f"model:{zip_path.parent.name}/{zip_path.stem}"
+        self.model = algorithm_class(self.hparams).load(zip_path, device="cpu")
+        self._torch = torch
+        self._norm: Any = None
+        if norm_path.exists():
+            with open(norm_path, "rb") as handle:
+                self._norm = pickle.load(handle)
+            self._norm.training = False
+        self.spec = FeatureSpec(frame=self.hparams.frame, n_stack=self.hparams.n_stack)
+        columns = Swarm(self.config).obs_columns
+        self._columns = columns
+        self._occupied = np.array([columns.index(c) for c in OCCUPANCY_COLUMNS], dtype=np.int64)
+        self._pipeline = self._new_pipeline(self.config.n_agents)
+        expected = self.model.observation_space.shape
+        if (self._pipeline.dim,) != expected:
+            raise ValueError(f"config gives {self._pipeline.dim} features per agent: allowed "
+                             f"the model's {expected[0]} (same sensors and n_types as training)")
+        self._rng = np.random.default_rng()
+
+    def _new_pipeline(self, n_rows: int) -> FeaturePipeline:
+        cfg = self.config
+        return FeaturePipeline(self.spec, self._columns, cfg.sensing.max_range, cfg.n_types,
+                               n_rows)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start of an episode: clear the frame history, reseed the action sampling."""
+        self._pipeline.clear()
+        self._rng = np.random.default_rng(seed)
+
+    def logits(self, features: np.ndarray) -> np.ndarray:
+        """Action logits (M, 9) float32 of stacked features (M, dim)."""
+        torch = self._torch
+        if self._norm is not None:
+            features = self._norm.normalize_obs(features)
+        with torch.no_grad():
+            obs = torch.as_tensor(np.asarray(features, dtype=np.float32))
+            dist = self.model.policy.get_distribution(obs)
+            return dist.distribution.logits.numpy()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """obs (N, obs_dim) float32 -> actions (N,) int64 in 0..8."""
+        obs = np.asarray(obs, dtype=np.float32)
+        if len(obs) != self._pipeline.n_rows:
+            self._pipeline = self._new_pipeline(len(obs))
+        logits = self.logits(self._pipeline.push(obs)).astype(np.float64)
+        if self.hparams.masked:
+            legal = np.ones((len(obs), N_ACTIONS), dtype=bool)
+            legal[:, 1:] = obs[:, self._occupied] < 0.5
+            logits = np.where(legal, logits, -np.inf)
+        if not self.deterministic:
+            logits = logits + self._rng.gumbel(size=logits.shape)
+        return np.argmax(logits, axis=1).astype(np.int64)

@@ -1,0 +1,283 @@
+"""``swarm train``: one PPO policy shared by every robot, trained on the array core.
+
+``train(config, hparams, total_timesteps, seed, out_dir)`` builds a
+:class:`~training.vec_env.SwarmVecEnv` (``n_swarms`` swarms, one robot per
+slot), trains SB3 PPO (or sb3-contrib MaskablePPO with ``masked``) with the
+live-slot buffer, and writes to ``out_dir``:
+
+- ``model.zip`` + ``model.json`` (+ ``model.vecnormalize.pkl``): the final model,
+  loadable with :class:`training.model_policy.ModelPolicy` for evaluation;
+- ``checkpoints/step_<timesteps>.zip`` (+ sidecars) every ``checkpoint_every``;
+- ``progress.csv`` and TensorBoard event files: SB3's losses plus the swarm
+  metrics of every ended episode (``swarm/...``) and ``time/agent_samples_per_s``;
+- ``learning_curve.png``: spacing within tolerance, efficiency and easterly
+  motion of the training episodes against timesteps.
+
+Resume: ``--resume PATH`` (a checkpoint ``.zip`` or a run directory) loads the
+model (and VecNormalize statistics) and trains until ``total_timesteps`` in
+all; the swarms restart fresh episodes seeded with ``seed + timesteps done``,
+so a resumed run is reproducible but not bit-identical to an uninterrupted one.
+
+Throughput: the agent-samples per second of the whole loop (collection and
+updates) are printed at the end. ``--compare-supersuit`` instead measures ours
+and the SuperSuit route side by side on the same world and hyper-parameters
+(:mod:`training.supersuit_route`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from swarm_env.config import PRESETS, SwarmConfig
+
+from . import hparams as hp_module
+from .hparams import HyperParams
+
+HELP = "Train one PPO policy shared by all robots (stable-baselines3 on the array core)."
+
+DEFAULT_SEED = 0
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` produced."""
+
+    model_path: Path
+    """The final model's .zip."""
+    timesteps: int
+    """Agent-samples trained on, in all (including a resumed run's earlier ones)."""
+    seconds: float
+    """Wall time of this call's training loop."""
+    samples_per_second: float
+    """Agent-samples per second of this call's whole training loop."""
+    history: list[dict[str, float]]
+    """Per-rollout means of the ended swarm episodes' metrics (see SwarmMetricsCallback)."""
+
+
+# -- the world ---------------------------------------------------------------------------------
+def add_world_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags for the world trained on: preset, N, episode length, reward weights."""
+    group = parser.add_argument_group("the world")
+    group.add_argument("--preset", choices=PRESETS, default="imperfect",
+                       help="The paper's run to train on (default: imperfect).")
+    group.add_argument("--n-agents", type=int, default=None,
+                       help="Robots per swarm, N (default: the preset's 350).")
+    group.add_argument("--max-steps", type=int, default=None,
+                       help="Episode length, steps (default: the preset's 500).")
+    for name in ("progress", "spacing", "blocked", "coverage"):
+        group.add_argument(f"--reward-{name}", dest=f"reward_{name}", type=float, default=None,
+                           help=f"Weight of the {name!r} reward term (default: RewardConfig's).")
+
+
+def config_from_args(args: argparse.Namespace) -> SwarmConfig:
+    """The :class:`SwarmConfig` of the world flags (unset flags keep the preset's values).
+
+    Coverage tracking is turned off unless the coverage reward is used (it costs time
+    and only feeds that reward and the swept-area metric).
+    """
+    overrides: dict[str, Any] = {}
+    if args.n_agents is not None:
+        overrides["n_agents"] = args.n_agents
+    if args.max_steps is not None:
+        overrides["max_steps"] = args.max_steps
+    for name in ("progress", "spacing", "blocked", "coverage"):
+        value = getattr(args, f"reward_{name}")
+        if value is not None:
+            overrides[name] = value
+    config = SwarmConfig.preset(args.preset, **overrides)
+    return config.replace(track_coverage=config.rewards.coverage != 0.0)
+
+
+# -- building blocks ---------------------------------------------------------------------------
+def set_threads(threads: int) -> None:
+    """Torch and numba threads of this process."""
+    import numba
+    import torch
+
+    torch.set_num_threads(threads)
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+
+
+def make_env(config: SwarmConfig, hparams: HyperParams, seed: int | None,
+             render_mode: str | None = None, normalize_path: str | Path | None = None) -> Any:
+    """The training VecEnv (a SwarmVecEnv, under VecNormalize if asked), seeded.
+
+    ``normalize_path``: VecNormalize statistics to restore (a resumed run).
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .features import FeatureSpec
+    from .vec_env import SwarmVecEnv
+
+    venv: Any = SwarmVecEnv(config, hparams.n_swarms,
+                            FeatureSpec(frame=hparams.frame, n_stack=hparams.n_stack),
+                            stagger=hparams.stagger, render_mode=render_mode)
+    if seed is not None:
+        venv.seed(seed)
+    if normalize_path is not None:
+        venv = VecNormalize.load(str(normalize_path), venv)
+    elif hparams.normalize_obs or hparams.normalize_reward:
+        venv = VecNormalize(venv, norm_obs=hparams.normalize_obs,
+                            norm_reward=hparams.normalize_reward, gamma=hparams.gamma)
+    return venv
+
+
+def algorithm_class(hparams: HyperParams) -> type:
+    """PPO, or sb3-contrib's MaskablePPO when ``hparams.masked``."""
+    if hparams.masked:
+        from sb3_contrib import MaskablePPO
+
+        return MaskablePPO
+    from stable_baselines3 import PPO
+
+    return PPO
+
+
+def make_model(env: Any, hparams: HyperParams, seed: int | None,
+               live_slots: bool = True) -> Any:
+    """A fresh PPO/MaskablePPO on ``env``, with the live-slot rollout buffer unless
+    ``live_slots`` is False (SB3's own buffer, for VecEnvs other than SwarmVecEnv)."""
+    import torch
+
+    from .live_slots import LiveSlotRolloutBuffer, MaskableLiveSlotRolloutBuffer
+
+    lr: Any = hparams.learning_rate
+    if hparams.lr_schedule == "linear":
+        from stable_baselines3.common.utils import LinearSchedule
+
+        lr = LinearSchedule(hparams.learning_rate, 0.0, 1.0)
+    layers = hparams.hidden_layers
+    activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hparams.activation]
+    buffer = MaskableLiveSlotRolloutBuffer if hparams.masked else LiveSlotRolloutBuffer
+    policy = "MlpPolicy"
+    return algorithm_class(hparams)(
+        policy, env, learning_rate=lr, n_steps=hparams.n_steps, batch_size=hparams.batch_size,
+        n_epochs=hparams.n_epochs, gamma=hparams.gamma, gae_lambda=hparams.gae_lambda,
+        clip_range=hparams.clip_range, ent_coef=hparams.ent_coef, vf_coef=hparams.vf_coef,
+        max_grad_norm=hparams.max_grad_norm, target_kl=hparams.target_kl,
+        rollout_buffer_class=buffer if live_slots else None,
+        policy_kwargs={"net_arch": {"pi": layers, "vf": list(layers)},
+                       "activation_fn": activation},
+        seed=seed, device="cpu", verbose=0)
+
+
+def load_for_resume(path: str | Path, config: SwarmConfig, hparams: HyperParams) -> Any:
+    """A saved model (checkpoint .zip or run directory) on a fresh training env."""
+    from .run_files import sidecar_paths
+
+    zip_path, _, norm_path = sidecar_paths(path)
+    if not zip_path.exists():
+        raise FileNotFoundError(f"resume={str(path)!r}: {zip_path} not found")
+    normalized = hparams.normalize_obs or hparams.normalize_reward
+    if normalized and not norm_path.exists():
+        raise FileNotFoundError(f"resume: {norm_path} not found (the run used VecNormalize)")
+    env = make_env(config, hparams, None, normalize_path=norm_path if normalized else None)
+    return algorithm_class(hparams).load(zip_path, env=env, device="cpu")
+
+
+# -- training ----------------------------------------------------------------------------------
+def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
+          seed: int = DEFAULT_SEED, out_dir: str | Path = "runs/train",
+          resume: str | Path | None = None, checkpoint_every: int | None = None,
+          progress_bar: bool = False, log_formats: tuple[str, ...] = ("csv", "tensorboard"),
+          plot: bool = True) -> TrainResult:
+    """Train, save and return a :class:`TrainResult` (module docstring for the files)."""
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.logger import configure
+
+    from .callbacks import SaveCallback, SwarmMetricsCallback, save_model
+    from .live_slots import LiveSlotCallback
+
+    if not (isinstance(total_timesteps, int) and total_timesteps >= 1):
+        raise ValueError(f"total_timesteps={total_timesteps!r} is invalid: allowed an int >= 1")
+    if not (isinstance(seed, int) and seed >= 0):
+        raise ValueError(f"seed={seed!r} is invalid: allowed an int >= 0")
+    set_threads(hparams.threads)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if resume is not None:
+        model = load_for_resume(resume, config, hparams)
+        env = model.get_env()
+        env.seed(seed + model.num_timesteps)
+        remaining = total_timesteps - model.num_timesteps
+        if remaining <= 0:
+            raise ValueError(f"total_timesteps={total_timesteps} is invalid: the resumed model "
+                             f"has {model.num_timesteps} already; allowed more than that")
+    else:
+        env = make_env(config, hparams, seed)
+        model = make_model(env, hparams, seed)
+        remaining = total_timesteps
+    model.set_logger(configure(str(out), list(log_formats)))
+    metrics = SwarmMetricsCallback()
+    callbacks = [LiveSlotCallback(), metrics]
+    if checkpoint_every:
+        callbacks.append(SaveCallback(out / "checkpoints", checkpoint_every, config, hparams))
+    start = time.perf_counter()
+    model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress_bar,
+                reset_num_timesteps=resume is None)
+    seconds = time.perf_counter() - start
+    done = model.num_timesteps - (total_timesteps - remaining)
+    rate = done / seconds if seconds > 0 else 0.0
+    path = save_model(model, out / "model.zip", config, hparams,
+                      extra={"seed": seed, "samples_per_second": round(rate, 1)})
+    env.close()
+    if plot and metrics.history:
+        from .curves import plot_learning_curve
+
+        plot_learning_curve(out / "progress.csv", out / "learning_curve.png")
+    return TrainResult(path, model.num_timesteps, seconds, rate, metrics.history)
+
+
+# -- the sub-command ---------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_world_arguments(parser)
+    run = parser.add_argument_group("the run")
+    run.add_argument("--total-timesteps", type=int, default=20_000_000,
+                     help="Agent-samples to train on in all (default: 20,000,000).")
+    run.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                     help="Seed of the training swarms (swarm k: seed + k) and of PPO "
+                          f"(default: {DEFAULT_SEED}).")
+    run.add_argument("--out", default=None,
+                     help="Run directory (default: runs/train-<preset>-seed<seed>).")
+    run.add_argument("--resume", default=None, metavar="PATH",
+                     help="Continue from a checkpoint .zip or a run directory.")
+    run.add_argument("--checkpoint-every", type=int, default=2_000_000,
+                     help="Timesteps between checkpoints (0: none; default: 2,000,000).")
+    run.add_argument("--no-progress", dest="progress", action="store_false",
+                     help="No progress bar.")
+    run.add_argument("--compare-supersuit", action="store_true",
+                     help="Instead of training: measure agent-samples/s of our VecEnv and of "
+                          "the SuperSuit route side by side for --total-timesteps each.")
+    hp_module.add_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        config = config_from_args(args)
+        hparams = hp_module.from_args(args)
+    except ValueError as err:
+        print(f"swarm train: {err}")
+        return 2
+    if args.compare_supersuit:
+        from .supersuit_route import compare_throughput, format_throughput
+
+        set_threads(hparams.threads)
+        print(format_throughput(compare_throughput(config, hparams, args.total_timesteps,
+                                                   args.seed)))
+        return 0
+    out = args.out or f"runs/train-{args.preset}-seed{args.seed}"
+    result = train(config, hparams, args.total_timesteps, args.seed, out, resume=args.resume,
+                   checkpoint_every=args.checkpoint_every or None, progress_bar=args.progress)
+    last = result.history[-1] if result.history else {}
+    print(f"trained {result.timesteps:,} agent-samples in {result.seconds:.0f} s: "
+          f"{result.samples_per_second:,.0f} agent-samples/s")
+    if last:
+        print(f"last training episodes: spacing within tolerance "
+              f"{last['spacing_in_tolerance']:.3f}, efficiency {last['efficiency']:.3f}, "
+              f"easterly {last['easterly']:.1f} in")
+    print(f"model: {result.model_path}")
+    return 0
