@@ -1,0 +1,103 @@
+"""Shared helpers of the core's tests: hypothesis strategies and a recording sensor.
+
+Test modules import these with ``from conftest import ...`` (pytest puts this
+folder on ``sys.path``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from hypothesis import settings
+from hypothesis import strategies as st
+
+from swarm_env import SensingContext, Swarm, SwarmConfig
+
+FAST = settings(max_examples=40, deadline=None)
+"""Hypothesis settings for the cheap property tests."""
+SLOW = settings(max_examples=12, deadline=None)
+"""Hypothesis settings for the rollout tests."""
+
+MAX_U64 = 2**64 - 1
+
+
+@st.composite
+def cells(draw: st.DrawFn, min_agents: int = 1, max_agents: int = 60,
+          max_side: int = 40) -> tuple[np.ndarray, np.ndarray, int]:
+    """Distinct cells in a small square: (x, y) int64 arrays and the side of the square.
+
+    The square sits at a random, possibly negative, origin.
+    """
+    side = draw(st.integers(2, max_side))
+    n_max = min(max_agents, side * side)
+    n = draw(st.integers(min(min_agents, n_max), n_max))
+    flat = draw(st.lists(st.integers(0, side * side - 1), min_size=n, max_size=n, unique=True))
+    ox = draw(st.integers(-1000, 1000))
+    oy = draw(st.integers(-1000, 1000))
+    flat_a = np.array(flat, dtype=np.int64)
+    return flat_a % side + ox, flat_a // side + oy, side
+
+
+@dataclass
+class Recorded:
+    """What a sensor was given in one observe call (arrays copied)."""
+
+    ctx: SensingContext
+    state: Any
+
+
+class RecordingSensor:
+    """Wraps a sensor component and records the context and state of each call.
+
+    It implements the Sensor protocol by delegation, so a Swarm built with it
+    produces the same observations as with the wrapped sensor.
+    """
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.width = inner.width
+        self.calls: list[Recorded] = []
+
+    def columns(self) -> tuple[str, ...]:
+        return self.inner.columns()
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.inner.bounds()
+
+    def init_state(self, rng: np.random.Generator, n_agents: int) -> Any:
+        self.calls.clear()
+        return self.inner.init_state(rng, n_agents)
+
+    def observe(self, ctx: SensingContext, state: Any, out: np.ndarray) -> None:
+        frozen = replace(ctx, x=ctx.x.copy(), y=ctx.y.copy(), heading=ctx.heading.copy(),
+                         types=ctx.types.copy(), observer=ctx.observer.copy(),
+                         visible=ctx.visible.copy(),
+                         adjacent_occupied=ctx.adjacent_occupied.copy())
+        self.calls.append(Recorded(frozen, copy.deepcopy(state)))
+        self.inner.observe(ctx, state, out)
+
+    @property
+    def last(self) -> Recorded:
+        return self.calls[-1]
+
+
+def recording_swarm(config: SwarmConfig) -> tuple[Swarm, tuple[RecordingSensor, ...]]:
+    """A Swarm whose default sensors are wrapped in RecordingSensors."""
+    from swarm_env.sensors import default_sensors
+
+    sensors = tuple(RecordingSensor(s) for s in default_sensors(config.sensing, config.n_types))
+    return Swarm(config, sensors=sensors), sensors
+
+
+def small_config(n_agents: int, **overrides: Any) -> SwarmConfig:
+    """A SwarmConfig for n agents with flat overrides."""
+    return SwarmConfig(n_agents=n_agents).replace(**overrides)
+
+
+def grid_cell_for(max_range: float) -> int:
+    """The grid cell the core uses for a given range (any value >= 1 is valid)."""
+    return max(1, math.ceil(max_range))

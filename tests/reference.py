@@ -1,0 +1,254 @@
+"""Slow, obviously-correct per-agent reference implementations of the core's rules.
+
+Written from SPEC.md and the documented rules of ``swarm_env.kernels`` with the
+``math`` module and Python ints, one agent at a time, never by calling the
+kernels. Angles are computed with exactly the documented formula
+(``math.atan2(dy, dx) - HEADING_ANGLES[h]``, then one wrap into [-pi, pi)), so
+results can be compared to the vectorised core with ``==``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from fractions import Fraction
+
+import numpy as np
+
+MASK64 = (1 << 64) - 1
+GOLDEN = 0x9E3779B97F4A7C15
+TWO_PI = 2.0 * math.pi
+
+# The eight moves, written out from SPEC.md ("counter-clockwise from east").
+MOVE_OFFSETS: tuple[tuple[int, int], ...] = (
+    (0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1),
+)
+HEADING_ANGLES: tuple[float, ...] = tuple(h * (math.pi / 4.0) for h in range(8))
+"""World-frame angle of heading h, computed as ``h * (pi / 4)`` (the documented value)."""
+
+
+# -- counter-based hashing -------------------------------------------------------------------
+def splitmix64(z: int) -> int:
+    """The splitmix64 finaliser on Python ints masked to 64 bits."""
+    z = (z + GOLDEN) & MASK64
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK64
+    return z ^ (z >> 31)
+
+
+def pair_uniform(key: int, i: int, j: int) -> float:
+    """Uniform in [0, 1) from (key, i, j): the top 53 bits of a double hash, over 2**53."""
+    h = splitmix64(splitmix64((key ^ i) & MASK64) ^ j)
+    return (h >> 11) / float(1 << 53)
+
+
+def agent_priority(key: int, i: int) -> int:
+    """Priority of agent i under key; the lowest wins a contested cell."""
+    return splitmix64((key ^ i) & MASK64)
+
+
+# -- geometry -------------------------------------------------------------------------------
+def wrap_once(rel: float) -> float:
+    """One documented wrap step into [-pi, pi)."""
+    if rel < -math.pi:
+        return rel + TWO_PI
+    if rel >= math.pi:
+        return rel - TWO_PI
+    return rel
+
+
+def relative_bearing(dx: int, dy: int, heading: int) -> float:
+    """Bearing of offset (dx, dy) relative to heading index ``heading``, radians."""
+    return wrap_once(math.atan2(float(dy), float(dx)) - HEADING_ANGLES[heading])
+
+
+def sector_bounds(n_sectors: int, width_deg: float) -> tuple[list[float], list[float]]:
+    """(lo, hi) of each sector, radians from the heading, centred on the heading."""
+    width = math.radians(width_deg)
+    half_span = width * n_sectors / 2.0
+    lo = [-half_span + s * width for s in range(n_sectors)]
+    return lo, [v + width for v in lo]
+
+
+def within_range(d2: int, max_range: float) -> bool:
+    """True if a squared distance d2 (an int) is at most max_range, exactly."""
+    return Fraction(d2) <= Fraction(max_range) ** 2
+
+
+# -- sensors --------------------------------------------------------------------------------
+def neighbour_detector(x: Sequence[int], y: Sequence[int], heading: Sequence[int],
+                       types: Sequence[int], observer: Sequence[bool], visible: Sequence[bool],
+                       n_sectors: int, width_deg: float, offsets: np.ndarray | None,
+                       max_range: float, imperfect: bool, mean_range: float,
+                       key: int) -> np.ndarray:
+    """The neighbour detector by brute force: (N, 4 * n_sectors) float32.
+
+    For observer i and sector s: the nearest visible j != i within max_range
+    whose relative bearing lies in [lo_s + off_is, hi_s + off_is), detected
+    (imperfect only) when pair_uniform(key, i, j) < exp(-d / mean_range); ties in
+    distance go to the lower index. Row: detected, range, bearing + offset, type.
+    Non-observer rows are zero.
+    """
+    n = len(x)
+    lo, hi = sector_bounds(n_sectors, width_deg)
+    out = np.zeros((n, 4 * n_sectors), dtype=np.float32)
+    for i in range(n):
+        if not observer[i]:
+            continue
+        for s in range(n_sectors):
+            off = float(offsets[i, s]) if offsets is not None else 0.0
+            best: tuple[int, int, float] | None = None
+            for j in range(n):
+                if j == i or not visible[j]:
+                    continue
+                dx = int(x[j]) - int(x[i])
+                dy = int(y[j]) - int(y[i])
+                d2 = dx * dx + dy * dy
+                if not within_range(d2, max_range):
+                    continue
+                rel = relative_bearing(dx, dy, int(heading[i]))
+                if not (lo[s] + off <= rel < hi[s] + off):
+                    continue
+                if imperfect:
+                    p = math.exp(-math.sqrt(d2) / mean_range)
+                    if not pair_uniform(key, i, j) < p:
+                        continue
+                if best is None or (d2, j) < (best[0], best[1]):
+                    best = (d2, j, rel)
+            if best is not None:
+                d2, j, rel = best
+                out[i, 4 * s:4 * s + 4] = (1.0, math.sqrt(d2), rel + off, float(types[j]))
+    return out
+
+
+def adjacent_occupied(x: Sequence[int], y: Sequence[int], observer: Sequence[bool],
+                      present: Sequence[bool],
+                      arena: tuple[int, int] | None) -> np.ndarray:
+    """(N, 8) bool: each of the 8 adjacent cells (E, NE, ..., SE) holds a present agent
+    or lies outside the arena; rows of non-observers False."""
+    occupied = {(int(x[j]), int(y[j])) for j in range(len(x)) if present[j]}
+    out = np.zeros((len(x), 8), dtype=bool)
+    for i in range(len(x)):
+        if not observer[i]:
+            continue
+        for k in range(8):
+            dx, dy = MOVE_OFFSETS[k + 1]
+            cell = (int(x[i]) + dx, int(y[i]) + dy)
+            out[i, k] = cell in occupied or not in_arena(cell, arena)
+    return out
+
+
+def heading_sensor(heading: Sequence[int], observer: Sequence[bool]) -> np.ndarray:
+    """(N, 2) float32: cos and sin of the heading angle for observers."""
+    out = np.zeros((len(heading), 2), dtype=np.float32)
+    for i, h in enumerate(heading):
+        if observer[i]:
+            out[i] = (math.cos(HEADING_ANGLES[int(h)]), math.sin(HEADING_ANGLES[int(h)]))
+    return out
+
+
+def in_arena(cell: tuple[int, int], arena: tuple[int, int] | None) -> bool:
+    """True on the unbounded plane, or inside cells 0..w-1 x 0..h-1."""
+    if arena is None:
+        return True
+    return 0 <= cell[0] < arena[0] and 0 <= cell[1] < arena[1]
+
+
+# -- moves ----------------------------------------------------------------------------------
+def resolve_moves(x: Sequence[int], y: Sequence[int], actions: Sequence[int],
+                  active: Sequence[bool], present: Sequence[bool],
+                  arena: tuple[int, int] | None, key: int
+                  ) -> tuple[list[int], list[int], list[bool], list[bool]]:
+    """SPEC.md simultaneous moves, one agent at a time.
+
+    A move of an active agent into a cell occupied (by a present agent) at the
+    start of the step, or outside the arena, is blocked. Among the claimants of
+    a free cell the lowest (agent_priority, index) moves; the others are blocked.
+    Returns new_x, new_y, moved, blocked.
+    """
+    n = len(x)
+    occupied = {(int(x[j]), int(y[j])) for j in range(n) if present[j]}
+    new_x, new_y = [int(v) for v in x], [int(v) for v in y]
+    moved, blocked = [False] * n, [False] * n
+    claims: dict[tuple[int, int], list[int]] = {}
+    for i in range(n):
+        if not active[i] or int(actions[i]) == 0:
+            continue
+        dx, dy = MOVE_OFFSETS[int(actions[i])]
+        target = (int(x[i]) + dx, int(y[i]) + dy)
+        if target in occupied or not in_arena(target, arena):
+            blocked[i] = True
+        else:
+            claims.setdefault(target, []).append(i)
+    for target, who in claims.items():
+        winner = min(who, key=lambda i: (agent_priority(key, i), i))
+        for i in who:
+            if i == winner:
+                new_x[i], new_y[i] = target
+                moved[i] = True
+            else:
+                blocked[i] = True
+    return new_x, new_y, moved, blocked
+
+
+# -- nearest neighbour, spacing, coverage ----------------------------------------------------
+def nearest_sq(x: Sequence[int], y: Sequence[int], observer: Sequence[bool],
+               member: Sequence[bool]) -> list[int]:
+    """Squared distance from each observer to its nearest other member (-1 if none)."""
+    out = []
+    for i in range(len(x)):
+        best = -1
+        if observer[i]:
+            for j in range(len(x)):
+                if j != i and member[j]:
+                    d2 = (int(x[j]) - int(x[i])) ** 2 + (int(y[j]) - int(y[i])) ** 2
+                    if best < 0 or d2 < best:
+                        best = d2
+        out.append(best)
+    return out
+
+
+def spacing_ok(x: Sequence[int], y: Sequence[int], alive: Sequence[bool], target: float,
+               tolerance: float) -> list[bool]:
+    """Alive agents whose true nearest alive neighbour is within target +/- tolerance."""
+    lo, hi = Fraction(target) - Fraction(tolerance), Fraction(target) + Fraction(tolerance)
+    return [d2 >= 0 and lo * lo <= d2 <= hi * hi and bool(alive[i])
+            for i, d2 in enumerate(nearest_sq(x, y, alive, alive))]
+
+
+def disc_cells(cx: int, cy: int, radius: float) -> set[tuple[int, int]]:
+    """Cells whose centres lie within radius of cell (cx, cy), exactly."""
+    r2 = Fraction(radius) ** 2
+    r = math.floor(radius)
+    return {(cx + dx, cy + dy) for dx in range(-r, r + 1) for dy in range(-r, r + 1)
+            if dx * dx + dy * dy <= r2}
+
+
+def covered_cells(cells: Iterable[tuple[int, int]], radius: float) -> set[tuple[int, int]]:
+    """The union of the discs around the given agent cells, as a set."""
+    out: set[tuple[int, int]] = set()
+    for cx, cy in cells:
+        out |= disc_cells(int(cx), int(cy), radius)
+    return out
+
+
+def motion_columns(start: Sequence[tuple[int, int]], end: Sequence[tuple[int, int]],
+                   x_motion: Sequence[int], y_motion: Sequence[int]) -> dict[str, float]:
+    """SPEC.md's Table 1 columns over the given agents, with plain Python arithmetic."""
+    m = len(start)
+    if m == 0:
+        return dict.fromkeys(("easterly", "x_dist", "x_motion", "y_dist", "y_motion",
+                              "total_dist", "efficiency"), 0.0)
+    ndx = [e[0] - s[0] for s, e in zip(start, end)]
+    ndy = [e[1] - s[1] for s, e in zip(start, end)]
+    easterly = sum(ndx) / m
+    xm = sum(x_motion) / m
+    return {
+        "easterly": easterly,
+        "x_dist": sum(abs(v) for v in ndx) / m,
+        "x_motion": xm,
+        "y_dist": sum(abs(v) for v in ndy) / m,
+        "y_motion": sum(y_motion) / m,
+        "total_dist": sum(math.hypot(a, b) for a, b in zip(ndx, ndy)) / m,
+        "efficiency": easterly / xm if xm > 0 else 0.0,
+    }
