@@ -8,7 +8,9 @@ API
 paper's perfect run); ``overrides`` go through ``SwarmConfig.replace`` (top-level
 or part field names: ``parallel_env(n_agents=50, imperfect=True)``).
 ``max_cycles`` (default ``config.max_steps``, 500 unless overridden) truncates every
-agent; it becomes the world's ``max_steps``. ``env(...)`` takes the same arguments
+agent; it becomes the world's ``max_steps`` (setting ``env.max_cycles`` applies from
+the next reset). Two more keywords: ``sensors`` (the core's sensor components) and
+``render_size`` ((height, width) pixels of a frame). ``env(...)`` takes the same arguments
 and returns the AEC form (``parallel_to_aec``, which adds PettingZoo's
 order-enforcing wrapper). Both are registered in PettingZoo 1.27's registry as
 ``"swarm_v0"`` when this module is imported (``import swarm_env`` does it), so
@@ -17,7 +19,8 @@ order-enforcing wrapper). Both are registered in PettingZoo 1.27's registry as
 nothing is registered.
 
 Agents are ``robot_0 ... robot_{N-1}`` (``possible_agents``; ``robot_i`` is row i
-of the core's arrays). Every agent has the same spaces, one cached object each:
+of the core's arrays). All agents share one cached object per space (seeding it
+seeds it for all):
 ``Box(obs_low, obs_high, (obs_dim,), float32)`` (the observation layout, column by
 column, is the table in :mod:`swarm_env.sensors`) and ``Discrete(9)`` (0 = stay,
 then E, NE, N, NW, W, SW, S, SE; :mod:`swarm_env.directions`).
@@ -72,7 +75,7 @@ Rendering
 (:mod:`swarm_env.render`: grid every 100 inches, the view following the swarm,
 alive agents as dots, dormant as rings, the dead not drawn). ``"human"``: every
 ``reset`` and ``step`` shows the frame in a matplotlib window at
-``metadata["render_fps"]``; on a machine with no display (matplotlib's ``agg``
+``metadata["render_fps"]`` (10: ten world seconds per second shown); on a machine with no display (matplotlib's ``agg``
 backend) or without matplotlib it warns once and shows nothing. ``render()``
 with ``render_mode=None`` warns (as Gymnasium does) and returns None.
 
