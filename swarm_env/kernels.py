@@ -248,7 +248,7 @@ def sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits, 
     distance go to the lower index. Under imperfect sensing, candidate j is
     detected by i with probability exp(-d / mean_range), decided by
     ``pair_uniform(key, i, j)``. The reported bearing is the true relative
-    bearing plus the sector's offset.
+    bearing plus the sector's offset, wrapped into [-pi, pi).
 
     ``out``: (N, 4 * S) float32; per sector: detected (0/1), range (inches),
     bearing (radians), type. Rows of non-observers are left as they are.
@@ -306,7 +306,12 @@ def sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits, 
             if best_j[s] >= 0:
                 out[i, c] = 1.0
                 out[i, c + 1] = math.sqrt(np.float64(best_d2[s]))
-                out[i, c + 2] = best_rel[s] + offsets[i, s]
+                bearing = best_rel[s] + offsets[i, s]
+                if bearing < -math.pi:
+                    bearing += TWO_PI
+                elif bearing >= math.pi:
+                    bearing -= TWO_PI
+                out[i, c + 2] = bearing
                 out[i, c + 3] = types[best_j[s]]
             else:
                 out[i, c] = 0.0

@@ -86,7 +86,8 @@ def neighbour_detector(x: Sequence[int], y: Sequence[int], heading: Sequence[int
     For observer i and sector s: the nearest visible j != i within max_range
     whose relative bearing lies in [lo_s + off_is, hi_s + off_is), detected
     (imperfect only) when pair_uniform(key, i, j) < exp(-d / mean_range); ties in
-    distance go to the lower index. Row: detected, range, bearing + offset, type.
+    distance go to the lower index. Row: detected, range, bearing + offset (wrapped
+    once into [-pi, pi)), type.
     Non-observer rows are zero.
     """
     n = len(x)
@@ -117,7 +118,8 @@ def neighbour_detector(x: Sequence[int], y: Sequence[int], heading: Sequence[int
                     best = (d2, j, rel)
             if best is not None:
                 d2, j, rel = best
-                out[i, 4 * s:4 * s + 4] = (1.0, math.sqrt(d2), rel + off, float(types[j]))
+                out[i, 4 * s:4 * s + 4] = (1.0, math.sqrt(d2), wrap_once(rel + off),
+                                           float(types[j]))
     return out
 
 

@@ -327,3 +327,20 @@ def test_imperfect_detection_is_fresh_each_step() -> None:
 
 def test_heading_angles_documented() -> None:
     assert HEADING_ANGLES.tolist() == list(ref.HEADING_ANGLES)
+
+
+def test_reported_bearing_stays_in_observation_space() -> None:
+    """A full ring of imperfect sensors, neighbour straight behind (bearing -pi): a negative
+    offset on the sector at -pi must not report a bearing below -pi (obs_low)."""
+    cfg = SwarmConfig(n_agents=2, max_steps=5).replace(
+        imperfect=True, n_sectors=8, sector_width_deg=45.0, mean_detection_range=1e9)
+    swarm = Swarm(cfg)
+    seen = 0
+    for seed in range(40):
+        obs = swarm.reset(seed=seed, options={"positions": [[0, 0], [-5, 0]]})
+        assert ((obs >= swarm.obs_low) & (obs <= swarm.obs_high)).all(), seed
+        seen += int(obs[0, 0::4].sum())
+        if obs[0, 0] == 1:
+            # Perceived bearing: the true bearing (-pi) plus the offset, as an angle.
+            assert abs(obs[0, 2]) > math.pi - math.radians(2.0) - 1e-6
+    assert seen > 0
