@@ -7,7 +7,7 @@ mean +/- standard deviation (sample, over seeds) of the paper's columns plus
 motion efficiency, the fraction of agents within the spacing tolerance and the
 number alive, beside the paper's own numbers. ``--json PATH`` (``-``: stdout)
 writes ``{"rows": [{"config", "seeds", <column>: mean over seeds, ...,
-"std": {<column>: std}}, ...]}``.
+"std": {<column>: std}, "per_seed": {<column>: [value per seed]}}, ...]}``.
 
 Seeds: ``--seeds 0 1 2`` runs exactly those; ``--n-seeds K`` runs 0..K-1
 (default 5).
@@ -80,6 +80,7 @@ def run_table1(configs: Mapping[str, SwarmConfig], seeds: Sequence[int],
             "config": name, "seeds": [int(s) for s in seeds],
             **{c: float(v.mean()) for c, v in values.items()},
             "std": {c: float(v.std(ddof=1)) if len(v) > 1 else 0.0 for c, v in values.items()},
+            "per_seed": {c: [float(x) for x in v] for c, v in values.items()},
         })
     return rows
 

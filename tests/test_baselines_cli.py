@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -14,7 +16,15 @@ from baselines.table1 import COLUMNS, PAPER_TABLE1
 from swarm_env import PRESETS, SwarmConfig
 from swarm_env.cli import main
 
-SMALL = ["--n-agents", "30", "--steps", "15", "--quiet"]
+SMALL = ["--n-agents", "30", "--steps", "15", "--quiet", "--threads", "1"]
+
+
+@pytest.fixture(autouse=True)
+def _restore_numba_threads() -> Iterator[None]:
+    """--threads 1 (fast on a busy machine) changes numba's global setting: put it back."""
+    threads = numba.get_num_threads()
+    yield
+    numba.set_num_threads(threads)
 
 
 def test_table1_json_schema_and_means(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -35,6 +45,7 @@ def test_table1_json_schema_and_means(tmp_path: Path, capsys: pytest.CaptureFixt
     for c in COLUMNS:
         assert death[c] == pytest.approx(np.mean([getattr(m, c) for m in finals]))
         assert death["std"][c] == pytest.approx(np.std([getattr(m, c) for m in finals], ddof=1))
+        assert death["per_seed"][c] == pytest.approx([getattr(m, c) for m in finals])
     # The printed table carries our rows and the paper's.
     for name in PRESETS:
         assert f"| {name} (ours) | 2 |" in table
@@ -60,9 +71,10 @@ def test_table1_json_to_stdout(capsys: pytest.CaptureFixture) -> None:
     (["--set", "side"], "FIELD=VALUE"),
     (["--seeds", "-1"], "seeds=[-1]"),
     (["--n-seeds", "0"], "seeds=[]"),
+    (["--threads", "0"], "--threads=0"),
 ])
 def test_table1_bad_input(args: list[str], message: str, capsys: pytest.CaptureFixture) -> None:
-    assert main(["table1", *args, *SMALL]) == 2
+    assert main(["table1", *SMALL, *args]) == 2
     assert message in capsys.readouterr().err
 
 
@@ -88,7 +100,7 @@ def test_figures_writes_the_pngs_and_the_animation(tmp_path: Path,
     out = tmp_path / "figs"
     assert main(["figures", "--out", str(out), "--n-agents", "40", "--steps", "10",
                  "--set", "side=150", "--frame-every", "5", "--record-every", "2",
-                 "--quiet"]) == 0
+                 "--quiet", "--threads", "1"]) == 0
     listed = capsys.readouterr().out.split()
     expected = ["fig3_initial_dispersion.png", "fig4_force_function.png", "fig5_perfect.png",
                 "fig6_death.png", "fig7_imperfect.png", "fig8_death_imperfect.png",
