@@ -18,6 +18,9 @@ from .core import RESET_OPTIONS, STATE_COLUMNS, Swarm
 from .directions import ACTION_NAMES, MOVES, N_ACTIONS
 from .dispersions import PositionsError
 from .metrics import TABLE1_COLUMNS, SwarmMetrics
+from .pettingzoo_env import ENV_ID, SwarmParallelEnv, env, parallel_env
+from .policies import ConstantPolicy, Policy, RandomPolicy
+from .render import SwarmRenderer
 from .sensors import HeadingSensor, NeighbourDetector, ObjectDetector, Sensor, SensingContext
 
 __version__ = "0.1.0"
@@ -27,4 +30,6 @@ __all__ = [
     "TABLE1_COLUMNS", "ConfigError", "DeathConfig", "DispersionConfig", "HeadingSensor",
     "NeighbourDetector", "ObjectDetector", "PositionsError", "RewardConfig", "Sensor",
     "SensingConfig", "SensingContext", "Swarm", "SwarmConfig", "SwarmMetrics",
+    "ENV_ID", "SwarmParallelEnv", "SwarmRenderer", "env", "parallel_env",
+    "ConstantPolicy", "Policy", "RandomPolicy",
 ]
