@@ -1,0 +1,83 @@
+"""The CI smoke test: ``swarm train`` in a subprocess (a few thousand steps), resume,
+checkpoints, logs, then ``swarm compare`` on the saved model."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+WORLD = ["--n-agents", "30", "--max-steps", "20"]
+SMALL = ["--n-steps", "8", "--batch-size", "240", "--net-arch", "16", "--threads", "1"]
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def swarm(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    # PYTHONPATH: the repository's packages, whatever state an editable install is in.
+    path = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PYTHONPATH": path}
+    return subprocess.run([sys.executable, "-m", "swarm_env.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("train")
+    done = swarm("train", *WORLD, *SMALL, "--total-timesteps", "3000", "--seed", "1",
+                 "--out", "run", "--checkpoint-every", "1000", "--no-progress",
+                 "--reward-spacing", "2.0", cwd=root)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "agent-samples/s" in done.stdout
+    return root / "run"
+
+
+def test_train_writes_model_logs_and_checkpoints(run_dir):
+    meta = json.loads((run_dir / "model.json").read_text())
+    assert meta["timesteps"] >= 3000
+    assert meta["config"]["n_agents"] == 30 and meta["config"]["rewards"]["spacing"] == 2.0
+    assert meta["hparams"]["n_steps"] == 8
+    assert len(list((run_dir / "checkpoints").glob("step_*.zip"))) >= 2
+    rows = list(csv.DictReader((run_dir / "progress.csv").open()))
+    assert rows and "time/agent_samples_per_s" in rows[-1]
+    assert any(r.get("swarm/spacing_in_tolerance") for r in rows), "swarm metrics logged"
+    assert list(run_dir.glob("events.out.tfevents.*")), "TensorBoard events written"
+    assert (run_dir / "learning_curve.png").stat().st_size > 0
+
+
+def test_resume_continues_to_the_total(run_dir):
+    checkpoint = sorted((run_dir / "checkpoints").glob("step_*.zip"))[0]
+    done = swarm("train", *WORLD, *SMALL, "--total-timesteps", "4000", "--seed", "1",
+                 "--out", str(run_dir.parent / "resumed"), "--resume", str(checkpoint),
+                 "--checkpoint-every", "0", "--no-progress", cwd=run_dir.parent)
+    assert done.returncode == 0, done.stderr[-3000:]
+    meta = json.loads((run_dir.parent / "resumed" / "model.json").read_text())
+    assert 4000 <= meta["timesteps"] < 4000 + 2 * 8 * 30
+
+
+def test_compare_on_the_saved_model(run_dir):
+    out = run_dir.parent
+    done = swarm("compare", "--policies", "east", "random", "--model", str(run_dir),
+                 *WORLD, "--seeds", "3", "4", "--json", "cmp.json", "--figure", "cmp.png",
+                 cwd=out)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "| model:run |" in done.stdout
+    data = json.loads((out / "cmp.json").read_text())
+    table = data["presets"]["imperfect"]
+    assert set(table) == {"east", "random", "model:run"}
+    assert len(table["east"]["easterly"]["values"]) == 2
+    assert table["east"]["efficiency"]["mean"] == pytest.approx(1.0, abs=0.05)
+    assert (out / "cmp.png").stat().st_size > 0
+
+
+def test_bad_flags_are_refused_with_the_field_name(tmp_path):
+    done = swarm("train", *WORLD, "--n-swarms", "0", "--total-timesteps", "10", cwd=tmp_path)
+    assert done.returncode == 2 and "n_swarms=0" in done.stdout
+    done = swarm("compare", "--policies", "nosuch", "--no-figure", *WORLD, cwd=tmp_path)
+    assert done.returncode == 2 and "nosuch" in done.stdout

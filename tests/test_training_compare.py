@@ -1,0 +1,72 @@
+"""The comparison: interchangeable policies, same seeds, mean +/- std, JSON and figure."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swarm_env import SwarmConfig
+from swarm_env.policies import ConstantPolicy
+from training.compare import compare, format_table, to_json
+from training.compare_figure import draw_comparison
+from training.evaluation import POLICIES, TABLE_METRICS, policy_factory, register_policy
+
+CONFIG = SwarmConfig.preset("imperfect", n_agents=40, max_steps=30, side=160)
+
+
+def make_north(config: SwarmConfig) -> ConstantPolicy:
+    """A user's own policy factory, reachable as 'tests.test_training_compare:make_north'."""
+    return ConstantPolicy(3, name="north")
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return compare(CONFIG, ["paper", "east", "random"], seeds=[1, 2, 3], record_every=5)
+
+
+def test_same_seeds_mean_and_std(runs):
+    east = next(r for r in runs if r.policy == "east")
+    assert east.seeds == [1, 2, 3]
+    summary = east.summary()
+    values = np.array(summary["easterly"]["values"])
+    assert summary["easterly"]["mean"] == pytest.approx(values.mean())
+    assert summary["easterly"]["std"] == pytest.approx(values.std())
+    assert 0 < values.mean() <= 30
+    assert summary["efficiency"]["mean"] == pytest.approx(1.0)
+    assert set(summary) == set(TABLE_METRICS)
+    random = next(r for r in runs if r.policy == "random")
+    assert abs(random.summary()["easterly"]["mean"]) < 10
+    assert random.curves["spacing_in_tolerance"].shape == (3, len(random.steps))
+
+
+def test_table_json_and_figure(runs, tmp_path):
+    table = format_table("imperfect", runs)
+    assert table.count("\n| ") == 4  # header + three policies
+    assert "| paper |" in table and "+/-" in table
+    data = to_json({"imperfect": runs}, [1, 2, 3])
+    assert data["seeds"] == [1, 2, 3]
+    assert set(data["presets"]["imperfect"]) == {"paper", "east", "random"}
+    path = draw_comparison("imperfect", runs, tmp_path / "fig.png")
+    assert path.stat().st_size > 10_000
+
+
+def test_users_add_their_own_policy():
+    name, factory = policy_factory("tests.test_training_compare:make_north")
+    assert name == "make_north" and factory(CONFIG).name == "north"
+    register_policy("north", make_north)
+    try:
+        (north,) = compare(CONFIG, ["north"], seeds=[0])
+        assert north.finals[0].y_dist > 0 and north.finals[0].easterly == 0
+    finally:
+        POLICIES.pop("north")
+
+
+def test_bad_policy_specs():
+    with pytest.raises(ValueError, match="allowed one of"):
+        policy_factory("nosuch")
+    with pytest.raises(ValueError, match="nosuch_module"):
+        policy_factory("nosuch_module:f")
+    with pytest.raises(ValueError, match="policy name"):
+        register_policy("a:b", make_north)
+    with pytest.raises(ValueError, match="seeds"):
+        compare(CONFIG, ["east"], seeds=[])
