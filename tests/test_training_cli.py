@@ -24,7 +24,7 @@ def swarm(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     path = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PYTHONPATH": path}
     return subprocess.run([sys.executable, "-m", "swarm_env.cli", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300, check=False)
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +52,7 @@ def test_train_writes_model_logs_and_checkpoints(run_dir):
 
 
 def test_resume_continues_to_the_total(run_dir):
-    checkpoint = sorted((run_dir / "checkpoints").glob("step_*.zip"))[0]
+    checkpoint = min((run_dir / "checkpoints").glob("step_*.zip"))
     done = swarm("train", *WORLD, *SMALL, "--total-timesteps", "4000", "--seed", "1",
                  "--out", str(run_dir.parent / "resumed"), "--resume", str(checkpoint),
                  "--checkpoint-every", "0", "--no-progress", cwd=run_dir.parent)

@@ -14,7 +14,7 @@ from training.hparams import HyperParams
 def test_every_field_has_help_and_a_flag_that_round_trips():
     parser = argparse.ArgumentParser()
     hp.add_arguments(parser)
-    flags = {a.dest: a for a in parser._actions}  # noqa: SLF001  (argparse has no public list)
+    flags = {a.dest: a for a in parser._actions}
     for f in dataclasses.fields(HyperParams):
         assert len(f.metadata.get("help", "")) > 10, f"{f.name} is undocumented"
         assert f.name in flags, f"{f.name} has no flag"
