@@ -119,7 +119,7 @@ PAPER_OPTIONS: tuple[str, ...] = (
 """Keyword options of :func:`paper_controller`."""
 
 
-def paper_controller(config: SwarmConfig | None = None, **options: Any) -> Policy:
+def paper_controller(config: SwarmConfig | None = None, **options: Any) -> SubsumptionController:
     """The paper's controller for the default sensors of ``config``.
 
     Collision avoidance > group formation > wandering. Options (defaults are

@@ -226,3 +226,15 @@ def test_run_episode_is_reproducible_and_records() -> None:
     assert len(first.snapshots[-1][1]) == first.final.alive
     with pytest.raises(ValueError, match="record_every"):
         run_episode(config, paper_controller(config), seed=0, record_every=-1)
+
+
+def test_random_walk_controller_is_reproducible() -> None:
+    obs = np.stack([row()] * 300)
+    walker = paper_controller(CONFIG, wander="random")
+    walker.reset(11)
+    first = walker(obs)
+    walker.reset(11)
+    np.testing.assert_array_equal(walker(obs), first)
+    walker.reset(12)
+    assert not np.array_equal(walker(obs), first)
+    assert len(set(first.tolist())) == 8 and 0 not in first
