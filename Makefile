@@ -4,7 +4,7 @@
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
-SEEDS  ?= 0 1 2 3 4
+SEEDS  ?= 5
 OUT    ?= out
 
 .PHONY: demo test bench lint clean
@@ -24,7 +24,7 @@ $(VENV)/.test-installed: pyproject.toml | $(BIN)/python
 
 demo: $(VENV)/.demo-installed
 	mkdir -p $(OUT)
-	$(BIN)/swarm table1 --seeds $(SEEDS) --json $(OUT)/table1.json
+	$(BIN)/swarm table1 --n-seeds $(SEEDS) --json $(OUT)/table1.json
 	$(BIN)/swarm figures --out $(OUT)/figures
 
 test: $(VENV)/.test-installed
