@@ -143,10 +143,9 @@ class Swarm:
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}: allowed {list(RESET_OPTIONS)}")
-        if seed is not None:
-            if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-                raise ValueError(f"seed={seed!r} is invalid: allowed None or an int >= 0")
-            self._rng = np.random.default_rng(int(seed))
+        if seed is not None and (not isinstance(seed, (int, np.integer))
+                                 or isinstance(seed, bool) or seed < 0):
+            raise ValueError(f"seed={seed!r} is invalid: allowed None or an int >= 0")
         n = self.n_agents
         cfg = self.config
         # Check everything given before drawing anything, so a bad option changes nothing.
@@ -154,7 +153,8 @@ class Swarm:
                      if "positions" in options else None)
         activation = self._parse_activation(options.get("activation_step", 0))
         types = self._parse_types(options.get("types"))
-        rng = self.np_random
+        # The new generator replaces the old one only once the options are known to be good.
+        rng = np.random.default_rng(int(seed)) if seed is not None else self.np_random
         positions = given_pos if given_pos is not None else initial_positions(rng, cfg)
         conflict = kernels.first_occupant_conflict(
             positions[:, 0].copy(), positions[:, 1].copy(), np.ones(n, bool),
@@ -162,6 +162,7 @@ class Swarm:
         if conflict >= 0:
             raise PositionsError(f"options['positions']: agent {conflict} shares cell "
                                  f"{tuple(int(v) for v in positions[conflict])} with another agent")
+        self._rng = rng
         lifetime = (rng.exponential(cfg.death.mean_lifetime, size=n) if cfg.death.enabled
                     else np.full(n, np.inf))
         self._sensor_states = [s.init_state(rng, n) for s in self.sensors]

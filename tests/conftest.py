@@ -7,11 +7,11 @@ folder on ``sys.path``).
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+import reference as ref
 from hypothesis import settings
 from hypothesis import strategies as st
 
@@ -98,6 +98,22 @@ def small_config(n_agents: int, **overrides: Any) -> SwarmConfig:
     return SwarmConfig(n_agents=n_agents).replace(**overrides)
 
 
-def grid_cell_for(max_range: float) -> int:
-    """The grid cell the core uses for a given range (any value >= 1 is valid)."""
-    return max(1, math.ceil(max_range))
+def check_swarm_obs(swarm: Swarm, sensors: tuple, obs: np.ndarray,
+                    observer: np.ndarray) -> None:
+    """obs of a recording swarm equal the reference built from the swarm's public state."""
+    cfg = swarm.config
+    rec = sensors[0].last
+    pos = swarm.positions
+    x, y = pos[:, 0], pos[:, 1]
+    visible = swarm.alive
+    present = swarm.alive | swarm.dormant
+    s = cfg.sensing
+    neigh = ref.neighbour_detector(x, y, swarm.headings, swarm.types, observer, visible,
+                                   s.n_sectors, s.sector_width_deg, rec.state, s.max_range,
+                                   s.imperfect, s.mean_detection_range, int(rec.ctx.key))
+    adj = ref.adjacent_occupied(x, y, observer, present, cfg.arena)
+    head = ref.heading_sensor(swarm.headings, observer)
+    expected = np.concatenate([neigh, adj.astype(np.float32), head], axis=1)
+    np.testing.assert_array_equal(obs, expected)
+    mask = np.concatenate([np.ones((len(x), 1), bool), ~adj & swarm.alive[:, None]], axis=1)
+    np.testing.assert_array_equal(swarm.action_mask, mask)

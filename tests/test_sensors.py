@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import reference as ref
-from conftest import FAST, MAX_U64, SLOW, cells, recording_swarm
+from conftest import FAST, MAX_U64, SLOW, cells, check_swarm_obs, recording_swarm
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -164,27 +164,6 @@ def test_object_and_heading_sensors_match_reference(case: dict) -> None:
 
 
 # -- through the Swarm ----------------------------------------------------------------------
-def check_swarm_obs(swarm: Swarm, sensors: tuple, obs: np.ndarray,
-                    observer: np.ndarray) -> None:
-    """obs of a recording swarm equal the reference built from the swarm's public state."""
-    cfg = swarm.config
-    rec = sensors[0].last
-    pos = swarm.positions
-    x, y = pos[:, 0], pos[:, 1]
-    visible = swarm.alive
-    present = swarm.alive | swarm.dormant
-    s = cfg.sensing
-    neigh = ref.neighbour_detector(x, y, swarm.headings, swarm.types, observer, visible,
-                                   s.n_sectors, s.sector_width_deg, rec.state, s.max_range,
-                                   s.imperfect, s.mean_detection_range, int(rec.ctx.key))
-    adj = ref.adjacent_occupied(x, y, observer, present, cfg.arena)
-    head = ref.heading_sensor(swarm.headings, observer)
-    expected = np.concatenate([neigh, adj.astype(np.float32), head], axis=1)
-    np.testing.assert_array_equal(obs, expected)
-    mask = np.concatenate([np.ones((len(x), 1), bool), ~adj & swarm.alive[:, None]], axis=1)
-    np.testing.assert_array_equal(swarm.action_mask, mask)
-
-
 @SLOW
 @given(cells(min_agents=2, max_agents=40, max_side=25), st.booleans(), st.booleans(),
        st.integers(0, 2**32 - 1), st.sampled_from((10.0, 30.0, 100.0)), st.integers(1, 8))
@@ -339,7 +318,7 @@ def test_reported_bearing_stays_in_observation_space() -> None:
     for seed in range(40):
         obs = swarm.reset(seed=seed, options={"positions": [[0, 0], [-5, 0]]})
         assert ((obs >= swarm.obs_low) & (obs <= swarm.obs_high)).all(), seed
-        seen += int(obs[0, 0::4].sum())
+        seen += int(obs[0, 0:32:4].sum())
         if obs[0, 0] == 1:
             # Perceived bearing: the true bearing (-pi) plus the offset, as an angle.
             assert abs(obs[0, 2]) > math.pi - math.radians(2.0) - 1e-6
