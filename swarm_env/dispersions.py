@@ -81,7 +81,8 @@ def validate_positions(value: object, n_agents: int, arena: tuple[int, int] | No
                                  "found a non-integer value")
     elif array.dtype.kind not in "iu":
         raise PositionsError(f"options['positions'] has dtype {array.dtype}: allowed integers")
-    if np.abs(array).max(initial=0) >= 2**30:
+    # Compare the extremes as Python numbers: np.abs overflows on the most negative int64.
+    if array.size and (int(array.min()) <= -2**30 or int(array.max()) >= 2**30):
         raise PositionsError("options['positions'] out of range: allowed |x|, |y| < 2**30")
     positions = array.astype(np.int64)
     check_in_arena(positions, arena, "options['positions']")

@@ -278,6 +278,9 @@ BAD_OPTIONS: list[tuple[dict[str, Any], str]] = [
      r"options\['positions'\] out of range"),
     ({"positions": np.stack([np.arange(N), np.arange(N)], 1) - 2**62},
      r"options\['positions'\] out of range"),
+    ({"positions": np.stack([np.arange(N), np.arange(N)], 1) * (np.arange(N) > 0)[:, None]
+      + np.array([[np.iinfo(np.int64).min, 0]] + [[0, 0]] * (N - 1))},
+     r"options\['positions'\] out of range"),
     ({"activation_step": -1}, r"options\['activation_step'\]"),
     ({"activation_step": 1.5}, r"options\['activation_step'\]"),
     ({"activation_step": [0] * (N - 1)}, r"options\['activation_step'\]"),
