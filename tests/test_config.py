@@ -1,0 +1,200 @@
+"""Configuration: validation errors name the field and its allowed range; presets; replace."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from typing import Any
+
+import pytest
+from conftest import FAST
+from hypothesis import given
+from hypothesis import strategies as st
+
+from swarm_env import (
+    PRESETS,
+    ConfigError,
+    DeathConfig,
+    DispersionConfig,
+    RewardConfig,
+    SensingConfig,
+    Swarm,
+    SwarmConfig,
+)
+from swarm_env.config import flat_field_names
+
+NAN, INF = math.nan, math.inf
+
+# (class, field, bad value, a fragment of the allowed range the message must state)
+BAD: list[tuple[type, str, Any, str]] = [
+    (SensingConfig, "max_range", 0.0, "> 0"),
+    (SensingConfig, "max_range", -3, "> 0"),
+    (SensingConfig, "max_range", INF, "finite"),
+    (SensingConfig, "max_range", NAN, "finite"),
+    (SensingConfig, "max_range", "far", "> 0"),
+    (SensingConfig, "max_range", True, "> 0"),
+    (SensingConfig, "n_sectors", 0, "1..8"),
+    (SensingConfig, "n_sectors", 9, "1..8"),
+    (SensingConfig, "n_sectors", 5.0, "1..8"),
+    (SensingConfig, "sector_width_deg", 0.0, "> 0"),
+    (SensingConfig, "sector_width_deg", 73.0, "n_sectors * sector_width_deg <= 360"),
+    (SensingConfig, "imperfect", 1, "True or False"),
+    (SensingConfig, "max_offset_deg", -0.5, "0..45"),
+    (SensingConfig, "max_offset_deg", 46.0, "0..45"),
+    (SensingConfig, "mean_detection_range", 0.0, "> 0"),
+    (SensingConfig, "mean_detection_range", INF, "finite"),
+    (DeathConfig, "enabled", "yes", "True or False"),
+    (DeathConfig, "mean_lifetime", 0, "> 0"),
+    (DeathConfig, "mean_lifetime", NAN, "> 0"),
+    (DispersionConfig, "kind", "canister", "('batch', 'uniform', 'line')"),
+    (DispersionConfig, "side", 0, ">= 1"),
+    (DispersionConfig, "side", 10.5, ">= 1"),
+    (DispersionConfig, "spread_side", 0, "None or an int >= 1"),
+    (DispersionConfig, "uniform_spacing", -1.0, "> 0"),
+    (DispersionConfig, "line_spacing", 0, ">= 1"),
+    (DispersionConfig, "origin", [0, 0], "a tuple of two ints"),
+    (DispersionConfig, "origin", (0, 0.5), "a tuple of two ints"),
+    (DispersionConfig, "origin", (0,), "a tuple of two ints"),
+    (RewardConfig, "progress", NAN, "a finite number"),
+    (RewardConfig, "spacing", INF, "a finite number"),
+    (RewardConfig, "blocked", "x", "a finite number"),
+    (RewardConfig, "coverage", None, "a finite number"),
+    (RewardConfig, "spacing_target", 0.0, "> 0"),
+    (RewardConfig, "spacing_tolerance", -1.0, "[0, spacing_target=30.0)"),
+    (RewardConfig, "spacing_tolerance", 30.0, "[0, spacing_target=30.0)"),
+    (RewardConfig, "coverage_radius", 0.0, "(0, 1000]"),
+    (RewardConfig, "coverage_radius", 1000.5, "(0, 1000]"),
+    (SwarmConfig, "n_agents", 0, "1..50,000,000"),
+    (SwarmConfig, "n_agents", 50_000_001, "1..50,000,000"),
+    (SwarmConfig, "n_agents", 10.0, "1..50,000,000"),
+    (SwarmConfig, "max_steps", 0, ">= 1"),
+    (SwarmConfig, "n_types", 0, "1..1024"),
+    (SwarmConfig, "n_types", 1025, "1..1024"),
+    (SwarmConfig, "arena", (0, 10), "ints in 1..2**30"),
+    (SwarmConfig, "arena", (10,), "(width, height)"),
+    (SwarmConfig, "arena", [10, 10], "None or a tuple"),
+    (SwarmConfig, "arena", (2**30 + 1, 5), "ints in 1..2**30"),
+    (SwarmConfig, "arena", (10, 10), "at most the arena's 100 cells"),  # 350 agents
+    (SwarmConfig, "track_coverage", "no", "True or False"),
+    (SwarmConfig, "sensing", DeathConfig(), "a SensingConfig"),
+    (SwarmConfig, "death", True, "a DeathConfig"),
+    (SwarmConfig, "dispersion", "batch", "a DispersionConfig"),
+    (SwarmConfig, "rewards", None, "a RewardConfig"),
+]
+
+
+@pytest.mark.parametrize("cls,name,value,allowed", BAD)
+def test_validation_error_names_field_and_range(cls: type, name: str, value: Any,
+                                                allowed: str) -> None:
+    field = "n_agents" if (cls, name, value) == (SwarmConfig, "arena", (10, 10)) else name
+    with pytest.raises(ConfigError) as err:
+        cls(**{name: value})
+    message = str(err.value)
+    assert message.startswith(f"{field}=")
+    assert "allowed" in message and allowed in message, message
+    assert isinstance(err.value, ValueError)
+
+
+def test_every_field_has_a_validation_case() -> None:
+    covered = {(cls, name) for cls, name, _, _ in BAD}
+    for cls in (SensingConfig, DeathConfig, DispersionConfig, RewardConfig, SwarmConfig):
+        for f in dataclasses.fields(cls):
+            assert (cls, f.name) in covered, (cls.__name__, f.name)
+
+
+@FAST
+@given(st.integers(1, 8), st.floats(1.0, 360.0), st.floats(1e-3, 1e6), st.booleans())
+def test_sensing_width_rule(n_sectors: int, width: float, max_range: float,
+                            imperfect: bool) -> None:
+    kwargs = {"n_sectors": n_sectors, "sector_width_deg": width, "max_range": max_range,
+              "imperfect": imperfect}
+    if n_sectors * width <= 360.0:
+        cfg = SensingConfig(**kwargs)
+        assert (cfg.n_sectors, cfg.sector_width_deg, cfg.max_range) == (n_sectors, width,
+                                                                        max_range)
+    else:
+        with pytest.raises(ConfigError, match=rf"sector_width_deg=.*n_sectors={n_sectors}"):
+            SensingConfig(**kwargs)
+
+
+def test_defaults_are_the_spec() -> None:
+    """The SPEC.md numbers are the defaults (a change here is a change of the model)."""
+    cfg = SwarmConfig()
+    assert (cfg.n_agents, cfg.max_steps, cfg.arena) == (350, 500, None)
+    s = cfg.sensing
+    assert (s.max_range, s.n_sectors, s.sector_width_deg, s.imperfect) == (100.0, 5, 45.0, False)
+    assert (s.max_offset_deg, s.mean_detection_range) == (2.0, 40.0)
+    assert (cfg.death.enabled, cfg.death.mean_lifetime) == (False, 1000.0)
+    assert (cfg.dispersion.kind, cfg.dispersion.side) == ("batch", 400)
+    r = cfg.rewards
+    assert (r.spacing_target, r.spacing_tolerance, r.coverage_radius) == (30.0, 6.0, 15.0)
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_presets(name: str) -> None:
+    cfg = SwarmConfig.preset(name)
+    assert cfg.sensing.imperfect == ("imperfect" in name)
+    assert cfg.death.enabled == ("death" in name)
+    assert (cfg.n_agents, cfg.max_steps, cfg.dispersion.kind, cfg.dispersion.side) == (
+        350, 500, "batch", 400)
+    big = SwarmConfig.preset(name, n_agents=2000, mean_detection_range=60.0)
+    assert big.n_agents == 2000 and big.sensing.mean_detection_range == 60.0
+    assert big.sensing.imperfect == cfg.sensing.imperfect
+    assert big.death.enabled == cfg.death.enabled
+    assert Swarm(big).reset(seed=0).shape == (2000, 30)
+
+
+def test_unknown_preset() -> None:
+    with pytest.raises(ConfigError, match=re.escape("preset='perfekt' is invalid: allowed one of")):
+        SwarmConfig.preset("perfekt")
+
+
+def test_replace_flat_overrides() -> None:
+    base = SwarmConfig()
+    cfg = base.replace(n_agents=12, imperfect=True, max_range=50.0, enabled=True,
+                       mean_lifetime=10.0, kind="line", line_spacing=3, blocked=-1.0,
+                       arena=[100, 200])
+    assert cfg.n_agents == 12 and cfg.arena == (100, 200)
+    assert cfg.sensing == SensingConfig(imperfect=True, max_range=50.0)
+    assert cfg.death == DeathConfig(enabled=True, mean_lifetime=10.0)
+    assert cfg.dispersion == DispersionConfig(kind="line", line_spacing=3)
+    assert cfg.rewards == RewardConfig(blocked=-1.0)
+    assert base == SwarmConfig(), "replace returns a copy"
+    # A whole part and a field of it together: the field wins over the part's value.
+    both = base.replace(sensing=SensingConfig(n_sectors=3, sector_width_deg=60.0), max_range=7.0)
+    assert both.sensing == SensingConfig(n_sectors=3, sector_width_deg=60.0, max_range=7.0)
+    assert base.replace() == base
+
+
+def test_replace_validates_and_rejects_unknown() -> None:
+    with pytest.raises(ConfigError, match="max_offset_deg=90 is invalid: allowed a number in 0..45"):
+        SwarmConfig().replace(max_offset_deg=90)
+    with pytest.raises(ConfigError, match="unknown configuration field 'colour'") as err:
+        SwarmConfig().replace(colour="red")
+    for name in ("n_agents", "max_range", "mean_lifetime", "kind", "coverage_radius"):
+        assert repr(name) in str(err.value)
+    with pytest.raises(ConfigError, match="unknown configuration field"):
+        SwarmConfig.preset("death", speed=2)
+
+
+def test_flat_field_names_are_unique_and_complete() -> None:
+    names = flat_field_names()
+    parts = {"sensing": SensingConfig, "death": DeathConfig, "dispersion": DispersionConfig,
+             "rewards": RewardConfig}
+    for part, cls in parts.items():
+        for f in dataclasses.fields(cls):
+            assert names[f.name] == part
+    assert names["n_agents"] == "" and "sensing" not in names
+    total = sum(len(dataclasses.fields(c)) for c in parts.values()) + len(
+        dataclasses.fields(SwarmConfig)) - len(parts)
+    assert len(names) == total, "a field name is shared by two parts"
+
+
+@pytest.mark.parametrize("obj,name", [
+    (SwarmConfig(), "n_agents"), (SensingConfig(), "max_range"), (DeathConfig(), "enabled"),
+    (DispersionConfig(), "side"), (RewardConfig(), "progress")])
+def test_frozen(obj: Any, name: str) -> None:
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        setattr(obj, name, getattr(obj, name))
+    assert hash(obj) == hash(dataclasses.replace(obj))
