@@ -1,0 +1,108 @@
+"""Coverage: covered_area and SweptArea against a set-of-cells reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import reference as ref
+from conftest import FAST, cells
+from hypothesis import given
+from hypothesis import strategies as st
+
+from swarm_env import Swarm, SwarmConfig
+from swarm_env.coverage import SweptArea, covered_area, disc_offsets
+
+RADII = (0.5, 1.0, 1.5, 2.0, 3.7, 5.0, 15.0)
+
+
+@FAST
+@given(st.sampled_from(RADII + (7.25, 30.0, 0.2)))
+def test_disc_offsets(radius: float) -> None:
+    disc = disc_offsets(radius)
+    assert {tuple(d) for d in disc.tolist()} == ref.disc_cells(0, 0, radius)
+    assert len(disc) == len(ref.disc_cells(0, 0, radius))
+
+
+def test_disc_area_radius_15() -> None:
+    # The SPEC's 15-inch disc: 709 cells (lattice points within radius 15), ~ pi * 225.
+    assert len(disc_offsets(15.0)) == len(ref.disc_cells(0, 0, 15.0)) == 709
+
+
+@FAST
+@given(cells(min_agents=1, max_agents=60, max_side=40), st.sampled_from(RADII), st.data())
+def test_covered_area_matches_reference(layout, radius: float, data) -> None:
+    x, y, _ = layout
+    member = np.array(data.draw(st.lists(st.booleans(), min_size=len(x), max_size=len(x))))
+    want = ref.covered_cells(zip(x[member].tolist(), y[member].tolist()), radius)
+    assert covered_area(x, y, member, disc_offsets(radius)) == len(want)
+
+
+@FAST
+@given(st.lists(cells(min_agents=1, max_agents=20, max_side=15), min_size=1, max_size=6),
+       st.sampled_from(RADII), st.integers(-3000, 3000), st.integers(-3000, 3000))
+def test_swept_area_matches_reference(batches, radius: float, jump_x: int, jump_y: int) -> None:
+    """Stamps far apart (the bitmap must grow in every direction) and overlapping ones."""
+    swept = SweptArea(radius)
+    want: set[tuple[int, int]] = set()
+    for k, (x, y, _) in enumerate(batches):
+        x, y = x + k * jump_x, y - k * jump_y
+        member = np.arange(len(x)) % 3 != 1
+        new = ref.covered_cells(zip(x[member].tolist(), y[member].tolist()), radius) - want
+        want |= new
+        assert swept.add(x, y, member) == len(new)
+        assert swept.total == len(want)
+    assert swept.add(np.array([0]), np.array([0]), np.array([False])) == 0
+    swept.reset()
+    assert swept.total == 0
+    x, y, _ = batches[-1]
+    assert swept.add(x, y, np.ones(len(x), bool)) == len(
+        ref.covered_cells(zip(x.tolist(), y.tolist()), radius))
+
+
+def test_swept_area_far_march() -> None:
+    """One agent marching 5,000 cells east then north: a corridor, stamped step by step."""
+    swept = SweptArea(2.0)
+    want: set[tuple[int, int]] = set()
+    x, y = 0, 0
+    for t in range(10_000):
+        if t < 5000:
+            x += 1
+        else:
+            y += 1
+        if t % 97 == 0 or t in (4999, 5000, 9999):
+            # Occasionally jump back to the start: nothing new there.
+            swept.add(np.array([0]), np.array([0]), np.array([True]))
+            want |= ref.disc_cells(0, 0, 2.0)
+        new = swept.add(np.array([x]), np.array([y]), np.array([True]))
+        cells_now = ref.disc_cells(x, y, 2.0)
+        assert new == len(cells_now - want)
+        want |= cells_now
+    assert swept.total == len(want)
+
+
+def test_swarm_coverage_metrics_when_moving_far() -> None:
+    """A line of agents marching east 300 steps: swept and covered against the reference."""
+    n = 12
+    cfg = SwarmConfig(n_agents=n, max_steps=300).replace(kind="line", line_spacing=9,
+                                                         origin=(-50, -40), coverage_radius=6.0)
+    swarm = Swarm(cfg)
+    swarm.reset(seed=0)
+    want = ref.covered_cells(map(tuple, swarm.positions.tolist()), 6.0)
+    rng = np.random.default_rng(0)
+    while not swarm.done:
+        actions = np.where(rng.random(n) < 0.8, 1, rng.integers(0, 9, n))
+        swarm.step(actions)
+        now = ref.covered_cells(map(tuple, swarm.positions.tolist()), 6.0)
+        want |= now
+        if swarm.t % 25 == 0:
+            m = swarm.metrics()
+            assert m.covered_area == len(now)
+            assert m.swept_area == len(want)
+    assert swarm.positions[:, 0].max() > 100
+
+
+def test_swept_area_off_when_not_tracked() -> None:
+    swarm = Swarm(SwarmConfig(n_agents=5, max_steps=3, track_coverage=False))
+    swarm.reset(seed=0)
+    swarm.step(np.ones(5, np.int64))
+    m = swarm.metrics()
+    assert m.swept_area == 0 and m.covered_area > 0
