@@ -7,10 +7,13 @@ folder on ``sys.path``).
 from __future__ import annotations
 
 import copy
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from typing import Any
 
+import numba
 import numpy as np
+import pytest
 import reference as ref
 from hypothesis import settings
 from hypothesis import strategies as st
@@ -23,6 +26,17 @@ SLOW = settings(max_examples=12, deadline=None)
 """Hypothesis settings for the rollout tests."""
 
 MAX_U64 = 2**64 - 1
+
+
+@pytest.fixture(scope="module")
+def one_numba_thread() -> Iterator[None]:
+    """Run the numba kernels on one thread (results are the same on any number, see
+    test_core's thread test; on a loaded machine one thread avoids parallel barriers
+    waiting on descheduled workers)."""
+    saved = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(saved)
 
 
 @st.composite

@@ -9,6 +9,7 @@ results can be compared to the vectorised core with ``==``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Sequence
 from fractions import Fraction
@@ -218,12 +219,17 @@ def spacing_ok(x: Sequence[int], y: Sequence[int], alive: Sequence[bool], target
             for i, d2 in enumerate(nearest_sq(x, y, alive, alive))]
 
 
-def disc_cells(cx: int, cy: int, radius: float) -> set[tuple[int, int]]:
-    """Cells whose centres lie within radius of cell (cx, cy), exactly."""
+@functools.cache
+def _disc(radius: float) -> tuple[tuple[int, int], ...]:
     r2 = Fraction(radius) ** 2
     r = math.floor(radius)
-    return {(cx + dx, cy + dy) for dx in range(-r, r + 1) for dy in range(-r, r + 1)
-            if dx * dx + dy * dy <= r2}
+    return tuple((dx, dy) for dx in range(-r, r + 1) for dy in range(-r, r + 1)
+                 if dx * dx + dy * dy <= r2)
+
+
+def disc_cells(cx: int, cy: int, radius: float) -> set[tuple[int, int]]:
+    """Cells whose centres lie within radius of cell (cx, cy), exactly."""
+    return {(cx + dx, cy + dy) for dx, dy in _disc(radius)}
 
 
 def covered_cells(cells: Iterable[tuple[int, int]], radius: float) -> set[tuple[int, int]]:

@@ -17,6 +17,8 @@ from hypothesis import strategies as st
 
 from swarm_env import MOVES, TABLE1_COLUMNS, PositionsError, Swarm, SwarmConfig
 
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
+
 Step = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]
 
 

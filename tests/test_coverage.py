@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import reference as ref
 from conftest import FAST, cells
 from hypothesis import given
@@ -10,6 +11,8 @@ from hypothesis import strategies as st
 
 from swarm_env import Swarm, SwarmConfig
 from swarm_env.coverage import SweptArea, covered_area, disc_offsets
+
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 RADII = (0.5, 1.0, 1.5, 2.0, 3.7, 5.0, 15.0)
 

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import reference as ref
 from conftest import FAST, MAX_U64, cells
 from hypothesis import given
 from hypothesis import strategies as st
 
 from swarm_env import MOVES, Swarm, SwarmConfig, kernels
+
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def kernel_moves(x: np.ndarray, y: np.ndarray, actions: np.ndarray, active: np.ndarray,

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm_env import MOVES, Swarm, SwarmConfig
+
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 @st.composite

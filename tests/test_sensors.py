@@ -23,6 +23,8 @@ from swarm_env import (
 )
 from swarm_env.directions import HEADING_ANGLES
 
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
+
 RANGES = (1.0, 1.5, 2.0, 3.0, 5.5, 7.0, 10.0, 12.25, 25.0, 40.0, 100.0, math.sqrt(50.0))
 
 
@@ -174,14 +176,17 @@ def test_swarm_observations_match_reference(layout, imperfect: bool, walled: boo
     if walled:
         x, y = x - x.min(), y - y.min()
     arena = (side, side) if walled else None
-    cfg = SwarmConfig(n_agents=n, max_steps=6, arena=arena).replace(
+    n_types = 1 + seed % 3
+    cfg = SwarmConfig(n_agents=n, max_steps=6, arena=arena, n_types=n_types).replace(
         imperfect=imperfect, max_range=max_range, n_sectors=n_sectors,
         sector_width_deg=min(45.0, 360.0 / n_sectors))
     swarm, sensors = recording_swarm(cfg)
     rng = np.random.default_rng(seed)
     activation = np.where(rng.random(n) < 0.2, rng.integers(1, 4, n), 0)
+    types = rng.integers(0, n_types, n)
     obs = swarm.reset(seed=seed, options={"positions": np.stack([x, y], 1),
-                                          "activation_step": activation})
+                                          "activation_step": activation, "types": types})
+    assert (swarm.types == types).all()
     check_swarm_obs(swarm, sensors, obs, swarm.alive)
     while not swarm.done:
         obs, *_, info = swarm.step(rng.integers(0, 9, n))
