@@ -328,3 +328,43 @@ def test_reported_bearing_stays_in_observation_space() -> None:
             # Perceived bearing: the true bearing (-pi) plus the offset, as an angle.
             assert abs(obs[0, 2]) > math.pi - math.radians(2.0) - 1e-6
     assert seen > 0
+
+
+def test_range_edge_is_decided_in_float64() -> None:
+    """Known 1-ulp edge: R = fl(sqrt(41)) is a little below sqrt(41), but fl(R * R) == 41.
+
+    The kernel compares d2 > R * R in float64, so an agent at (5, 4), exactly sqrt(41)
+    away, is still seen, although the exact rule (tests/reference.py) leaves it out. The
+    reported range then rounds to float32(R), the observation bound, so nothing leaves
+    the observation space. (RANGES above avoid such values for the bit-exact tests.)
+    """
+    r = math.sqrt(41.0)
+    assert not ref.within_range(41, r) and not 41.0 > r * r
+    det = NeighbourDetector(SensingConfig(max_range=r))
+    x, y = np.array([0, 5], np.int64), np.array([0, 4], np.int64)
+    ctx = SensingContext(x=x, y=y, heading=np.zeros(2, np.int64), types=np.zeros(2, np.int64),
+                         observer=np.array([True, False]), visible=np.ones(2, bool),
+                         adjacent_occupied=np.zeros((2, 8), bool), key=np.uint64(0),
+                         grid_cell=7)
+    out = np.zeros((2, det.width), np.float32)
+    det.observe(ctx, np.zeros((2, 5)), out)
+    assert out[0, 12] == 1.0
+    assert out[0, 13] <= det.bounds()[1][13]
+
+
+@pytest.mark.xfail(strict=True, reason="sector membership is tested on [lo + off, hi + off) "
+                   "without wrapping, so a sector rotated across +/-180 degrees loses the "
+                   "wrapped part (SPEC: the offset rotates the sector); see the report")
+def test_full_ring_sees_straight_behind_whatever_the_offsets() -> None:
+    """8 x 45-degree imperfect sensors cover the whole circle, however each is rotated
+    (adjacent sectors overlap or leave gaps of at most 4 degrees, never at -pi unless
+    both neighbouring offsets point away from it)."""
+    cfg = SwarmConfig(n_agents=2, max_steps=5).replace(
+        imperfect=True, n_sectors=8, sector_width_deg=45.0, mean_detection_range=1e9)
+    swarm, sensors = recording_swarm(cfg)
+    for seed in range(40):
+        obs = swarm.reset(seed=seed, options={"positions": [[0, 0], [-5, 0]]})
+        off = sensors[0].last.state[0]
+        covers_pi = off[0] <= 0 or off[7] >= 0  # rotated sector 0 or 7 reaches -pi
+        if covers_pi:
+            assert obs[0, 0:32:4].sum() >= 1, (seed, off)
