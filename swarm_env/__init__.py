@@ -21,15 +21,38 @@ from .metrics import TABLE1_COLUMNS, SwarmMetrics
 from .pettingzoo_env import ENV_ID, SwarmParallelEnv, env, parallel_env
 from .policies import ConstantPolicy, Policy, RandomPolicy
 from .render import SwarmRenderer
-from .sensors import HeadingSensor, NeighbourDetector, ObjectDetector, Sensor, SensingContext
+from .sensors import HeadingSensor, NeighbourDetector, ObjectDetector, SensingContext, Sensor
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "ACTION_NAMES", "MOVES", "N_ACTIONS", "PRESETS", "RESET_OPTIONS", "STATE_COLUMNS",
-    "TABLE1_COLUMNS", "ConfigError", "DeathConfig", "DispersionConfig", "HeadingSensor",
-    "NeighbourDetector", "ObjectDetector", "PositionsError", "RewardConfig", "Sensor",
-    "SensingConfig", "SensingContext", "Swarm", "SwarmConfig", "SwarmMetrics",
-    "ENV_ID", "SwarmParallelEnv", "SwarmRenderer", "env", "parallel_env",
-    "ConstantPolicy", "Policy", "RandomPolicy",
+    "ACTION_NAMES",
+    "ENV_ID",
+    "MOVES",
+    "N_ACTIONS",
+    "PRESETS",
+    "RESET_OPTIONS",
+    "STATE_COLUMNS",
+    "TABLE1_COLUMNS",
+    "ConfigError",
+    "ConstantPolicy",
+    "DeathConfig",
+    "DispersionConfig",
+    "HeadingSensor",
+    "NeighbourDetector",
+    "ObjectDetector",
+    "Policy",
+    "PositionsError",
+    "RandomPolicy",
+    "RewardConfig",
+    "SensingConfig",
+    "SensingContext",
+    "Sensor",
+    "Swarm",
+    "SwarmConfig",
+    "SwarmMetrics",
+    "SwarmParallelEnv",
+    "SwarmRenderer",
+    "env",
+    "parallel_env",
 ]

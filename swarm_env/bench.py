@@ -152,14 +152,14 @@ def run(args: argparse.Namespace) -> int:
     print(header)
     for n in args.sizes:
         proc = subprocess.run(_child_command(args, n), capture_output=True, text=True,
-                              env=os.environ.copy())
+                              env=os.environ.copy(), check=False)
         if proc.returncode != 0:
             print(proc.stderr, file=sys.stderr)
             return proc.returncode
         row = json.loads(proc.stdout.strip().splitlines()[-1])
         rows.append(row)
 
-        def fmt(key: str) -> str:
+        def fmt(key: str, row: dict = row) -> str:
             return f"{row[key]:14,.0f}" if key in row else f"{'-':>14}"
 
         print(f"{n:>9,} {row['steps']:>6} {fmt('swarm_step_agent_steps_per_s')} "

@@ -34,7 +34,8 @@ from .coverage import SweptArea, covered_area
 from .directions import EAST, MOVES, N_ACTIONS
 from .dispersions import PositionsError, initial_positions, validate_positions
 from .metrics import SwarmMetrics, in_tolerance, motion_columns
-from .sensors import Sensor, SensingContext, default_sensors
+from .parallel import use_parallel
+from .sensors import SensingContext, Sensor, default_sensors
 
 RESET_OPTIONS: tuple[str, ...] = ("positions", "activation_step", "types")
 """Keys allowed in ``reset(options=...)``."""
@@ -185,7 +186,7 @@ class Swarm:
         self._swept.reset()
         if cfg.track_coverage:
             self._swept.add(self._x, self._y, self._active)
-        obs, self._action_mask = self._observe(self._active, self._next_key())
+        obs, self._action_mask, _ = self._observe(self._active, self._next_key())
         return obs
 
     def _parse_activation(self, value: Any) -> np.ndarray:
@@ -243,8 +244,7 @@ class Swarm:
         acts = self.validate_actions(actions)
         cfg = self.config
         acted = self._active.copy()
-        bits = np.int64(kernels.table_bits(self.n_agents))
-        keys, values = kernels.build_occupancy(self._x, self._y, self._present, bits)
+        keys, values, bits = self._occupancy  # of the cells at the start of this step
         new_x = np.empty_like(self._x)
         new_y = np.empty_like(self._y)
         moved = np.empty(self.n_agents, dtype=bool)
@@ -257,32 +257,33 @@ class Swarm:
         self._y_motion += np.abs(new_y - self._y)
         self._x, self._y = new_x, new_y
         self._heading[moved] = acts[moved] - 1
-        self._blocked_total += int(blocked.sum())
+        self._blocked_total += int(np.count_nonzero(blocked))
         self._t += 1
         t = self._t
         # Death, then waking.
-        age = t - self._activation
-        died = acted & (age >= self._lifetime)
-        self._active &= ~died
-        self._present &= ~died
-        self._deaths += int(died.sum())
+        died = acted & ((t - self._activation) >= self._lifetime)
+        n_died = int(np.count_nonzero(died))
+        if n_died:
+            self._active &= ~died
+            self._present &= ~died
+            self._deaths += n_died
         woke = self._dormant & (self._activation <= t)
         if woke.any():
             self._dormant &= ~woke
             self._active |= woke
             self._start_x[woke] = self._x[woke]
             self._start_y[woke] = self._y[woke]
-        # Rewards of the agents that acted.
         new_cells = 0
         if cfg.track_coverage:
             new_cells = self._swept.add(self._x, self._y, self._active & (moved | woke))
-        terms = self._reward_terms(acted, dx, blocked, new_cells)
+        observers = self._active | died if n_died else self._active
+        obs, self._action_mask, nearest = self._observe(observers, self._next_key())
+        # Rewards of the agents that acted.
+        terms = self._reward_terms(acted, dx, blocked, new_cells, nearest)
         w = cfg.rewards
         rewards = (w.progress * terms["progress"] + w.spacing * terms["spacing"]
                    + w.blocked * terms["blocked"] + w.coverage * terms["coverage"]
                    ).astype(np.float32)
-        observers = self._active | died
-        obs, self._action_mask = self._observe(observers, self._next_key())
         truncated = self._active & (t >= cfg.max_steps)
         info = {
             "alive": self._active.copy(), "dormant": self._dormant.copy(), "died": died,
@@ -292,9 +293,10 @@ class Swarm:
         return obs, rewards, died, truncated, info
 
     def _reward_terms(self, acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray,
-                      new_cells: int) -> dict[str, np.ndarray]:
-        n_acted = int(acted.sum())
-        in_band = self.spacing_ok(observer=acted)
+                      new_cells: int, nearest: np.ndarray) -> dict[str, np.ndarray]:
+        w = self.config.rewards
+        n_acted = int(np.count_nonzero(acted))
+        in_band = in_tolerance(nearest, w.spacing_target, w.spacing_tolerance) & acted
         f32 = np.float32
         return {
             "progress": np.where(acted, dx, 0).astype(f32),
@@ -314,8 +316,9 @@ class Swarm:
         bits = np.int64(kernels.table_bits(int(self._active.sum())))
         starts, items = kernels.build_grid(self._x, self._y, self._active, np.int64(cell), bits)
         out = np.empty(self.n_agents, dtype=np.int64)
-        kernels.nearest_distance_sq(self._x, self._y, observer, starts, items, np.int64(cell),
-                                    bits, radius, out)
+        kernel = (kernels.nearest_distance_sq if use_parallel(self.n_agents)
+                  else kernels.nearest_distance_sq_serial)
+        kernel(self._x, self._y, observer, starts, items, np.int64(cell), bits, radius, out)
         return out
 
     def spacing_ok(self, observer: np.ndarray | None = None) -> np.ndarray:
@@ -326,24 +329,39 @@ class Swarm:
                             w.spacing_tolerance) & observer
 
     # -- observation ------------------------------------------------------------------------
-    def _observe(self, observer: np.ndarray, key: np.uint64) -> tuple[np.ndarray, np.ndarray]:
+    def _observe(self, observer: np.ndarray, key: np.uint64
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(obs (N, obs_dim), action mask (N, 9), nearest (N,) int64) of the world now.
+
+        ``nearest`` is each observer's squared distance to its true nearest active
+        neighbour within the spacing band's upper edge (-1 if none), taken from the
+        neighbour detector's pass when it can give it. Also caches the occupancy
+        table, which is the next step's start-of-step occupancy.
+        """
         n = self.n_agents
         bits = np.int64(kernels.table_bits(n))
         keys, values = kernels.build_occupancy(self._x, self._y, self._present, bits)
+        self._occupancy = (keys, values, bits)
         occupied = np.zeros((n, 8), dtype=bool)
-        kernels.adjacent_occupancy(self._x, self._y, observer, keys, values, bits, MOVES,
-                                   self._arena_w, self._arena_h, occupied)
+        adjacent = (kernels.adjacent_occupancy if use_parallel(n)
+                    else kernels.adjacent_occupancy_serial)
+        adjacent(self._x, self._y, observer, keys, values, bits, MOVES, self._arena_w,
+                 self._arena_h, occupied)
+        w = self.config.rewards
         ctx = SensingContext(x=self._x, y=self._y, heading=self._heading, types=self._types,
                              observer=observer, visible=self._active,
-                             adjacent_occupied=occupied, key=key, grid_cell=self._grid_cell)
+                             adjacent_occupied=occupied, key=key, grid_cell=self._grid_cell,
+                             nearest_radius=float(w.spacing_target + w.spacing_tolerance))
         obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         for sensor, state, cols in zip(self.sensors, self._sensor_states,
                                        self.obs_slices.values()):
             sensor.observe(ctx, state, obs[:, cols])
+        nearest = (ctx.nearest_sq if ctx.nearest_sq is not None
+                   else self.nearest_neighbour_sq(observer))
         mask = np.zeros((n, N_ACTIONS), dtype=bool)
         mask[:, 0] = True
         mask[:, 1:] = self._active[:, None] & ~occupied
-        return obs, mask
+        return obs, mask, nearest
 
     @property
     def action_mask(self) -> np.ndarray:

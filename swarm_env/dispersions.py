@@ -33,7 +33,7 @@ def batch_drop(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.nd
 
 def uniform_spread(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
     """Distinct cells uniform over a larger square (one agent per uniform_spacing**2 by default)."""
-    side = cfg.spread_side or max(1, int(math.ceil(cfg.uniform_spacing * math.sqrt(n))))
+    side = cfg.spread_side or max(1, math.ceil(cfg.uniform_spacing * math.sqrt(n)))
     return _distinct_cells_in_square(rng, n, side, cfg.origin, "spread_side")
 
 

@@ -120,8 +120,7 @@ def first_occupant_conflict(x, y, occupant, bits):
     return -1
 
 
-@njit(cache=True, parallel=True)
-def adjacent_occupancy(x, y, active, keys, values, bits, moves, arena_w, arena_h, out):
+def _adjacent_occupancy(x, y, active, keys, values, bits, moves, arena_w, arena_h, out):
     """out[i, k] = cell (x, y) + moves[k + 1] is occupied or outside the arena, for active i.
 
     ``out``: (N, 8) bool, rows of inactive agents left False. arena_w < 0: unbounded.
@@ -136,6 +135,10 @@ def adjacent_occupancy(x, y, active, keys, values, bits, moves, arena_w, arena_h
                 out[i, k] = True
             else:
                 out[i, k] = lookup(keys, values, bits, pack_cell(tx, ty)) >= 0
+
+
+adjacent_occupancy_serial = njit(cache=True)(_adjacent_occupancy)
+adjacent_occupancy = njit(cache=True, parallel=True)(_adjacent_occupancy)
 
 
 # -- simultaneous moves -------------------------------------------------------------------
@@ -236,8 +239,7 @@ def build_grid(x, y, member, cell, bits):
     return counts, items
 
 
-@njit(cache=True, parallel=True)
-def sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits, max_range,
+def _sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits, max_range,
                      heading_angles, sector_lo, sector_hi, offsets, imperfect, mean_range,
                      key, out):
     """The 5-sector neighbour detector for every observer (SPEC.md, "Sensors").
@@ -320,8 +322,11 @@ def sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits, 
                 out[i, c + 3] = 0.0
 
 
-@njit(cache=True, parallel=True)
-def nearest_distance_sq(x, y, observer, starts, items, cell, bits, radius, out):
+sense_neighbours_serial = njit(cache=True)(_sense_neighbours)
+sense_neighbours = njit(cache=True, parallel=True)(_sense_neighbours)
+
+
+def _nearest_distance_sq(x, y, observer, starts, items, cell, bits, radius, out):
     """out[i] = squared distance from observer i to its nearest grid member within
     ``radius`` (any direction, itself excluded), or -1 if none. (N,) int64."""
     mask = (np.int64(1) << bits) - 1
@@ -347,6 +352,10 @@ def nearest_distance_sq(x, y, observer, starts, items, cell, bits, radius, out):
                         if np.float64(d2) <= r2 and (best < 0 or d2 < best):
                             best = d2
         out[i] = best
+
+
+nearest_distance_sq_serial = njit(cache=True)(_nearest_distance_sq)
+nearest_distance_sq = njit(cache=True, parallel=True)(_nearest_distance_sq)
 
 
 # -- coverage -----------------------------------------------------------------------------

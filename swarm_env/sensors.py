@@ -35,9 +35,13 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import kernels
+from . import cell_grid, kernels
 from .config import SensingConfig
 from .directions import HEADING_ANGLES
+from .parallel import use_parallel
+
+HEADING_CS = np.ascontiguousarray(np.stack([np.cos(HEADING_ANGLES), np.sin(HEADING_ANGLES)], 1))
+"""(8, 2) float64: cos, sin of each heading."""
 
 
 @dataclass
@@ -60,7 +64,14 @@ class SensingContext:
     key: np.uint64
     """Per-step random key for detection draws."""
     grid_cell: int
+    """Cell side of the hashed grid (``grid()``), inches."""
+    nearest_radius: float | None = None
+    """If set, a neighbour detector that can do so from its own pass fills ``nearest_sq``."""
+    nearest_sq: np.ndarray | None = None
+    """(N,) int64: squared distance to the nearest visible agent within ``nearest_radius``
+    (any direction; -1 if none), for observers; None until a sensor fills it."""
     _grid: tuple[np.ndarray, np.ndarray, int] | None = field(default=None, repr=False)
+    _dense: dict[int, tuple | None] = field(default_factory=dict, repr=False)
 
     def grid(self) -> tuple[np.ndarray, np.ndarray, int]:
         """(starts, items, bits) of the spatial grid over the visible agents (built once)."""
@@ -70,6 +81,21 @@ class SensingContext:
                                                np.int64(self.grid_cell), np.int64(bits))
             self._grid = (starts, items, bits)
         return self._grid
+
+    def dense_grid(self, cell: int) -> tuple | None:
+        """The dense cell grid over the visible agents (``cell_grid``), or None when the
+        visible agents are too spread out for one (built once per cell size)."""
+        if cell not in self._dense:
+            bounds = cell_grid.bounding_cells(self.x, self.y, self.visible, np.int64(cell))
+            if not cell_grid.grid_fits(bounds):
+                self._dense[cell] = None
+            else:
+                min_cx, min_cy, max_cx, max_cy, _ = bounds
+                width, height = max_cx - min_cx + 1, max_cy - min_cy + 1
+                arrays = cell_grid.build_dense_grid(self.x, self.y, self.visible, np.int64(cell),
+                                                    min_cx, min_cy, width, height)
+                self._dense[cell] = (min_cx, min_cy, width, height, *arrays)
+        return self._dense[cell]
 
 
 @runtime_checkable
@@ -96,6 +122,10 @@ class Sensor(Protocol):
         ...
 
 
+KERNELS: tuple[str, ...] = ("auto", "dense", "hashed")
+"""Implementations a NeighbourDetector can run (identical results)."""
+
+
 class NeighbourDetector:
     """Five (``n_sectors``) 45-degree sensors centred on the heading (SPEC.md).
 
@@ -105,9 +135,13 @@ class NeighbourDetector:
     +/- max_offset_deg, drawn at reset) that rotates the sector and biases the
     reported bearing by the same angle, and a per-step detection of each
     candidate with probability exp(-d / mean_detection_range).
+
+    ``kernel``: ``"auto"`` (the dense-grid kernel of ``cell_grid`` when the visible
+    agents fit a dense grid, else the hashed one of ``kernels``), ``"dense"`` or
+    ``"hashed"`` to force one. Both give the same bits; the dense one is faster.
     """
 
-    def __init__(self, sensing: SensingConfig, n_types: int = 1) -> None:
+    def __init__(self, sensing: SensingConfig, n_types: int = 1, kernel: str = "auto") -> None:
         self.sensing = sensing
         self.n_types = n_types
         self.n_sectors = sensing.n_sectors
@@ -116,6 +150,25 @@ class NeighbourDetector:
         half_span = width * sensing.n_sectors / 2.0
         self.sector_lo = np.array([-half_span + s * width for s in range(self.n_sectors)])
         self.sector_hi = self.sector_lo + width
+        # The dense kernel needs packed keys (range < 46340) and sectors that overlap
+        # at most their neighbours under offset errors.
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel={kernel!r} is invalid: allowed one of {KERNELS}")
+        self.kernel = kernel
+        dense_possible = (sensing.max_range < 40_000
+                          and 2 * sensing.max_offset_deg < sensing.sector_width_deg)
+        if kernel == "dense" and not dense_possible:
+            raise ValueError("kernel='dense' needs max_range < 40000 and max_offset_deg < "
+                             "sector_width_deg / 2")
+        self._dense_ok = dense_possible and kernel != "hashed"
+        self._dense_cell = max(1, math.ceil(sensing.max_range / 2))
+        self._detect_p = (cell_grid.detection_table(math.floor(sensing.max_range ** 2) + 1,
+                                                    float(sensing.mean_detection_range))
+                          if self._dense_ok and sensing.imperfect else np.zeros(1))
+        shared = cell_grid.sector_edges(self.sector_lo, self.sector_hi,
+                                        np.zeros((1, self.n_sectors)))
+        self._shared_edges = (shared, cell_grid.sector_cuts(shared))
+        self._edge_cache: tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None] | None = None
 
     def columns(self) -> tuple[str, ...]:
         return tuple(f"sector{s}_{what}" for s in range(self.n_sectors)
@@ -135,12 +188,59 @@ class NeighbourDetector:
         return np.radians(rng.uniform(-limit, limit, size=(n_agents, self.n_sectors)))
 
     def observe(self, ctx: SensingContext, state: np.ndarray, out: np.ndarray) -> None:
+        """Fill the sector columns; ``state`` is the offsets array of ``init_state``.
+
+        Takes the dense-grid kernel (``cell_grid``) when it applies, else the hashed
+        one; both give the same bits. Also fills ``ctx.nearest_sq`` when asked for a
+        radius within range and the dense kernel runs.
+        """
+        edges = self._edges(state) if self._dense_ok else None
+        grid = ctx.dense_grid(self._dense_cell) if edges is not None else None
+        if grid is None and self.kernel == "dense":
+            raise ValueError("kernel='dense' cannot run here: the visible agents are too "
+                             "spread out for a dense grid, or an offset is at least half a "
+                             "sector (use kernel='auto')")
+        if grid is None:
+            self._observe_hashed(ctx, state, out)
+            return
+        min_cx, min_cy, width, height, starts, ids, xs, ys = grid
+        edges, cuts = edges
+        want_nearest = ctx.nearest_radius is not None and ctx.nearest_radius <= self.sensing.max_range
+        nearest = np.empty(len(ctx.x), dtype=np.int64)
+        kernel = (cell_grid.sense_dense_parallel if use_parallel(len(ctx.x))
+                  else cell_grid.sense_dense_serial)
+        kernel(ctx.x, ctx.y, ctx.heading, ctx.types, ctx.observer, starts, ids, xs, ys,
+               np.int64(self._dense_cell), min_cx, min_cy, width, height,
+               float(self.sensing.max_range), HEADING_ANGLES, HEADING_CS, self.sector_lo,
+               self.sector_hi, state, edges, cuts, self.sensing.imperfect, self._detect_p,
+               float(self.sensing.mean_detection_range), np.uint64(ctx.key), out,
+               float(ctx.nearest_radius if want_nearest else 0.0), nearest)
+        if want_nearest:
+            ctx.nearest_sq = nearest
+
+    def _observe_hashed(self, ctx: SensingContext, state: np.ndarray, out: np.ndarray) -> None:
         starts, items, bits = ctx.grid()
-        kernels.sense_neighbours(
+        kernel = (kernels.sense_neighbours if use_parallel(len(ctx.x))
+                  else kernels.sense_neighbours_serial)
+        kernel(
             ctx.x, ctx.y, ctx.heading, ctx.types, ctx.observer, starts, items,
             np.int64(ctx.grid_cell), np.int64(bits), float(self.sensing.max_range),
             HEADING_ANGLES, self.sector_lo, self.sector_hi, state, self.sensing.imperfect,
             float(self.sensing.mean_detection_range), np.uint64(ctx.key), out)
+
+    def _edges(self, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Sector edges and cuts for these offsets (cached while the same array is used),
+        or None when an offset is too large for the dense kernel (half a sector)."""
+        if not offsets.any():
+            return self._shared_edges
+        if self._edge_cache is None or self._edge_cache[0] is not offsets:
+            limit = math.radians(self.sensing.sector_width_deg) / 2
+            if float(np.abs(offsets).max()) >= limit:
+                self._edge_cache = (offsets, None)
+            else:
+                edges = cell_grid.sector_edges(self.sector_lo, self.sector_hi, offsets)
+                self._edge_cache = (offsets, (edges, cell_grid.sector_cuts(edges)))
+        return self._edge_cache[1]
 
 
 class ObjectDetector:

@@ -1,0 +1,108 @@
+"""The dense-grid sensing kernel against the hashed one (bit for bit), and its parts."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from swarm_env import (
+    NeighbourDetector,
+    SensingConfig,
+    SensingContext,
+    Swarm,
+    SwarmConfig,
+    cell_grid,
+)
+
+
+def _context(x: np.ndarray, y: np.ndarray, heading: np.ndarray, visible: np.ndarray,
+             key: int, nearest_radius: float | None = None) -> SensingContext:
+    n = len(x)
+    return SensingContext(x=x, y=y, heading=heading, types=np.arange(n, dtype=np.int64) % 3,
+                          observer=np.ones(n, bool), visible=visible,
+                          adjacent_occupied=np.zeros((n, 8), bool), key=np.uint64(key),
+                          grid_cell=37, nearest_radius=nearest_radius)
+
+
+def _layout(seed: int, n: int, side: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    flat = rng.choice(side * side, size=n, replace=False)
+    x = (flat % side - side // 2).astype(np.int64)
+    y = (flat // side - side // 3).astype(np.int64)
+    heading = rng.integers(0, 8, n).astype(np.int64)
+    visible = rng.random(n) < 0.9
+    return x, y, heading, visible
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 400), imperfect=st.booleans(),
+       max_range=st.sampled_from([7.5, 30.0, 100.0, 141.42]), n_sectors=st.integers(1, 8),
+       key=st.integers(0, 2**64 - 1))
+def test_dense_equals_hashed(seed: int, n: int, imperfect: bool, max_range: float,
+                             n_sectors: int, key: int) -> None:
+    side = max(int(math.sqrt(n) * 25), 2)
+    x, y, heading, visible = _layout(seed, n, side)
+    sensing = SensingConfig(max_range=max_range, imperfect=imperfect, n_sectors=n_sectors,
+                            mean_detection_range=25.0)
+    dense = NeighbourDetector(sensing, n_types=3, kernel="dense")
+    hashed = NeighbourDetector(sensing, n_types=3, kernel="hashed")
+    offsets = dense.init_state(np.random.default_rng(seed + 1), n)
+    out_dense = np.zeros((n, dense.width), np.float32)
+    out_hashed = np.zeros((n, dense.width), np.float32)
+    dense.observe(_context(x, y, heading, visible, key), offsets, out_dense)
+    hashed.observe(_context(x, y, heading, visible, key), offsets, out_hashed)
+    np.testing.assert_array_equal(out_dense, out_hashed)
+    assert out_dense[:, 0::4].any() or n < 3 or not visible.any() or max_range < 10
+
+
+def test_fused_nearest_equals_the_standalone_kernel() -> None:
+    swarm = Swarm(SwarmConfig.preset("death+imperfect", n_agents=600, kind="uniform"))
+    swarm.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        _, _, _, _, info = swarm.step(rng.integers(0, 9, 600))
+        acted = info["alive"] | info["died"]
+        fused = info["reward_terms"]["spacing"].astype(bool)
+        standalone = swarm.spacing_ok(observer=info["alive"])
+        np.testing.assert_array_equal(fused[info["alive"]], standalone[info["alive"]])
+        assert acted.sum() >= info["alive"].sum()
+    assert fused.any(), "some agents should be within the spacing band"
+
+
+def test_spread_out_swarm_falls_back_to_the_hashed_kernel() -> None:
+    """A far outlier makes the dense grid too big; 'auto' must still give the same bits."""
+    x, y, heading, visible = _layout(5, 300, 500)
+    visible[:] = True
+    x[0], y[0] = 10**8, -(10**8)
+    bounds = cell_grid.bounding_cells(x, y, visible, np.int64(50))
+    assert not cell_grid.grid_fits(bounds)
+    sensing = SensingConfig(imperfect=True)
+    auto = NeighbourDetector(sensing, kernel="auto")
+    hashed = NeighbourDetector(sensing, kernel="hashed")
+    offsets = auto.init_state(np.random.default_rng(0), 300)
+    out_auto = np.zeros((300, 20), np.float32)
+    out_hashed = np.zeros((300, 20), np.float32)
+    auto.observe(_context(x, y, heading, visible, 9), offsets, out_auto)
+    hashed.observe(_context(x, y, heading, visible, 9), offsets, out_hashed)
+    np.testing.assert_array_equal(out_auto, out_hashed)
+    with pytest.raises(ValueError, match="kernel='dense' cannot run here"):
+        NeighbourDetector(sensing, kernel="dense").observe(
+            _context(x, y, heading, visible, 9), offsets, np.zeros((300, 20), np.float32))
+
+
+def test_bad_kernel_name() -> None:
+    with pytest.raises(ValueError, match="kernel='fast' is invalid"):
+        NeighbourDetector(SensingConfig(), kernel="fast")
+
+
+def test_pseudo_angle_is_monotone_in_the_true_angle() -> None:
+    angles = np.linspace(-math.pi, math.pi, 20001, endpoint=False)
+    q = np.array([cell_grid.pseudo_angle(math.cos(a), math.sin(a)) for a in angles])
+    assert q[0] == pytest.approx(-2.0) and (np.diff(q) > 0).all() and q[-1] < 2.0
+    assert cell_grid.pseudo_angle(-1.0, 0.0) == -2.0, "straight behind maps to -2, like -pi"
+    for a, expected in ((0.0, 0.0), (math.pi / 2, 1.0), (-math.pi / 2, -1.0)):
+        assert cell_grid.pseudo_angle(math.cos(a), math.sin(a)) == pytest.approx(expected)
