@@ -42,6 +42,7 @@ from .parallel import use_parallel
 
 HEADING_CS = np.ascontiguousarray(np.stack([np.cos(HEADING_ANGLES), np.sin(HEADING_ANGLES)], 1))
 """(8, 2) float64: cos, sin of each heading."""
+HEADING_CS_F32 = HEADING_CS.astype(np.float32)
 
 
 @dataclass
@@ -261,7 +262,7 @@ class ObjectDetector:
         return None
 
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
-        out[ctx.observer] = ctx.adjacent_occupied[ctx.observer]
+        np.copyto(out, ctx.adjacent_occupied, where=ctx.observer[:, None])
 
 
 class HeadingSensor:
@@ -279,9 +280,7 @@ class HeadingSensor:
         return None
 
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
-        angle = HEADING_ANGLES[ctx.heading[ctx.observer]]
-        out[ctx.observer, 0] = np.cos(angle)
-        out[ctx.observer, 1] = np.sin(angle)
+        np.copyto(out, HEADING_CS_F32[ctx.heading], where=ctx.observer[:, None])
 
 
 def default_sensors(sensing: SensingConfig, n_types: int = 1) -> tuple[Sensor, ...]:
