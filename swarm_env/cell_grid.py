@@ -94,6 +94,13 @@ def build_dense_grid(x, y, member, cell, min_cx, min_cy, width, height):
     return starts, ids, xs, ys
 
 
+def observer_order(ids: np.ndarray, observer: np.ndarray, visible: np.ndarray) -> np.ndarray:
+    """(M,) int64: the observers in grid order, then the observers not in the grid."""
+    in_grid = ids[observer[ids]]
+    rest = np.flatnonzero(observer & ~visible)
+    return np.concatenate([in_grid, rest]) if rest.size else in_grid
+
+
 @njit(cache=True, inline="always")
 def pseudo_angle(x, y):
     """A cheap, branch-free monotone stand-in for atan2(y, x): [-2, 2) over [-pi, pi).
@@ -116,7 +123,7 @@ def _relative_bearing(dx, dy, h_angle):
     return rel
 
 
-def _sense_dense(x, y, heading, types, observer, starts, ids, xs, ys, cell, min_cx, min_cy,
+def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, cell, min_cx, min_cy,
                  width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
                  offsets, edges, cuts, imperfect, detect_p, mean_range, key, out, nn_radius,
                  nn_out):
@@ -128,8 +135,10 @@ def _sense_dense(x, y, heading, types, observer, starts, ids, xs, ys, cell, min_
     (8, 2) cos, sin of each heading; ``detect_p``: (K,) exp(-sqrt(d2) / mean_range)
     for d2 < K (``detection_table``, K > max_range**2). ``out``: (N, 4 S) float32 as in
     ``kernels.sense_neighbours``; ``nn_out``: (N,) int64 squared distance to the
-    nearest member within ``nn_radius`` (any direction), -1 if none. Rows of
-    non-observers are left as they are. Needs max_range < 46340 (packed keys).
+    nearest member within ``nn_radius`` (any direction), -1 if none. ``order``: the
+    observers' indices, best in grid order (``observer_order``) so that memory is
+    read near where it was last read. Rows of other agents are left as they are.
+    Needs max_range < 46340 (packed keys).
     """
     n_sectors = sector_lo.shape[0]
     r2 = max_range * max_range
@@ -141,11 +150,10 @@ def _sense_dense(x, y, heading, types, observer, starts, ids, xs, ys, cell, min_
     r2_cells = np.int64(math.floor(r2))  # d2 <= r2_cells  <=>  float(d2) <= r2
     nn_r2_cells = np.int64(math.floor(nn_r2))
     n_table = detect_p.shape[0]
-    best_all = np.empty((x.shape[0], n_sectors), np.int64)
-    for i in prange(x.shape[0]):
-        if not observer[i]:
-            continue
-        best = best_all[i]  # per sector: d2 << 32 | j of the best so far (min wins)
+    best_all = np.empty((order.shape[0], n_sectors), np.int64)
+    for k in prange(order.shape[0]):
+        i = order[k]
+        best = best_all[k]  # per sector: d2 << 32 | j of the best so far (min wins)
         for s in range(n_sectors):
             best[s] = none
         e = np.int64(i) * stride

@@ -210,7 +210,8 @@ class NeighbourDetector:
         nearest = np.empty(len(ctx.x), dtype=np.int64)
         kernel = (cell_grid.sense_dense_parallel if use_parallel(len(ctx.x))
                   else cell_grid.sense_dense_serial)
-        kernel(ctx.x, ctx.y, ctx.heading, ctx.types, ctx.observer, starts, ids, xs, ys,
+        order = cell_grid.observer_order(ids, ctx.observer, ctx.visible)
+        kernel(ctx.x, ctx.y, ctx.heading, ctx.types, order, starts, ids, xs, ys,
                np.int64(self._dense_cell), min_cx, min_cy, width, height,
                float(self.sensing.max_range), HEADING_ANGLES, HEADING_CS, self.sector_lo,
                self.sector_hi, state, edges, cuts, self.sensing.imperfect, self._detect_p,
