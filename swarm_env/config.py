@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 DISPERSIONS: tuple[str, ...] = ("batch", "uniform", "line")
 PRESETS: tuple[str, ...] = ("perfect", "death", "imperfect", "death+imperfect")
 
@@ -29,11 +31,12 @@ def _check(ok: bool, name: str, value: Any, allowed: str) -> None:
 
 
 def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 def _is_real(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_)) and math.isfinite(value))
 
 
 @dataclass(frozen=True)
@@ -208,6 +211,8 @@ class SwarmConfig:
         top: dict[str, Any] = {}
         parts: dict[str, dict[str, Any]] = {p: {} for p in _PARTS}
         for name, value in overrides.items():
+            if name in ("arena", "origin") and isinstance(value, list):
+                value = tuple(value)  # lists, as read from JSON or a command line
             if name in _field_names(SwarmConfig):
                 top[name] = value
                 continue
@@ -221,8 +226,7 @@ class SwarmConfig:
                 top[part] = dataclasses.replace(getattr(self, part), **changes)
             elif changes:
                 top[part] = dataclasses.replace(top[part], **changes)
-        if "arena" in top and isinstance(top["arena"], list):
-            top["arena"] = tuple(top["arena"])
+
         return dataclasses.replace(self, **top)
 
     @classmethod

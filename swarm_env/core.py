@@ -91,6 +91,10 @@ class Swarm:
         self._t = -1
 
     # -- public state -------------------------------------------------------------------------
+    def _require_reset(self) -> None:
+        if self._t < 0:
+            raise RuntimeError("the swarm has not been reset yet: call reset() first")
+
     @property
     def t(self) -> int:
         """Steps taken since reset (-1 before the first reset)."""
@@ -105,30 +109,36 @@ class Swarm:
     @property
     def positions(self) -> np.ndarray:
         """(N, 2) int64 cells (a copy); meaningless for the dead."""
+        self._require_reset()
         return np.stack([self._x, self._y], axis=1)
 
     @property
     def headings(self) -> np.ndarray:
         """(N,) int64 heading index 0..7 (a copy)."""
+        self._require_reset()
         return self._heading.copy()
 
     @property
     def alive(self) -> np.ndarray:
         """(N,) bool: alive and active (a copy)."""
+        self._require_reset()
         return self._active.copy()
 
     @property
     def dormant(self) -> np.ndarray:
         """(N,) bool: present but not yet active (a copy)."""
+        self._require_reset()
         return self._dormant.copy()
 
     @property
     def types(self) -> np.ndarray:
+        self._require_reset()
         return self._types.copy()
 
     @property
     def done(self) -> bool:
         """True once the time limit is reached or nobody is left to act or wake."""
+        self._require_reset()
         return self._t >= self.config.max_steps or not (self._active.any() or self._dormant.any())
 
     # -- reset ------------------------------------------------------------------------------
@@ -163,6 +173,9 @@ class Swarm:
         if conflict >= 0:
             raise PositionsError(f"options['positions']: agent {conflict} shares cell "
                                  f"{tuple(int(v) for v in positions[conflict])} with another agent")
+        swept = SweptArea(cfg.rewards.coverage_radius)
+        if cfg.track_coverage:  # may raise for a swarm spread too far: before any change
+            swept.add(positions[:, 0].copy(), positions[:, 1].copy(), activation == 0)
         self._rng = rng
         lifetime = (rng.exponential(cfg.death.mean_lifetime, size=n) if cfg.death.enabled
                     else np.full(n, np.inf))
@@ -183,9 +196,7 @@ class Swarm:
         self._blocked_total = 0
         self._deaths = 0
         self._t = 0
-        self._swept.reset()
-        if cfg.track_coverage:
-            self._swept.add(self._x, self._y, self._active)
+        self._swept = swept
         obs, self._action_mask, _ = self._observe(self._active, self._next_key())
         return obs
 
@@ -366,11 +377,13 @@ class Swarm:
     @property
     def action_mask(self) -> np.ndarray:
         """(N, 9) bool: moves into free cells (stay always allowed) for the next step."""
+        self._require_reset()
         return self._action_mask.copy()
 
     # -- true state and metrics -------------------------------------------------------------
     def state(self) -> np.ndarray:
         """(N, 6) float32 true state, columns ``STATE_COLUMNS``; dead rows are zero."""
+        self._require_reset()
         life_left = np.where(np.isfinite(self._lifetime),
                              self._lifetime - np.maximum(self._t - self._activation, 0), -1.0)
         out = np.stack([self._x, self._y, self._heading, self._active, self._dormant,
@@ -380,6 +393,7 @@ class Swarm:
 
     def metrics(self) -> SwarmMetrics:
         """The episode so far, over the agents active now (SPEC.md, Table 1 and spacing)."""
+        self._require_reset()
         live = self._active
         cols = motion_columns(self._x[live] - self._start_x[live],
                               self._y[live] - self._start_y[live],
@@ -389,5 +403,6 @@ class Swarm:
         disc = self._swept.disc
         return SwarmMetrics(
             step=self._t, alive=n_live, deaths=self._deaths, spacing_in_tolerance=spacing,
-            covered_area=covered_area(self._x, self._y, live, disc),
+            covered_area=covered_area(self._x, self._y, live, disc) if self.config.track_coverage
+            else 0,
             swept_area=self._swept.total, blocked_moves=self._blocked_total, **cols)

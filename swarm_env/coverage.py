@@ -2,8 +2,9 @@
 
 Each agent covers the cells whose centres are within ``radius`` of its own
 (SPEC.md: radius 15 inches, half the desired spacing). ``SweptArea`` keeps a
-bitmap of every cell covered at any step so far; it grows with the swarm's
-bounding box, so memory follows the area actually swept, not the plane.
+bitmap of every cell covered at any step so far; it grows with the bounding
+box of the area swept (one byte a cell, at most ``MAX_BITMAP_CELLS``), so a
+swarm spread very far apart needs ``track_coverage=False``.
 """
 
 from __future__ import annotations
@@ -11,6 +12,17 @@ from __future__ import annotations
 import numpy as np
 
 from .kernels import stamp_discs
+
+MAX_BITMAP_CELLS = 2**30
+"""Largest bitmap (cells = bytes) coverage will allocate: 1 GiB."""
+
+
+def _check_size(height: int, width: int) -> None:
+    if height * width > MAX_BITMAP_CELLS:
+        raise MemoryError(
+            f"coverage would need a {width} x {height} cell bitmap ({height * width / 2**30:.1f}"
+            f" GiB > {MAX_BITMAP_CELLS / 2**30:.0f} GiB): the agents are spread too far apart; "
+            "set track_coverage=False (SwarmConfig) to run without coverage metrics")
 
 
 def disc_offsets(radius: float) -> np.ndarray:
@@ -29,7 +41,9 @@ def covered_area(x: np.ndarray, y: np.ndarray, member: np.ndarray, disc: np.ndar
     r = int(np.abs(disc).max(initial=0))
     xs, ys = x[member], y[member]
     x0, y0 = int(xs.min()) - r, int(ys.min()) - r
-    bitmap = np.zeros((int(ys.max()) + r + 1 - y0, int(xs.max()) + r + 1 - x0), dtype=np.uint8)
+    shape = (int(ys.max()) + r + 1 - y0, int(xs.max()) + r + 1 - x0)
+    _check_size(*shape)
+    bitmap = np.zeros(shape, dtype=np.uint8)
     return int(stamp_discs(bitmap, x0, y0, x, y, member, disc))
 
 
@@ -77,6 +91,7 @@ class SweptArea:
         noy = lo_y - margin_y if lo_y < oy or width == 0 else oy
         nex = hi_x + 1 + margin_x if hi_x >= ex or width == 0 else ex
         ney = hi_y + 1 + margin_y if hi_y >= ey or width == 0 else ey
+        _check_size(ney - noy, nex - nox)
         grown = np.zeros((ney - noy, nex - nox), dtype=np.uint8)
         if width:
             grown[oy - noy:oy - noy + height, ox - nox:ox - nox + width] = self._bitmap

@@ -39,7 +39,7 @@ class SwarmMetrics:
     spacing_in_tolerance: float
     """Fraction of agents whose true nearest neighbour is within target +/- tolerance."""
     covered_area: int
-    """Cells covered by the sensor net now (union of discs)."""
+    """Cells covered by the sensor net now (union of discs; 0 when coverage tracking is off)."""
     swept_area: int
     """Cells covered at any step so far (0 when coverage tracking is off)."""
     blocked_moves: int

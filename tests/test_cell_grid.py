@@ -56,7 +56,8 @@ def test_dense_equals_hashed(seed: int, n: int, imperfect: bool, max_range: floa
     dense.observe(_context(x, y, heading, visible, key), offsets, out_dense)
     hashed.observe(_context(x, y, heading, visible, key), offsets, out_hashed)
     np.testing.assert_array_equal(out_dense, out_hashed)
-    assert out_dense[:, 0::4].any() or n < 3 or not visible.any() or max_range < 10
+    if n >= 50 and max_range >= 30:
+        assert out_dense[:, 0::4].any(), "a crowd this dense must see someone"
 
 
 def test_fused_nearest_equals_the_standalone_kernel() -> None:

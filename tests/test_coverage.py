@@ -108,4 +108,4 @@ def test_swept_area_off_when_not_tracked() -> None:
     swarm.reset(seed=0)
     swarm.step(np.ones(5, np.int64))
     m = swarm.metrics()
-    assert m.swept_area == 0 and m.covered_area > 0
+    assert m.swept_area == 0 and m.covered_area == 0  # both off: a spread swarm must not fail
