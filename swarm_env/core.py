@@ -11,9 +11,10 @@ Order of one step (SPEC.md):
    of the step (blocked / contested / moved), headings follow successful moves;
 2. the clock advances; agents whose lifetime has run out die (``terminated``)
    and vanish; dormant agents whose activation step has come become active;
-3. rewards of the agents that acted, then the observations of the agents alive
-   now and of those that just died (their last observation); rows of agents
-   dead before this step, or still dormant, are zero;
+3. the observations of the agents alive now and of those that just died (their
+   last observation; rows of agents dead before this step, or still dormant,
+   are zero), then the rewards of the agents that acted, on the world as it is
+   now (the spacing term comes from the neighbour detector's own pass);
 4. at ``max_steps`` every agent still alive is ``truncated``.
 
 Agent status: *active* (alive and acting), *dormant* (present, occupying its
