@@ -259,9 +259,16 @@ def sector_edges(sector_lo: np.ndarray, sector_hi: np.ndarray,
     exact rule's comparison of a wrapped bearing with unwrapped edges.
     """
     angles = np.stack([sector_lo[None, :] + offsets, sector_hi[None, :] + offsets], axis=-1)
-    q = np.vectorize(lambda a: float(pseudo_angle(math.cos(a), math.sin(a))))(angles)
+    q = pseudo_angle_array(np.cos(angles), np.sin(angles))
     q = np.where(angles >= math.pi, q + 4.0, np.where(angles < -math.pi, q - 4.0, q))
     return np.ascontiguousarray(q, dtype=np.float64)
+
+
+def pseudo_angle_array(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``pseudo_angle`` over arrays, with the same IEEE operations (so the same bits)."""
+    p = y / (np.abs(x) + np.abs(y))
+    q = np.where(x >= 0.0, p, np.copysign(2.0, y) - p)
+    return np.where(q >= 2.0, q - 4.0, q)
 
 
 def sector_cuts(edges: np.ndarray) -> np.ndarray:

@@ -105,5 +105,7 @@ def test_pseudo_angle_is_monotone_in_the_true_angle() -> None:
     q = np.array([cell_grid.pseudo_angle(math.cos(a), math.sin(a)) for a in angles])
     assert q[0] == pytest.approx(-2.0) and (np.diff(q) > 0).all() and q[-1] < 2.0
     assert cell_grid.pseudo_angle(-1.0, 0.0) == -2.0, "straight behind maps to -2, like -pi"
+    xs, ys = np.cos(angles), np.sin(angles)
+    np.testing.assert_array_equal(cell_grid.pseudo_angle_array(xs, ys), q)
     for a, expected in ((0.0, 0.0), (math.pi / 2, 1.0), (-math.pi / 2, -1.0)):
         assert cell_grid.pseudo_angle(math.cos(a), math.sin(a)) == pytest.approx(expected)
