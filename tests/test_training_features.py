@@ -94,3 +94,15 @@ def test_bad_spec_and_input():
         pipeline(rows=3).push(np.zeros((2, len(COLUMNS)), np.float32))
     with pytest.raises(ValueError, match="frame='world'"):
         FeaturePipeline(FeatureSpec(), ["a", "b"], 100.0, 1, 1)
+
+
+def test_band_feature_is_the_range_relative_to_the_spacing_band():
+    spec = FeatureSpec(frame="world", n_stack=1, band=True)
+    pipe = FeaturePipeline.for_config(spec, CONFIG, COLUMNS, 1)
+    assert pipe.frame_dim == 5 * 5 + 10
+    for rng, expected in [(30.0, 0.0), (36.0, 0.25), (24.0, -0.25), (90.0, 1.0), (3.0, -1.0)]:
+        out = pipe.frame(one_neighbour_obs(1, rng, 0.0, 0.0))[0]
+        assert out[5 + 4] == pytest.approx(expected), rng
+        assert out[4] == 0.0, "an undetected sector's band offset is zero"
+    low, high = pipe.bounds()
+    assert low[4] == -1 and high[4] == 1

@@ -18,6 +18,10 @@ cos, sin           direction of the neighbour; world frame          [-1, 1]
                    own frame (the perceived bearing alone);
                    0 if nothing detected
 type / (k - 1)     only when n_types = k > 1                        [0, 1]
+band offset        only with ``band=True``: (range - spacing         [-1, 1]
+                   target) / (4 * tolerance), clipped; in the
+                   spacing band it is within +/- 0.25; 0 if
+                   nothing detected
 =================  =============================================  ==========
 
 All other columns (object detector, heading) pass through unchanged. With
@@ -35,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from swarm_env.config import SwarmConfig
+
 FRAMES: tuple[str, ...] = ("world", "relative", "raw")
 """Allowed values of :attr:`FeatureSpec.frame`."""
 
@@ -48,6 +54,8 @@ class FeatureSpec:
     core's ``"raw"`` columns unchanged."""
     n_stack: int = 4
     """Number of most recent frames given to the network (>= 1)."""
+    band: bool = False
+    """Add each sector's range relative to the spacing band (well scaled where it matters)."""
 
     def __post_init__(self) -> None:
         if self.frame not in FRAMES:
@@ -55,6 +63,8 @@ class FeatureSpec:
         if not (isinstance(self.n_stack, int) and not isinstance(self.n_stack, bool)
                 and 1 <= self.n_stack <= 64):
             raise ValueError(f"n_stack={self.n_stack!r} is invalid: allowed an int in 1..64")
+        if self.band is not True and self.band is not False:
+            raise ValueError(f"band={self.band!r} is invalid: allowed True or False")
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -77,11 +87,17 @@ class FeaturePipeline:
         Number of neighbour types (a type column is kept only when > 1).
     n_rows:
         M, the number of rows (agents or VecEnv slots) whose history is kept.
+    spacing:
+        (target, tolerance) of the spacing band, inches (used by ``band``).
     """
 
     def __init__(self, spec: FeatureSpec, obs_columns: Sequence[str], max_range: float,
-                 n_types: int, n_rows: int) -> None:
+                 n_types: int, n_rows: int, spacing: tuple[float, float] = (30.0, 6.0)) -> None:
         self.spec = spec
+        self._band = (float(spacing[0]), 4.0 * float(spacing[1]))
+        if spec.band and self._band[1] <= 0:
+            raise ValueError(f"spacing={spacing!r} is invalid with band=True: allowed a "
+                             "tolerance > 0")
         self.n_rows = int(n_rows)
         columns = list(obs_columns)
         self._raw_dim = len(columns)
@@ -105,12 +121,19 @@ class FeaturePipeline:
         used = set(self._sectors.ravel().tolist()) if spec.frame != "raw" else set()
         self._passthrough = np.array([i for i in range(len(columns)) if i not in used],
                                      dtype=np.int64)
-        per_sector = 4 + (1 if self._n_types > 1 else 0)
+        per_sector = 4 + (1 if self._n_types > 1 else 0) + (1 if spec.band else 0)
         self.frame_dim = (self._raw_dim if spec.frame == "raw"
                           else len(sectors) * per_sector + len(self._passthrough))
         self.dim = spec.n_stack * self.frame_dim
         self._history = np.zeros((self.n_rows, spec.n_stack, self.frame_dim), dtype=np.float32)
         self._low, self._high = self._frame_bounds(columns, per_sector)
+
+    @classmethod
+    def for_config(cls, spec: FeatureSpec, config: SwarmConfig, obs_columns: Sequence[str],
+                   n_rows: int) -> FeaturePipeline:
+        """The pipeline for a world: its detector range, types and spacing band."""
+        return cls(spec, obs_columns, config.sensing.max_range, config.n_types, n_rows,
+                   (config.rewards.spacing_target, config.rewards.spacing_tolerance))
 
     # -- bounds -------------------------------------------------------------------------------
     def _frame_bounds(self, columns: list[str], per_sector: int) -> tuple[np.ndarray, np.ndarray]:
@@ -118,8 +141,13 @@ class FeaturePipeline:
             return np.full(self.frame_dim, -np.inf, np.float32), np.full(self.frame_dim, np.inf,
                                                                           np.float32)
         n_sec = len(self._sectors)
-        low = np.tile(np.array([0, 0, -1, -1, 0][:per_sector], np.float32), n_sec)
-        high = np.tile(np.array([1, 1, 1, 1, 1][:per_sector], np.float32), n_sec)
+        lows, highs = [0, 0, -1, -1], [1, 1, 1, 1]
+        if self._n_types > 1:
+            lows, highs = [*lows, 0], [*highs, 1]
+        if self.spec.band:
+            lows, highs = [*lows, -1], [*highs, 1]
+        low = np.tile(np.array(lows, np.float32), n_sec)
+        high = np.tile(np.array(highs, np.float32), n_sec)
         pass_low = np.array([-1.0 if columns[i].startswith("heading") else 0.0
                              for i in self._passthrough], np.float32)
         pass_high = np.ones(len(self._passthrough), np.float32)
@@ -147,6 +175,11 @@ class FeaturePipeline:
                  det * np.sin(angle).astype(np.float32)]
         if self._n_types > 1:
             parts.append(obs[:, self._sectors[:, 3]] / np.float32(self._n_types - 1))
+        if self.spec.band:
+            target, scale = self._band
+            raw_range = obs[:, self._sectors[:, 1]]
+            parts.append(det * np.clip((raw_range - np.float32(target)) / np.float32(scale),
+                                       -1.0, 1.0))
         sectors = np.stack(parts, axis=2).reshape(len(obs), -1)
         return np.concatenate([sectors, obs[:, self._passthrough]], axis=1).astype(np.float32)
 

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .features import FRAMES
+from .features import FRAMES, FeatureSpec
 
 LR_SCHEDULES: tuple[str, ...] = ("constant", "linear")
 ACTIVATIONS: tuple[str, ...] = ("tanh", "relu")
@@ -54,6 +54,8 @@ class HyperParams:
     frame: str = _doc("world", f"Observation features: sector directions in the {FRAMES[0]!r} "
                                f"or {FRAMES[1]!r} frame, or the core's {FRAMES[2]!r} columns.")
     n_stack: int = _doc(4, "Most recent observation frames stacked for the network.")
+    band: bool = _doc(False, "Add each sector's range relative to the spacing band "
+                             "(a well-scaled feature around the target spacing).")
     normalize_obs: bool = _doc(False, "Wrap the VecEnv in VecNormalize for observations.")
     normalize_reward: bool = _doc(False, "Wrap the VecEnv in VecNormalize for rewards.")
     masked: bool = _doc(False, "Train sb3-contrib's MaskablePPO with the action masks "
@@ -92,10 +94,15 @@ class HyperParams:
         check(isinstance(self.net_arch, str) and _parse_arch(self.net_arch) is not None,
               "net_arch", "comma-separated ints >= 1, e.g. '128,128' ('' for none)")
         check(self.activation in ACTIVATIONS, "activation", f"one of {ACTIVATIONS}")
-        for name in ("stagger", "normalize_obs", "normalize_reward", "masked"):
+        for name in ("stagger", "normalize_obs", "normalize_reward", "masked", "band"):
             check(isinstance(getattr(self, name), bool), name, "True or False")
         check(self.frame in FRAMES, "frame", f"one of {FRAMES}")
         check(is_int(self.n_stack) and 1 <= self.n_stack <= 64, "n_stack", "an int in 1..64")
+
+    @property
+    def features(self) -> FeatureSpec:
+        """The observation features these hyper-parameters ask for."""
+        return FeatureSpec(frame=self.frame, n_stack=self.n_stack, band=self.band)
 
     @property
     def hidden_layers(self) -> list[int]:
@@ -132,6 +139,10 @@ def _optional_float(text: str) -> float | None:
     return None if text.strip().lower() in ("none", "") else float(text)
 
 
+_CHOICES: dict[str, tuple[str, ...]] = {"lr_schedule": LR_SCHEDULES, "activation": ACTIVATIONS,
+                                        "frame": FRAMES}
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """One ``--flag`` per :class:`HyperParams` field (``--n-steps``, ``--no-stagger``, ...)."""
     group = parser.add_argument_group("PPO and training hyper-parameters")
@@ -147,7 +158,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             group.add_argument(flag, dest=f.name, type=_optional_float, default=default,
                                metavar="FLOAT|none", help=text)
         else:
-            group.add_argument(flag, dest=f.name, type=type(default), default=default, help=text)
+            group.add_argument(flag, dest=f.name, type=type(default), default=default,
+                               choices=_CHOICES.get(f.name), help=text)
 
 
 def from_args(args: argparse.Namespace) -> HyperParams:

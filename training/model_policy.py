@@ -26,7 +26,7 @@ from swarm_env.config import SwarmConfig
 from swarm_env.core import Swarm
 from swarm_env.directions import N_ACTIONS
 
-from .features import FeaturePipeline, FeatureSpec
+from .features import FeaturePipeline
 from .run_files import read_metadata, sidecar_paths
 
 OCCUPANCY_COLUMNS: tuple[str, ...] = tuple(
@@ -73,7 +73,7 @@ class ModelPolicy:
             with open(norm_path, "rb") as handle:
                 self._norm = pickle.load(handle)
             self._norm.training = False
-        self.spec = FeatureSpec(frame=self.hparams.frame, n_stack=self.hparams.n_stack)
+        self.spec = self.hparams.features
         columns = Swarm(self.config).obs_columns
         self._columns = columns
         self._occupied = np.array([columns.index(c) for c in OCCUPANCY_COLUMNS], dtype=np.int64)
@@ -85,9 +85,7 @@ class ModelPolicy:
         self._rng = np.random.default_rng()
 
     def _new_pipeline(self, n_rows: int) -> FeaturePipeline:
-        cfg = self.config
-        return FeaturePipeline(self.spec, self._columns, cfg.sensing.max_range, cfg.n_types,
-                               n_rows)
+        return FeaturePipeline.for_config(self.spec, self.config, self._columns, n_rows)
 
     def reset(self, seed: int | None = None) -> None:
         """Start of an episode: clear the frame history, reseed the action sampling."""

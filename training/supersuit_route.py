@@ -40,10 +40,10 @@ def make_supersuit_vec_env(config: SwarmConfig, n_swarms: int, features: Feature
 
     env: Any = parallel_env(config)
     if features.frame != "raw":
-        one = FeatureSpec(frame=features.frame, n_stack=1)
+        one = FeatureSpec(frame=features.frame, n_stack=1, band=features.band)
         agent0 = env.possible_agents[0]
         columns = env.swarm.obs_columns
-        pipe = FeaturePipeline(one, columns, config.sensing.max_range, config.n_types, 1)
+        pipe = FeaturePipeline.for_config(one, config, columns, 1)
         low, high = pipe.bounds()
         space = spaces.Box(low, high, dtype=np.float32)
 
@@ -118,8 +118,7 @@ def compare_throughput(config: SwarmConfig, hparams: HyperParams, timesteps: int
     ours_env = make_env(config, hparams, seed)
     ours = _timed_learn(make_model(ours_env, hparams, seed), timesteps, LiveSlotCallback())
     ours_env.close()
-    features = FeatureSpec(frame=hparams.frame, n_stack=hparams.n_stack)
-    theirs_env = make_supersuit_vec_env(config, hparams.n_swarms, features)
+    theirs_env = make_supersuit_vec_env(config, hparams.n_swarms, hparams.features)
     theirs = _timed_learn(supersuit_model(theirs_env, hparams, seed), timesteps)
     theirs_env.close()
     return Throughput(ours, theirs, timesteps, hparams.n_swarms * config.n_agents)

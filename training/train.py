@@ -110,11 +110,9 @@ def make_env(config: SwarmConfig, hparams: HyperParams, seed: int | None,
     """
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from .features import FeatureSpec
     from .vec_env import SwarmVecEnv
 
-    venv: Any = SwarmVecEnv(config, hparams.n_swarms,
-                            FeatureSpec(frame=hparams.frame, n_stack=hparams.n_stack),
+    venv: Any = SwarmVecEnv(config, hparams.n_swarms, hparams.features,
                             stagger=hparams.stagger, render_mode=render_mode)
     if seed is not None:
         venv.seed(seed)

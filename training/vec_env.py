@@ -140,8 +140,7 @@ class SwarmVecEnv(VecEnv):
         self._handles = [SwarmHandle(s, k, render_mode) for k, s in enumerate(self.swarms)]
         probe = self.swarms[0]
         n = self.n_agents
-        self._pipelines = [FeaturePipeline(self.features, probe.obs_columns,
-                                           config.sensing.max_range, config.n_types, n)
+        self._pipelines = [FeaturePipeline.for_config(self.features, config, probe.obs_columns, n)
                            for _ in range(n_swarms)]
         low, high = self._pipelines[0].bounds()
         observation_space = spaces.Box(low, high, dtype=np.float32)
