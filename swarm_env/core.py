@@ -24,6 +24,7 @@ neighbour detectors until its activation step), *dead* (gone).
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -88,7 +89,7 @@ class Swarm:
             np.int64(-1), np.int64(-1))
         self._grid_cell = max(1, int(np.ceil(self.config.sensing.max_range)))
         self._rng: np.random.Generator | None = None
-        self._swept = SweptArea(self.config.rewards.coverage_radius)
+        self._swept = SweptArea(self.config.rewards.coverage_radius, self.config.arena)
         self._t = -1
 
     # -- public state -------------------------------------------------------------------------
@@ -151,6 +152,9 @@ class Swarm:
         ``"activation_step"`` an int or (N,) ints >= 0 (agents stay dormant until
         that step); ``"types"`` (N,) ints in 0..n_types-1. Any other key is an error.
         """
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options={options!r:.80} is invalid: allowed None or a mapping with "
+                             f"keys from {list(RESET_OPTIONS)}")
         options = dict(options or {})
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
@@ -166,7 +170,8 @@ class Swarm:
         activation = self._parse_activation(options.get("activation_step", 0))
         types = self._parse_types(options.get("types"))
         # The new generator replaces the old one only once the options are known to be good.
-        rng = np.random.default_rng(int(seed)) if seed is not None else self.np_random
+        rng = (np.random.default_rng(int(seed)) if seed is not None
+               else copy.deepcopy(self.np_random))  # a failed reset leaves it untouched
         positions = given_pos if given_pos is not None else initial_positions(rng, cfg)
         conflict = kernels.first_occupant_conflict(
             positions[:, 0].copy(), positions[:, 1].copy(), np.ones(n, bool),
@@ -174,7 +179,7 @@ class Swarm:
         if conflict >= 0:
             raise PositionsError(f"options['positions']: agent {conflict} shares cell "
                                  f"{tuple(int(v) for v in positions[conflict])} with another agent")
-        swept = SweptArea(cfg.rewards.coverage_radius)
+        swept = SweptArea(cfg.rewards.coverage_radius, cfg.arena)
         if cfg.track_coverage:  # may raise for a swarm spread too far: before any change
             swept.add(positions[:, 0].copy(), positions[:, 1].copy(), activation == 0)
         self._rng = rng
@@ -205,9 +210,10 @@ class Swarm:
         array = np.asarray(value)
         if array.ndim == 0:
             array = np.full(self.n_agents, array)
-        if array.shape != (self.n_agents,) or array.dtype.kind not in "iu" or (array < 0).any():
-            raise ValueError(f"options['activation_step'] is invalid: allowed an int >= 0 or "
-                             f"({self.n_agents},) ints >= 0; got {value!r:.80}")
+        if (array.shape != (self.n_agents,) or array.dtype.kind not in "iu" or (array < 0).any()
+                or (array.size and int(array.max()) > 2**62)):
+            raise ValueError(f"options['activation_step'] is invalid: allowed an int in 0..2**62 "
+                             f"or ({self.n_agents},) such ints; got {value!r:.80}")
         return array.astype(np.int64)
 
     def _parse_types(self, value: Any) -> np.ndarray:
@@ -264,6 +270,9 @@ class Swarm:
         move_key = self._next_key()
         kernels.resolve_moves(self._x, self._y, acts, acted, keys, values, bits, MOVES,
                               self._arena_w, self._arena_h, move_key, new_x, new_y, moved, blocked)
+        if cfg.track_coverage:  # may refuse a swarm spread too far: before anything changes
+            waking = self._dormant & (self._activation <= self._t + 1)
+            self._swept.check(new_x, new_y, self._present & (moved | waking))
         dx = new_x - self._x
         self._x_motion += np.abs(dx)
         self._y_motion += np.abs(new_y - self._y)
@@ -298,7 +307,7 @@ class Swarm:
                    ).astype(np.float32)
         truncated = self._active & (t >= cfg.max_steps)
         info = {
-            "alive": self._active.copy(), "dormant": self._dormant.copy(), "died": died,
+            "alive": self._active.copy(), "dormant": self._dormant.copy(), "died": died.copy(),
             "moved": moved, "blocked": blocked, "action_mask": self._action_mask.copy(),
             "reward_terms": terms, "t": t,
         }
@@ -404,6 +413,7 @@ class Swarm:
         disc = self._swept.disc
         return SwarmMetrics(
             step=self._t, alive=n_live, deaths=self._deaths, spacing_in_tolerance=spacing,
-            covered_area=covered_area(self._x, self._y, live, disc) if self.config.track_coverage
+            covered_area=covered_area(self._x, self._y, live, disc, self.config.arena)
+            if self.config.track_coverage
             else 0,
             swept_area=self._swept.total, blocked_moves=self._blocked_total, **cols)

@@ -17,24 +17,20 @@ class PositionsError(ValueError):
 
 
 def _distinct_cells_in_square(rng: np.random.Generator, n: int, side: int,
-                              origin: tuple[int, int], field: str) -> np.ndarray:
-    cells = side * side
-    if n > cells:
-        raise PositionsError(f"{field}={side} is too small: {n} agents need at least "
-                             f"{n} cells, the square has {cells}")
-    flat = rng.choice(cells, size=n, replace=False).astype(np.int64)
+                              origin: tuple[int, int]) -> np.ndarray:
+    flat = rng.choice(side * side, size=n, replace=False).astype(np.int64)
     return np.stack([flat % side + origin[0], flat // side + origin[1]], axis=1)
 
 
 def batch_drop(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
     """The paper's batch drop: distinct cells uniform in a ``side`` x ``side`` square."""
-    return _distinct_cells_in_square(rng, n, cfg.side, cfg.origin, "side")
+    return _distinct_cells_in_square(rng, n, cfg.side, cfg.origin)
 
 
 def uniform_spread(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
     """Distinct cells uniform over a larger square (one agent per uniform_spacing**2 by default)."""
     side = cfg.spread_side or max(1, math.ceil(cfg.uniform_spacing * math.sqrt(n)))
-    return _distinct_cells_in_square(rng, n, side, cfg.origin, "spread_side")
+    return _distinct_cells_in_square(rng, n, side, cfg.origin)
 
 
 def line(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
@@ -48,10 +44,36 @@ DISPERSION_FUNCTIONS = {"batch": batch_drop, "uniform": uniform_spread, "line": 
 
 
 def initial_positions(rng: np.random.Generator, config: SwarmConfig) -> np.ndarray:
-    """Positions (N, 2) int64 from the configured dispersion, checked against the arena."""
-    positions = DISPERSION_FUNCTIONS[config.dispersion.kind](rng, config.n_agents, config.dispersion)
-    check_in_arena(positions, config.arena, "dispersion")
-    return positions
+    """Positions (N, 2) int64 from the configured dispersion (checked first, before any draw)."""
+    check_dispersion(config)
+    return DISPERSION_FUNCTIONS[config.dispersion.kind](rng, config.n_agents, config.dispersion)
+
+
+def check_dispersion(config: SwarmConfig) -> None:
+    """The dispersion must hold n_agents distinct cells within |x|, |y| < 2**30, and lie
+    inside the arena if there is one; ``PositionsError`` names the field otherwise."""
+    d, n = config.dispersion, config.n_agents
+    x0, y0 = d.origin
+    if d.kind == "line":
+        x1, y1 = x0, y0 + (n - 1) * d.line_spacing
+    else:
+        name = "side" if d.kind == "batch" else "spread_side"
+        side = d.side if d.kind == "batch" else (
+            d.spread_side or max(1, math.ceil(d.uniform_spacing * math.sqrt(n))))
+        if side * side < n:
+            raise PositionsError(f"{name}={side} is too small: {n} agents need at least {n} "
+                                 f"cells (side >= {math.isqrt(n - 1) + 1})")
+        x1, y1 = x0 + side - 1, y0 + side - 1
+    if max(abs(x0), abs(y0), abs(x1), abs(y1)) >= 2**30:
+        raise PositionsError(f"origin={d.origin} is invalid: the {d.kind} dispersion must stay "
+                             "within |x|, |y| < 2**30")
+    if config.arena is not None:
+        width, height = config.arena
+        if x0 < 0 or y0 < 0 or x1 >= width or y1 >= height:
+            raise PositionsError(
+                f"dispersion: the {d.kind} over x {x0}..{x1}, y {y0}..{y1} is outside the arena "
+                f"0..{width - 1} x 0..{height - 1} (change origin, side, spread_side or "
+                "line_spacing, or pass options['positions'])")
 
 
 def check_in_arena(positions: np.ndarray, arena: tuple[int, int] | None, field: str) -> None:

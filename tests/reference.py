@@ -232,11 +232,14 @@ def disc_cells(cx: int, cy: int, radius: float) -> set[tuple[int, int]]:
     return {(cx + dx, cy + dy) for dx, dy in _disc(radius)}
 
 
-def covered_cells(cells: Iterable[tuple[int, int]], radius: float) -> set[tuple[int, int]]:
-    """The union of the discs around the given agent cells, as a set."""
+def covered_cells(cells: Iterable[tuple[int, int]], radius: float,
+                  arena: tuple[int, int] | None = None) -> set[tuple[int, int]]:
+    """The union of the discs around the given agent cells, as a set (inside the arena)."""
     out: set[tuple[int, int]] = set()
     for cx, cy in cells:
         out |= disc_cells(int(cx), int(cy), radius)
+    if arena is not None:
+        out = {(x, y) for x, y in out if 0 <= x < arena[0] and 0 <= y < arena[1]}
     return out
 
 

@@ -382,13 +382,13 @@ def test_metrics_scripted_by_hand() -> None:
     # Nearest neighbours: 0-1 at hypot(28, 1) ~ 28.02 (in 24..36); 2 is alone.
     assert m.spacing_in_tolerance == pytest.approx(2 / 3)
     assert m.blocked_moves == 1 and m.deaths == 0 and m.alive == 3 and m.step == 4
-    # Radius 1: a plus of 5 cells per agent, no overlap now.
-    assert m.covered_area == 15
+    # Radius 1: a plus of 5 cells per agent, no overlap now; (30, -1) is outside the arena.
+    assert m.covered_area == 14
     swept = ref.covered_cells([(0, 0), (30, 0), (100, 100)], 1.0)
     for cells_t in ([(1, 0), (31, 0), (100, 101)], [(2, 0), (30, 0), (100, 102)],
                     [(3, 1), (30, 0), (101, 102)], [(2, 1), (30, 0), (101, 101)]):
         swept |= ref.covered_cells(cells_t, 1.0)
-    assert m.swept_area == len(swept)
+    assert m.swept_area == len(ref.covered_cells(swept, 0.0, (200, 200)))
     assert set(m.as_dict()) >= set(TABLE1_COLUMNS)
 
 
@@ -403,7 +403,7 @@ def test_metrics_match_reference(seed: int, death: bool) -> None:
     start = [tuple(p) for p in swarm.positions.tolist()]
     x_motion, y_motion = [0] * n, [0] * n
     blocked = deaths = 0
-    swept = ref.covered_cells(start, 4.0)
+    swept = ref.covered_cells(start, 4.0, (30, 30))
     rng = np.random.default_rng(seed)
     while not swarm.done:
         before = swarm.positions
@@ -415,7 +415,8 @@ def test_metrics_match_reference(seed: int, death: bool) -> None:
         blocked += int(info["blocked"].sum())
         deaths += int(terminated.sum())
         alive = swarm.alive
-        swept |= ref.covered_cells([tuple(p) for p in swarm.positions[alive].tolist()], 4.0)
+        swept |= ref.covered_cells([tuple(p) for p in swarm.positions[alive].tolist()], 4.0,
+                                   (30, 30))
         m = swarm.metrics()
         live = np.flatnonzero(alive)
         end = [tuple(p) for p in swarm.positions.tolist()]
@@ -427,7 +428,7 @@ def test_metrics_match_reference(seed: int, death: bool) -> None:
         ok = ref.spacing_ok(pos[:, 0], pos[:, 1], alive, 30.0, 6.0)
         assert m.spacing_in_tolerance == pytest.approx(sum(ok) / max(len(live), 1))
         assert m.blocked_moves == blocked and m.deaths == deaths and m.alive == len(live)
-        assert m.covered_area == len(ref.covered_cells([end[i] for i in live], 4.0))
+        assert m.covered_area == len(ref.covered_cells([end[i] for i in live], 4.0, (30, 30)))
         assert m.swept_area == len(swept)
 
 

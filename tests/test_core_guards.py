@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_env import Swarm, SwarmConfig
+from swarm_env import PositionsError, Swarm, SwarmConfig
 
 
 @pytest.mark.parametrize("name", ["positions", "headings", "alive", "dormant", "types", "done",
@@ -46,3 +46,44 @@ def test_numpy_numbers_and_lists_are_accepted_in_config() -> None:
     assert config.dispersion.origin == (3, 4)
     with pytest.raises(ValueError, match="n_agents"):
         SwarmConfig(n_agents=np.bool_(True))
+
+
+def test_dispersion_outside_the_arena_fails_for_every_seed_and_keeps_the_generator() -> None:
+    swarm = Swarm(SwarmConfig(n_agents=1, arena=(100, 100)))  # batch square of side 400
+    for seed in (0, 14, 27):
+        with pytest.raises(PositionsError, match="outside the arena"):
+            swarm.reset(seed=seed)
+    state = swarm.np_random.bit_generator.state
+    with pytest.raises(PositionsError, match="outside the arena"):
+        swarm.reset()
+    assert swarm.np_random.bit_generator.state == state
+    assert Swarm(SwarmConfig(n_agents=1, arena=(100, 100)).replace(side=100)).reset(seed=0).shape
+
+
+@pytest.mark.parametrize("overrides,pattern", [
+    ({"origin": (2**31, 0), "kind": "line"}, "origin"),
+    ({"side": 10}, "side=10 is too small"),
+    ({"kind": "uniform", "spread_side": 3}, "spread_side=3 is too small"),
+])
+def test_bad_dispersions_are_refused_at_reset(overrides: dict, pattern: str) -> None:
+    with pytest.raises(PositionsError, match=pattern):
+        Swarm(SwarmConfig(n_agents=350).replace(**overrides)).reset(seed=0)
+
+
+def test_activation_step_beyond_int64_is_refused() -> None:
+    swarm = Swarm(SwarmConfig(n_agents=3))
+    with pytest.raises(ValueError, match="activation_step"):
+        swarm.reset(seed=0, options={"activation_step": np.full(3, 2**63, dtype=np.uint64)})
+
+
+def test_options_must_be_a_mapping() -> None:
+    with pytest.raises(ValueError, match="options=.* is invalid"):
+        Swarm(SwarmConfig(n_agents=3)).reset(seed=0, options=[("positions", [[0, 0]])])
+
+
+def test_died_in_info_is_not_the_terminated_array() -> None:
+    swarm = Swarm(SwarmConfig.preset("death", n_agents=20, mean_lifetime=1.0))
+    swarm.reset(seed=0)
+    _, _, terminated, _, info = swarm.step(np.zeros(20, dtype=np.int64))
+    assert terminated.any() and info["died"] is not terminated
+    np.testing.assert_array_equal(info["died"], terminated)

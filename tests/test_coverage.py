@@ -9,8 +9,8 @@ from conftest import FAST, cells
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm_env import Swarm, SwarmConfig
-from swarm_env.coverage import SweptArea, covered_area, disc_offsets
+from swarm_env import Swarm, SwarmConfig, coverage
+from swarm_env.coverage import CoverageError, SweptArea, covered_area, disc_offsets
 
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
@@ -54,7 +54,7 @@ def test_swept_area_matches_reference(batches, radius: float, jump_x: int, jump_
         assert swept.add(x, y, member) == len(new)
         assert swept.total == len(want)
     assert swept.add(np.array([0]), np.array([0]), np.array([False])) == 0
-    swept.reset()
+    swept = SweptArea(radius)
     assert swept.total == 0
     x, y, _ = batches[-1]
     assert swept.add(x, y, np.ones(len(x), bool)) == len(
@@ -109,3 +109,33 @@ def test_swept_area_off_when_not_tracked() -> None:
     swarm.step(np.ones(5, np.int64))
     m = swarm.metrics()
     assert m.swept_area == 0 and m.covered_area == 0  # both off: a spread swarm must not fail
+
+
+@FAST
+@given(cells(min_agents=1, max_agents=30, max_side=12), st.sampled_from(RADII))
+def test_coverage_counts_only_cells_inside_the_arena(layout, radius: float) -> None:
+    x, y, _ = layout
+    x, y = x - x.min(), y - y.min()  # agents stand inside the arena
+    member = np.ones(len(x), bool)
+    arena = (int(x.max()) + 1, int(y.max()) + 1)
+    want = ref.covered_cells(zip(x.tolist(), y.tolist()), radius, arena)
+    assert covered_area(x, y, member, disc_offsets(radius), arena) == len(want)
+    swept = SweptArea(radius, arena)
+    assert swept.add(x, y, member) == len(want) <= arena[0] * arena[1]
+
+
+def test_too_spread_is_refused_before_the_world_changes(monkeypatch) -> None:
+    """A step whose moves would need too big a swept bitmap raises and changes nothing."""
+    monkeypatch.setattr(coverage, "MAX_BITMAP_CELLS", 10_000)
+    swarm = Swarm(SwarmConfig(n_agents=2, max_steps=100))
+    swarm.reset(seed=0, options={"positions": [[0, 0], [0, 200]]})
+    with pytest.raises(CoverageError, match="track_coverage=False"):
+        for _ in range(100):
+            before, t = swarm.state(), swarm.t
+            swarm.step(np.array([1, 1]))
+    assert 5 < t < 99
+    np.testing.assert_array_equal(swarm.state(), before)
+    assert swarm.t == t and isinstance(CoverageError("x"), ValueError)
+    with pytest.raises(CoverageError):
+        swarm.reset(seed=1, options={"positions": [[0, 0], [0, 5000]]})
+    np.testing.assert_array_equal(swarm.state(), before)

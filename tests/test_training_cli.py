@@ -31,10 +31,10 @@ def swarm(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 def run_dir(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("train")
     done = swarm("train", *WORLD, *SMALL, "--total-timesteps", "3000", "--seed", "1",
-                 "--out", "run", "--checkpoint-every", "1000", "--no-progress",
-                 "--reward-spacing", "2.0", cwd=root)
+                 "--out", "run", "--checkpoint-every", "1000", "--eval-every", "1500",
+                 "--no-progress", "--reward-spacing", "2.0", cwd=root)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert "agent-samples/s" in done.stdout
+    assert "agent-samples/s" in done.stdout and "held-out episode" in done.stdout
     return root / "run"
 
 
@@ -47,6 +47,9 @@ def test_train_writes_model_logs_and_checkpoints(run_dir):
     rows = list(csv.DictReader((run_dir / "progress.csv").open()))
     assert rows and "time/agent_samples_per_s" in rows[-1]
     assert any(r.get("swarm/spacing_in_tolerance") for r in rows), "swarm metrics logged"
+    evals = [r for r in rows if r.get("eval/spacing_in_tolerance")]
+    assert len(evals) >= 2, "held-out evaluations every 1500 steps and at the end"
+    assert float(evals[-1]["time/total_timesteps"]) >= 3000
     assert list(run_dir.glob("events.out.tfevents.*")), "TensorBoard events written"
     assert (run_dir / "learning_curve.png").stat().st_size > 0
 
