@@ -6,6 +6,10 @@
   and the agent-samples per second of the whole loop so far
   (``time/agent_samples_per_s``), into every configured logger format (CSV,
   TensorBoard): the learning curve.
+- :class:`HeldOutEvalCallback` runs, every ``every`` timesteps, one episode of
+  the current policy (most likely actions) on a seed the training swarms never
+  use, and logs its final metrics under ``eval/``: the learning curve of what
+  ``swarm compare`` measures.
 - :class:`SaveCallback` writes a checkpoint every ``every`` timesteps with
   :func:`save_model` (model, metadata sidecar, VecNormalize statistics).
 """
@@ -81,6 +85,54 @@ class SwarmMetricsCallback(BaseCallback):
             row[name] = value
             self.logger.record(f"swarm/{name}", value)
         self.history.append(row)
+
+
+EVAL_SEED = 999_999
+"""Seed of the held-out evaluation episode (training seeds its swarms seed + k, small)."""
+
+
+class HeldOutEvalCallback(BaseCallback):
+    """One deterministic episode on a held-out seed every ``every`` timesteps (``eval/...``)."""
+
+    def __init__(self, config: SwarmConfig, hparams: HyperParams, every: int,
+                 seed: int = EVAL_SEED, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if not (isinstance(every, int) and every >= 1):
+            raise ValueError(f"eval every={every!r} is invalid: allowed an int >= 1")
+        self.config = config.replace(track_coverage=True)
+        self.hparams = hparams
+        self.every = every
+        self.seed = seed
+        self._next = 0
+        self.history: list[dict[str, float]] = []
+        """One row per evaluation: timesteps, then the LOGGED_METRICS of the episode's end."""
+
+    def _on_training_start(self) -> None:
+        self._next = (self.model.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        return True
+
+    def evaluate(self) -> dict[str, float]:
+        """Run the episode now; returns (and logs) its final metrics."""
+        from baselines import run_episode
+
+        from .model_policy import LearnedPolicy
+
+        policy = LearnedPolicy(self.model, self.hparams, self.config,
+                               self.model.get_vec_normalize_env(), deterministic=True)
+        final = run_episode(self.config, policy, self.seed).final
+        row = {"timesteps": float(self.model.num_timesteps)}
+        for name in LOGGED_METRICS:
+            row[name] = float(getattr(final, name))
+            self.logger.record(f"eval/{name}", row[name])
+        self.history.append(row)
+        return row
+
+    def _on_rollout_end(self) -> None:
+        if self.model.num_timesteps >= self._next:
+            self.evaluate()
+            self._next = (self.model.num_timesteps // self.every + 1) * self.every
 
 
 class SaveCallback(BaseCallback):

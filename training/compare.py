@@ -6,7 +6,8 @@ train``), on the ``imperfect`` preset over seeds 1000..1004 (seeds the
 training run never used: it seeds its swarms 0, 1, ...). Prints one table per
 preset, mean +/- standard deviation over seeds of: easterly motion (inches),
 motion efficiency, spacing within tolerance (fraction of agents), covered
-area now and swept area (square inches), blocked moves and deaths.
+area now and swept area (square inches), blocked moves and deaths. Trained
+models take their most likely action (``--stochastic``: a seeded sample).
 ``--json PATH`` writes the same numbers (and each seed's value); a figure
 (``--figure``, default ``runs/compare-<preset>.png``) shows each policy's
 swarm at the end of the first seed's episode side by side, and the metrics
@@ -46,7 +47,7 @@ _FORMATS: dict[str, str] = {
 
 
 def compare(config: SwarmConfig, policies: Sequence[str], seeds: Sequence[int],
-            deterministic: bool = False, record_every: int = 10) -> list[PolicyRuns]:
+            deterministic: bool = True, record_every: int = 10) -> list[PolicyRuns]:
     """Run every policy spec on ``config`` for every seed; one PolicyRuns per policy."""
     if len(policies) == 0:
         raise ValueError("policies is empty: allowed one or more policy specs")
@@ -92,8 +93,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Robots per swarm (default: the preset's 350).")
     parser.add_argument("--max-steps", type=int, default=None,
                         help="Episode length (default: the preset's 500).")
-    parser.add_argument("--deterministic", action="store_true",
-                        help="Models take their most likely action (default: sampled, seeded).")
+    parser.add_argument("--stochastic", dest="deterministic", action="store_false",
+                        help="Models sample their actions (seeded) instead of taking the most "
+                             "likely one.")
     parser.add_argument("--json", default=None, metavar="PATH", help="Write the numbers here.")
     parser.add_argument("--figure", default=None, metavar="PATH",
                         help="Figure path (default: runs/compare-<preset>.png; several presets "

@@ -1,9 +1,11 @@
-"""The learning curve of a run: swarm metrics of the training episodes against timesteps.
+"""The learning curve of a run: swarm metrics against agent-samples trained on.
 
 Reads the ``progress.csv`` that SB3's CSV logger writes in a run directory
-(columns ``time/total_timesteps`` and ``swarm/...``, see
-:mod:`training.callbacks`) and draws spacing within tolerance, motion
-efficiency and easterly motion, one panel each.
+(see :mod:`training.callbacks`) and draws spacing within tolerance, motion
+efficiency and easterly motion, one panel each, with two lines: the mean
+over the training episodes that ended (``swarm/...``: sampled actions, the
+training swarms) and the held-out evaluation episode (``eval/...``: most
+likely actions, a seed training never uses), when the run logged one.
 """
 
 from __future__ import annotations
@@ -13,18 +15,24 @@ from pathlib import Path
 
 import numpy as np
 
-CURVE_COLUMNS: tuple[tuple[str, str], ...] = (
-    ("swarm/spacing_in_tolerance", "spacing within tolerance (fraction)"),
-    ("swarm/efficiency", "motion efficiency"),
-    ("swarm/easterly", "easterly motion (inches)"),
+CURVE_METRICS: tuple[tuple[str, str], ...] = (
+    ("spacing_in_tolerance", "spacing within tolerance (fraction)"),
+    ("efficiency", "motion efficiency"),
+    ("easterly", "easterly motion (inches)"),
+)
+SOURCES: tuple[tuple[str, str], ...] = (
+    ("swarm", "training episodes (sampled actions)"),
+    ("eval", "held-out episode (most likely actions)"),
 )
 
 
-def read_curve(csv_path: str | Path) -> dict[str, np.ndarray]:
-    """Column -> (T,) float array of the rows that have swarm metrics (timesteps first)."""
+def read_curve(csv_path: str | Path, source: str = "swarm") -> dict[str, np.ndarray]:
+    """``time/total_timesteps`` and ``<source>/<metric>`` -> (T,) float arrays, over the rows
+    that have that source's metrics (``source``: "swarm" or "eval")."""
+    key = f"{source}/{CURVE_METRICS[0][0]}"
     with open(csv_path, newline="") as handle:
-        rows = [r for r in csv.DictReader(handle) if r.get(CURVE_COLUMNS[0][0])]
-    names = ["time/total_timesteps", "time/time_elapsed"] + [c for c, _ in CURVE_COLUMNS]
+        rows = [r for r in csv.DictReader(handle) if r.get(key)]
+    names = ["time/total_timesteps"] + [f"{source}/{m}" for m, _ in CURVE_METRICS]
     return {name: np.array([float(r[name]) if r.get(name) else np.nan for r in rows])
             for name in names}
 
@@ -36,14 +44,19 @@ def plot_learning_curve(csv_path: str | Path, out_path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    curve = read_curve(csv_path)
-    steps = curve["time/total_timesteps"] / 1e6
-    fig, axes = plt.subplots(1, len(CURVE_COLUMNS), figsize=(4.2 * len(CURVE_COLUMNS), 3.2))
-    for ax, (column, label) in zip(axes, CURVE_COLUMNS):
-        ax.plot(steps, curve[column], lw=1.2)
+    curves = {source: read_curve(csv_path, source) for source, _ in SOURCES}
+    fig, axes = plt.subplots(1, len(CURVE_METRICS), figsize=(4.4 * len(CURVE_METRICS), 3.4))
+    for ax, (metric, label) in zip(axes, CURVE_METRICS):
+        for (source, legend), style in zip(SOURCES, ("-", "o-")):
+            curve = curves[source]
+            if len(curve["time/total_timesteps"]) == 0:
+                continue
+            ax.plot(curve["time/total_timesteps"] / 1e6, curve[f"{source}/{metric}"], style,
+                    lw=1.2, ms=3, label=legend)
         ax.set_xlabel("agent-samples (millions)")
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
     fig.tight_layout()
     out = Path(out_path)
     fig.savefig(out, dpi=110)

@@ -54,7 +54,7 @@ def register_policy(name: str, factory: PolicyFactory) -> None:
     POLICIES[name] = factory
 
 
-def policy_factory(spec: str, deterministic: bool = False) -> tuple[str, PolicyFactory]:
+def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFactory]:
     """(display name, factory) of a policy spec: a name of POLICIES, ``model:PATH`` or
     ``module:function``."""
     if spec in POLICIES:

@@ -1,5 +1,7 @@
 """A trained model as a :class:`swarm_env.policies.Policy`: ``ModelPolicy(path)``.
 
+(:class:`LearnedPolicy` is the same over a model in memory, e.g. during training.)
+
 It loads a model saved by ``swarm train`` (the ``.zip``, or its run
 directory), its metadata sidecar (observation features, whether it is a
 MaskablePPO) and its VecNormalize statistics if any, and maps raw
@@ -27,58 +29,52 @@ from swarm_env.core import Swarm
 from swarm_env.directions import N_ACTIONS
 
 from .features import FeaturePipeline
+from .hparams import HyperParams
 from .run_files import read_metadata, sidecar_paths
 
 OCCUPANCY_COLUMNS: tuple[str, ...] = tuple(
     f"occupied_{d}" for d in ("E", "NE", "N", "NW", "W", "SW", "S", "SE"))
 
 
-class ModelPolicy:
-    """A saved model behind the Policy interface (module docstring).
+class LearnedPolicy:
+    """An SB3 policy in memory behind the Policy interface (module docstring).
 
     Parameters
     ----------
-    path:
-        The model's ``.zip`` (or a run directory holding ``model.zip``).
+    model:
+        The trained PPO/MaskablePPO.
+    hparams:
+        Its training hyper-parameters (observation features, masking).
     config:
-        The world it will act in (default: the one it was trained on); it fixes
-        the observation layout, which must match training's.
+        The world it will act in; it fixes the observation layout, which must
+        match training's.
+    normalizer:
+        The VecNormalize whose observation statistics training used, or None.
     deterministic:
-        Most likely action (True) or a seeded sample (False).
+        Most likely action (True, the default: it keeps formations steadier than
+        sampling) or a seeded sample (False).
     name:
-        Shown in tables (default: ``"model:<file stem>"``).
+        Shown in tables.
     """
 
-    def __init__(self, path: str | Path, config: SwarmConfig | None = None,
-                 deterministic: bool = False, name: str | None = None) -> None:
-        import pickle
-
+    def __init__(self, model: Any, hparams: HyperParams, config: SwarmConfig,
+                 normalizer: Any = None, deterministic: bool = True,
+                 name: str = "model") -> None:
         import torch
 
-        from .train import algorithm_class
-
-        zip_path, _, norm_path = sidecar_paths(path)
-        if not zip_path.exists():
-            raise FileNotFoundError(f"model path={str(path)!r}: {zip_path} not found")
-        meta = read_metadata(zip_path)
-        self.hparams = meta["hparams"]
-        self.trained_config: SwarmConfig = meta["config"]
-        self.config = config if config is not None else self.trained_config
+        self.model = model
+        self.hparams = hparams
+        self.config = config
         self.deterministic = bool(deterministic)
-        self.name = name or f"model:{zip_path.parent.name}/{zip_path.stem}"
-        self.model = algorithm_class(self.hparams).load(zip_path, device="cpu")
+        self.name = name
         self._torch = torch
-        self._norm: Any = None
-        if norm_path.exists():
-            with open(norm_path, "rb") as handle:
-                self._norm = pickle.load(handle)
-            self._norm.training = False
-        self.spec = self.hparams.features
-        columns = Swarm(self.config).obs_columns
+        self._norm = normalizer
+        self.spec = hparams.features
+        columns = Swarm(config).obs_columns
         self._columns = columns
         self._occupied = np.array([columns.index(c) for c in OCCUPANCY_COLUMNS], dtype=np.int64)
-        self._pipeline = self._new_pipeline(self.config.n_agents)
-        expected = self.model.observation_space.shape
+        self._pipeline = self._new_pipeline(config.n_agents)
+        expected = model.observation_space.shape
         if (self._pipeline.dim,) != expected:
             raise ValueError(f"config gives {self._pipeline.dim} features per agent: allowed "
                              f"the model's {expected[0]} (same sensors and n_types as training)")
@@ -115,3 +111,41 @@ class ModelPolicy:
         if not self.deterministic:
             logits = logits + self._rng.gumbel(size=logits.shape)
         return np.argmax(logits, axis=1).astype(np.int64)
+
+
+class ModelPolicy(LearnedPolicy):
+    """A model saved by ``swarm train``, loaded behind the Policy interface.
+
+    Parameters
+    ----------
+    path:
+        The model's ``.zip`` (or a run directory holding ``model.zip``).
+    config:
+        The world it will act in (default: the one it was trained on).
+    deterministic:
+        Most likely action (True, the default) or a seeded sample (False).
+    name:
+        Shown in tables (default: ``"model:<run dir>/<file stem>"``).
+    """
+
+    def __init__(self, path: str | Path, config: SwarmConfig | None = None,
+                 deterministic: bool = True, name: str | None = None) -> None:
+        import pickle
+
+        from .train import algorithm_class
+
+        zip_path, _, norm_path = sidecar_paths(path)
+        if not zip_path.exists():
+            raise FileNotFoundError(f"model path={str(path)!r}: {zip_path} not found")
+        meta = read_metadata(zip_path)
+        hparams: HyperParams = meta["hparams"]
+        self.trained_config: SwarmConfig = meta["config"]
+        normalizer = None
+        if norm_path.exists():
+            with open(norm_path, "rb") as handle:
+                normalizer = pickle.load(handle)
+            normalizer.training = False
+        model = algorithm_class(hparams).load(zip_path, device="cpu")
+        super().__init__(model, hparams, config if config is not None else self.trained_config,
+                         normalizer, deterministic,
+                         name or f"model:{zip_path.parent.name}/{zip_path.stem}")

@@ -11,7 +11,8 @@ live-slot buffer, and writes to ``out_dir``:
 - ``progress.csv`` and TensorBoard event files: SB3's losses plus the swarm
   metrics of every ended episode (``swarm/...``) and ``time/agent_samples_per_s``;
 - ``learning_curve.png``: spacing within tolerance, efficiency and easterly
-  motion of the training episodes against timesteps.
+  motion against timesteps, of the training episodes and of a held-out
+  deterministic episode every ``eval_every`` timesteps (``eval/...``).
 
 Resume: ``--resume PATH`` (a checkpoint ``.zip`` or a run directory) loads the
 model (and VecNormalize statistics) and trains until ``total_timesteps`` in
@@ -56,6 +57,8 @@ class TrainResult:
     """Agent-samples per second of this call's whole training loop."""
     history: list[dict[str, float]]
     """Per-rollout means of the ended swarm episodes' metrics (see SwarmMetricsCallback)."""
+    evaluations: list[dict[str, float]]
+    """Held-out deterministic episodes (see HeldOutEvalCallback); empty without eval_every."""
 
 
 # -- the world ---------------------------------------------------------------------------------
@@ -182,12 +185,12 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
           seed: int = DEFAULT_SEED, out_dir: str | Path = "runs/train",
           resume: str | Path | None = None, checkpoint_every: int | None = None,
           progress_bar: bool = False, log_formats: tuple[str, ...] = ("csv", "tensorboard"),
-          plot: bool = True) -> TrainResult:
+          plot: bool = True, eval_every: int | None = None) -> TrainResult:
     """Train, save and return a :class:`TrainResult` (module docstring for the files)."""
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.logger import configure
 
-    from .callbacks import SaveCallback, SwarmMetricsCallback, save_model
+    from .callbacks import HeldOutEvalCallback, SaveCallback, SwarmMetricsCallback, save_model
     from .live_slots import LiveSlotCallback
 
     if not (isinstance(total_timesteps, int) and total_timesteps >= 1):
@@ -212,12 +215,20 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     model.set_logger(configure(str(out), list(log_formats)))
     metrics = SwarmMetricsCallback()
     callbacks = [LiveSlotCallback(), metrics]
+    evaluator = None
+    if eval_every:
+        evaluator = HeldOutEvalCallback(config, hparams, eval_every)
+        callbacks.append(evaluator)
     if checkpoint_every:
         callbacks.append(SaveCallback(out / "checkpoints", checkpoint_every, config, hparams))
     start = time.perf_counter()
     model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress_bar,
                 reset_num_timesteps=resume is None)
     seconds = time.perf_counter() - start
+    if evaluator is not None:  # the final policy, logged at the final timestep
+        evaluator.evaluate()
+        model.logger.record("time/total_timesteps", model.num_timesteps)
+        model.logger.dump(model.num_timesteps)
     done = model.num_timesteps - (total_timesteps - remaining)
     rate = done / seconds if seconds > 0 else 0.0
     path = save_model(model, out / "model.zip", config, hparams,
@@ -227,7 +238,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
         from .curves import plot_learning_curve
 
         plot_learning_curve(out / "progress.csv", out / "learning_curve.png")
-    return TrainResult(path, model.num_timesteps, seconds, rate, metrics.history)
+    return TrainResult(path, model.num_timesteps, seconds, rate, metrics.history,
+                       evaluator.history if evaluator is not None else [])
 
 
 # -- the sub-command ---------------------------------------------------------------------------
@@ -245,6 +257,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="Continue from a checkpoint .zip or a run directory.")
     run.add_argument("--checkpoint-every", type=int, default=2_000_000,
                      help="Timesteps between checkpoints (0: none; default: 2,000,000).")
+    run.add_argument("--eval-every", type=int, default=2_000_000,
+                     help="Timesteps between held-out evaluation episodes, logged as eval/... "
+                          "(0: none; default: 2,000,000).")
     run.add_argument("--no-progress", dest="progress", action="store_false",
                      help="No progress bar.")
     run.add_argument("--compare-supersuit", action="store_true",
@@ -269,7 +284,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     out = args.out or f"runs/train-{args.preset}-seed{args.seed}"
     result = train(config, hparams, args.total_timesteps, args.seed, out, resume=args.resume,
-                   checkpoint_every=args.checkpoint_every or None, progress_bar=args.progress)
+                   checkpoint_every=args.checkpoint_every or None, progress_bar=args.progress,
+                   eval_every=args.eval_every or None)
     last = result.history[-1] if result.history else {}
     print(f"trained {result.timesteps:,} agent-samples in {result.seconds:.0f} s: "
           f"{result.samples_per_second:,.0f} agent-samples/s")
@@ -277,5 +293,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"last training episodes: spacing within tolerance "
               f"{last['spacing_in_tolerance']:.3f}, efficiency {last['efficiency']:.3f}, "
               f"easterly {last['easterly']:.1f} in")
+    if result.evaluations:
+        final = result.evaluations[-1]
+        print(f"held-out episode (most likely actions): spacing within tolerance "
+              f"{final['spacing_in_tolerance']:.3f}, efficiency {final['efficiency']:.3f}, "
+              f"easterly {final['easterly']:.1f} in")
     print(f"model: {result.model_path}")
     return 0
