@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from swarm_env.config import PRESETS, SwarmConfig, flat_field_names
+from swarm_env.parallel import set_num_threads
 
 _WORDS = {"true": True, "false": False, "none": None, "null": None}
 _RESERVED = {"n_agents": "--n-agents", "max_steps": "--steps"}
@@ -66,14 +67,8 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
 
 def set_threads(n: int | None) -> None:
     """Use ``n`` numba threads (None: leave as is); ValueError outside 1..the maximum."""
-    if n is None:
-        return
-    import numba
-
-    top = numba.config.NUMBA_NUM_THREADS
-    if not 1 <= n <= top:
-        raise ValueError(f"--threads={n} is invalid: allowed 1..{top}")
-    numba.set_num_threads(n)
+    if n is not None:
+        set_num_threads(n)
 
 
 def build_configs(args: argparse.Namespace) -> dict[str, SwarmConfig]:

@@ -139,7 +139,28 @@ def _child_command(args: argparse.Namespace, n: int) -> list[str]:
     return cmd
 
 
+def _check_args(args: argparse.Namespace) -> str | None:
+    """The first bad argument, as a message, or None."""
+    import numba
+
+    top = numba.config.NUMBA_NUM_THREADS
+    if args.threads is not None and not 1 <= args.threads <= top:
+        return f"--threads={args.threads} is invalid: allowed 1..{top}"
+    bad = [n for n in args.sizes if n < 1]
+    if bad:
+        return f"--sizes {bad[0]} is invalid: allowed agent counts >= 1"
+    if not args.agent_steps > 0:
+        return f"--agent-steps={args.agent_steps} is invalid: allowed a number > 0"
+    if args.min_steps < 1:
+        return f"--min-steps={args.min_steps} is invalid: allowed an int >= 1"
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
+    problem = _check_args(args)
+    if problem:
+        print(f"swarm bench: {problem}", file=sys.stderr)
+        return 2
     if args.threads is not None:
         os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
     if args._child is not None:

@@ -30,6 +30,9 @@ take the exact path; float error in the fast path is below 1e-15."""
 EDGE_Q = 2.0 - DELTA_Q
 """Candidates this close to straight behind (the +/-pi seam) always take the exact path."""
 
+DETECTION_TABLE_MAX = 2**22
+"""Longest detection-probability table (entries, float64): 32 MiB, R up to 2048."""
+
 MAX_CELLS_PER_AGENT = 16
 """A dense grid may have up to this many cells per member (and at least 2**20 cells)."""
 
@@ -56,10 +59,11 @@ def bounding_cells(x, y, member, cell):
 
 
 def grid_fits(bounds: tuple[int, int, int, int, int]) -> bool:
-    """Whether a dense grid over these bounds stays within the cell budget."""
+    """Whether a dense grid over these bounds stays within the cell budget (an empty
+    one, a single cell, always does)."""
     min_cx, min_cy, max_cx, max_cy, count = bounds
     cells = (max_cx - min_cx + 1) * (max_cy - min_cy + 1)
-    return count > 0 and cells <= max(MAX_CELLS_PER_AGENT * count, 2**20)
+    return cells <= max(MAX_CELLS_PER_AGENT * count, 2**20)
 
 
 @njit(cache=True)
@@ -133,7 +137,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, cell, min_cx,
     (``sector_edges``), M = N (per-agent offsets) or 1 (shared); ``cuts``: (M, S)
     the midpoints between neighbouring sectors (``sector_cuts``); ``heading_cs``:
     (8, 2) cos, sin of each heading; ``detect_p``: (K,) exp(-sqrt(d2) / mean_range)
-    for d2 < K (``detection_table``, K > max_range**2). ``out``: (N, 4 S) float32 as in
+    for d2 < K (``detection_table``; beyond K it is computed). ``out``: (N, 4 S) float32 as in
     ``kernels.sense_neighbours``; ``nn_out``: (N,) int64 squared distance to the
     nearest member within ``nn_radius`` (any direction), -1 if none. ``order``: the
     observers' indices, best in grid order (``observer_order``) so that memory is
@@ -202,7 +206,13 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, cell, min_cx,
                     (s0 + 1 < n_sectors) & (q >= edges[e, min(s0 + 1, n_sectors - 1), 0] - DELTA_Q))
                 detected = True
                 if imperfect:
-                    detected = pair_uniform(key, i, j) < detect_p[min(d2, n_table - 1)]
+                    if d2 < n_table:
+                        p = detect_p[d2]
+                    elif valid:  # a table shorter than max_range**2 (very long ranges)
+                        p = math.exp(-math.sqrt(np.float64(d2)) / mean_range)
+                    else:
+                        p = 0.0
+                    detected = pair_uniform(key, i, j) < p
                 if valid & rare:
                     s_first = max(s0 - 1, 0)
                     s_last = min(s0 + 1, n_sectors - 1)

@@ -24,6 +24,6 @@ def use_parallel(n_agents: int) -> bool:
 def set_num_threads(n: int) -> None:
     """Set the number of threads the kernels may use (numba's, process-wide)."""
     if not isinstance(n, int) or not 1 <= n <= numba.config.NUMBA_NUM_THREADS:
-        raise ValueError(f"threads={n!r} is invalid: allowed an int in "
+        raise ValueError(f"--threads={n!r} is invalid: allowed an int in "
                          f"1..{numba.config.NUMBA_NUM_THREADS}")
     numba.set_num_threads(n)

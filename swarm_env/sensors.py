@@ -163,8 +163,8 @@ class NeighbourDetector:
                              "sector_width_deg / 2")
         self._dense_ok = dense_possible and kernel != "hashed"
         self._dense_cell = max(1, math.ceil(sensing.max_range / 2))
-        self._detect_p = (cell_grid.detection_table(math.floor(sensing.max_range ** 2) + 1,
-                                                    float(sensing.mean_detection_range))
+        table = min(math.floor(sensing.max_range ** 2) + 1, cell_grid.DETECTION_TABLE_MAX)
+        self._detect_p = (cell_grid.detection_table(table, float(sensing.mean_detection_range))
                           if self._dense_ok and sensing.imperfect else np.zeros(1))
         shared = cell_grid.sector_edges(self.sector_lo, self.sector_hi,
                                         np.zeros((1, self.n_sectors)))

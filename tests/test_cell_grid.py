@@ -109,3 +109,28 @@ def test_pseudo_angle_is_monotone_in_the_true_angle() -> None:
     np.testing.assert_array_equal(cell_grid.pseudo_angle_array(xs, ys), q)
     for a, expected in ((0.0, 0.0), (math.pi / 2, 1.0), (-math.pi / 2, -1.0)):
         assert cell_grid.pseudo_angle(math.cos(a), math.sin(a)) == pytest.approx(expected)
+
+
+def test_long_range_beyond_the_detection_table_equals_hashed() -> None:
+    """R = 2100: the probability table stops at 2**22 entries; farther ones are computed."""
+    assert 2100.0**2 > cell_grid.DETECTION_TABLE_MAX
+    x, y, heading, visible = _layout(11, 300, 12000)
+    sensing = SensingConfig(max_range=2100.0, imperfect=True, mean_detection_range=3000.0)
+    dense = NeighbourDetector(sensing, kernel="dense")
+    hashed = NeighbourDetector(sensing, kernel="hashed")
+    offsets = dense.init_state(np.random.default_rng(2), 300)
+    outs = []
+    for det in (dense, hashed):
+        out = np.zeros((300, 20), np.float32)
+        det.observe(_context(x, y, heading, visible, 77), offsets, out)
+        outs.append(out)
+    np.testing.assert_array_equal(*outs)
+    assert (outs[0][:, 1::4] > 2048).any(), "some detections beyond the table's reach"
+
+
+def test_dense_kernel_with_nobody_visible_gives_zero_rows() -> None:
+    x, y, heading, _ = _layout(3, 10, 50)
+    out = np.full((10, 20), 5.0, np.float32)
+    NeighbourDetector(SensingConfig(), kernel="dense").observe(
+        _context(x, y, heading, np.zeros(10, bool), 1), np.zeros((10, 5)), out)
+    assert (out == 0).all()
