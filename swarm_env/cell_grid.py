@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import TWO_PI, pair_uniform
+from .kernels import pair_uniform, relative_bearing, write_sector
 
 DELTA_Q = 1e-9
 """Candidates within this of a sector edge, in diamond-angle units (at most ~2e-9 rad),
@@ -117,16 +117,6 @@ def pseudo_angle(x, y):
     return q - 4.0 if q >= 2.0 else q
 
 
-@njit(cache=True, inline="always")
-def _relative_bearing(dx, dy, h_angle):
-    rel = math.atan2(np.float64(dy), np.float64(dx)) - h_angle
-    if rel < -math.pi:
-        rel += TWO_PI
-    elif rel >= math.pi:
-        rel -= TWO_PI
-    return rel
-
-
 def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, cell, min_cx, min_cy,
                  width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
                  offsets, edges, cuts, imperfect, detect_p, mean_range, key, out, nn_radius,
@@ -219,7 +209,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, cell, min_cx,
                     for s in range(s_first, s_last + 1):
                         if packed >= best[s]:
                             continue
-                        rel = _relative_bearing(dx, dy, h_angle)
+                        rel = relative_bearing(dx, dy, h_angle)
                         if rel < sector_lo[s] + offsets[i, s] or rel >= sector_hi[s] + offsets[i, s]:
                             continue
                         if detected:
@@ -229,23 +219,11 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, cell, min_cx,
                     best[s0] = min(best[s0], packed if take else none)
         nn_out[i] = nn_best >> 32 if nn_best != none else np.int64(-1)
         for s in range(n_sectors):
-            c = 4 * s
-            if best[s] != none:
-                j = best[s] & low32
-                out[i, c] = 1.0
-                out[i, c + 1] = math.sqrt(np.float64(best[s] >> 32))
-                bearing = _relative_bearing(x[j] - xi, y[j] - yi, h_angle) + offsets[i, s]
-                if bearing < -math.pi:
-                    bearing += TWO_PI
-                elif bearing >= math.pi:
-                    bearing -= TWO_PI
-                out[i, c + 2] = bearing
-                out[i, c + 3] = types[j]
-            else:
-                out[i, c] = 0.0
-                out[i, c + 1] = 0.0
-                out[i, c + 2] = 0.0
-                out[i, c + 3] = 0.0
+            found = best[s] != none
+            j = best[s] & low32
+            write_sector(out, i, s, found, best[s] >> 32,
+                         relative_bearing(x[j] - xi, y[j] - yi, h_angle) + offsets[i, s]
+                         if found else 0.0, types[j] if found else 0)
 
 
 @njit(cache=True)

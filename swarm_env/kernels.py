@@ -58,6 +58,39 @@ def pack_cell(x: np.int64, y: np.int64) -> np.int64:
 
 
 @njit(cache=True, inline="always")
+def wrap_pi(angle):
+    """An angle in [-3 pi, 3 pi) wrapped into [-pi, pi) (radians)."""
+    if angle < -math.pi:
+        return angle + TWO_PI
+    if angle >= math.pi:
+        return angle - TWO_PI
+    return angle
+
+
+@njit(cache=True, inline="always")
+def relative_bearing(dx, dy, h_angle):
+    """Bearing of the offset (dx, dy) relative to a heading at h_angle, in [-pi, pi)."""
+    return wrap_pi(math.atan2(np.float64(dy), np.float64(dx)) - h_angle)
+
+
+@njit(cache=True, inline="always")
+def write_sector(out, i, s, found, d2, bearing, kind):
+    """Columns 4 s .. 4 s + 3 of row i: detected, range, bearing (wrapped), type; zeros
+    when nothing was found."""
+    c = 4 * s
+    if found:
+        out[i, c] = 1.0
+        out[i, c + 1] = math.sqrt(np.float64(d2))
+        out[i, c + 2] = wrap_pi(bearing)
+        out[i, c + 3] = kind
+    else:
+        out[i, c] = 0.0
+        out[i, c + 1] = 0.0
+        out[i, c + 2] = 0.0
+        out[i, c + 3] = 0.0
+
+
+@njit(cache=True, inline="always")
 def _slot(key: np.int64, bits: np.int64) -> np.int64:
     h = np.uint64(key) * _GOLDEN
     return np.int64(h >> np.uint64(64 - bits))
@@ -282,11 +315,7 @@ def _sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits,
                     d2 = dx * dx + dy * dy
                     if np.float64(d2) > r2:
                         continue
-                    rel = math.atan2(np.float64(dy), np.float64(dx)) - h_angle
-                    if rel < -math.pi:
-                        rel += TWO_PI
-                    elif rel >= math.pi:
-                        rel -= TWO_PI
+                    rel = relative_bearing(dx, dy, h_angle)
                     detection = 0  # 0: not yet drawn, 1: detected, -1: missed
                     for s in range(n_sectors):
                         lo = sector_lo[s] + offsets[i, s]
@@ -304,22 +333,9 @@ def _sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits,
                         best_j[s] = j
                         best_rel[s] = rel
         for s in range(n_sectors):
-            c = 4 * s
-            if best_j[s] >= 0:
-                out[i, c] = 1.0
-                out[i, c + 1] = math.sqrt(np.float64(best_d2[s]))
-                bearing = best_rel[s] + offsets[i, s]
-                if bearing < -math.pi:
-                    bearing += TWO_PI
-                elif bearing >= math.pi:
-                    bearing -= TWO_PI
-                out[i, c + 2] = bearing
-                out[i, c + 3] = types[best_j[s]]
-            else:
-                out[i, c] = 0.0
-                out[i, c + 1] = 0.0
-                out[i, c + 2] = 0.0
-                out[i, c + 3] = 0.0
+            found = best_j[s] >= 0
+            write_sector(out, i, s, found, best_d2[s], best_rel[s] + offsets[i, s],
+                         types[best_j[s]] if found else 0)
 
 
 sense_neighbours_serial = njit(cache=True)(_sense_neighbours)
