@@ -10,6 +10,8 @@
   the current policy (most likely actions) on a seed the training swarms never
   use, and logs its final metrics under ``eval/``: the learning curve of what
   ``swarm compare`` measures.
+- :class:`EntropyScheduleCallback` decays PPO's entropy weight linearly to 0
+  over training (``HyperParams.ent_schedule = "linear"``).
 - :class:`SaveCallback` writes a checkpoint every ``every`` timesteps with
   :func:`save_model` (model, metadata sidecar, VecNormalize statistics).
 """
@@ -85,6 +87,21 @@ class SwarmMetricsCallback(BaseCallback):
             row[name] = value
             self.logger.record(f"swarm/{name}", value)
         self.history.append(row)
+
+
+class EntropyScheduleCallback(BaseCallback):
+    """Sets ``model.ent_coef = start * progress_remaining`` before every rollout."""
+
+    def __init__(self, start: float, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.start = float(start)
+
+    def _on_rollout_start(self) -> None:
+        self.model.ent_coef = self.start * self.model._current_progress_remaining
+        self.logger.record("train/ent_coef", self.model.ent_coef)
+
+    def _on_step(self) -> bool:
+        return True
 
 
 EVAL_SEED = 999_999

@@ -40,7 +40,9 @@ class HyperParams:
     gamma: float = _doc(0.98, "Discount factor per step.")
     gae_lambda: float = _doc(0.95, "GAE lambda (bias/variance trade-off of the advantage).")
     clip_range: float = _doc(0.2, "PPO's policy-ratio clip.")
-    ent_coef: float = _doc(0.005, "Entropy bonus weight.")
+    ent_coef: float = _doc(0.01, "Entropy bonus weight (at the start of training).")
+    ent_schedule: str = _doc("constant", f"Entropy-weight schedule, one of {LR_SCHEDULES} "
+                                         "(linear: decays to 0 at the last timestep).")
     vf_coef: float = _doc(0.5, "Value-loss weight.")
     max_grad_norm: float = _doc(0.5, "Gradient-norm clip.")
     target_kl: float | None = _doc(None, "Stop an update's epochs early past this KL "
@@ -77,6 +79,7 @@ class HyperParams:
         check(is_real(self.learning_rate) and self.learning_rate > 0, "learning_rate",
               "a number > 0")
         check(self.lr_schedule in LR_SCHEDULES, "lr_schedule", f"one of {LR_SCHEDULES}")
+        check(self.ent_schedule in LR_SCHEDULES, "ent_schedule", f"one of {LR_SCHEDULES}")
         for name in ("n_steps", "batch_size", "n_epochs", "n_swarms", "threads"):
             check(is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "an int >= 1")
         check(is_int(self.n_steps) and self.n_steps >= 2, "n_steps", "an int >= 2")
@@ -139,8 +142,8 @@ def _optional_float(text: str) -> float | None:
     return None if text.strip().lower() in ("none", "") else float(text)
 
 
-_CHOICES: dict[str, tuple[str, ...]] = {"lr_schedule": LR_SCHEDULES, "activation": ACTIVATIONS,
-                                        "frame": FRAMES}
+_CHOICES: dict[str, tuple[str, ...]] = {"lr_schedule": LR_SCHEDULES, "ent_schedule": LR_SCHEDULES,
+                                        "activation": ACTIVATIONS, "frame": FRAMES}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -190,7 +190,13 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.logger import configure
 
-    from .callbacks import HeldOutEvalCallback, SaveCallback, SwarmMetricsCallback, save_model
+    from .callbacks import (
+        EntropyScheduleCallback,
+        HeldOutEvalCallback,
+        SaveCallback,
+        SwarmMetricsCallback,
+        save_model,
+    )
     from .live_slots import LiveSlotCallback
 
     if not (isinstance(total_timesteps, int) and total_timesteps >= 1):
@@ -215,6 +221,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     model.set_logger(configure(str(out), list(log_formats)))
     metrics = SwarmMetricsCallback()
     callbacks = [LiveSlotCallback(), metrics]
+    if hparams.ent_schedule == "linear":
+        callbacks.append(EntropyScheduleCallback(hparams.ent_coef))
     evaluator = None
     if eval_every:
         evaluator = HeldOutEvalCallback(config, hparams, eval_every)

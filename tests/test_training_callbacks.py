@@ -1,0 +1,36 @@
+"""Training callbacks: entropy schedule, held-out evaluation, checkpoints."""
+
+from __future__ import annotations
+
+import torch
+
+from swarm_env import SwarmConfig
+from training.callbacks import EntropyScheduleCallback, HeldOutEvalCallback, SaveCallback
+from training.hparams import HyperParams
+from training.model_policy import ModelPolicy
+from training.train import make_env, make_model
+
+N = 20
+CONFIG = SwarmConfig.preset("imperfect", n_agents=N, max_steps=12, side=120,
+                            track_coverage=False)
+HP = HyperParams(n_steps=4, batch_size=80, n_swarms=1, net_arch="8", stagger=False,
+                 ent_coef=0.02)
+
+
+def test_entropy_decays_linearly_eval_logs_and_checkpoints_load(tmp_path):
+    torch.set_num_threads(1)
+    env = make_env(CONFIG, HP, seed=0)
+    model = make_model(env, HP, seed=0)
+    schedule = EntropyScheduleCallback(HP.ent_coef)
+    evaluator = HeldOutEvalCallback(CONFIG, HP, every=3 * 4 * N)
+    saver = SaveCallback(tmp_path, every=5 * 4 * N, config=CONFIG, hparams=HP)
+    model.learn(10 * 4 * N, callback=[schedule, evaluator, saver])
+    assert 0 < model.ent_coef < 0.2 * HP.ent_coef, "decayed towards 0 by the last rollout"
+    assert len(evaluator.history) == 3
+    assert [row["timesteps"] for row in evaluator.history] == [3 * 4 * N, 6 * 4 * N, 9 * 4 * N]
+    row = evaluator.history[-1]
+    assert 0 <= row["spacing_in_tolerance"] <= 1 and row["alive"] == N
+    assert row["covered_area"] > 0, "the evaluation world tracks coverage"
+    assert [p.name for p in saver.saved] == ["step_00000000400.zip", "step_00000000800.zip"]
+    policy = ModelPolicy(saver.saved[-1])
+    assert policy.hparams == HP and policy.config == CONFIG
