@@ -22,15 +22,22 @@ def test_entropy_decays_linearly_eval_logs_and_checkpoints_load(tmp_path):
     env = make_env(CONFIG, HP, seed=0)
     model = make_model(env, HP, seed=0)
     schedule = EntropyScheduleCallback(HP.ent_coef)
-    evaluator = HeldOutEvalCallback(CONFIG, HP, every=3 * 4 * N)
+    evaluator = HeldOutEvalCallback(CONFIG, HP, every=3 * 4 * N, seeds=(5, 6),
+                                    best_path=tmp_path / "best.zip", min_easterly=-100.0)
+    never = HeldOutEvalCallback(CONFIG, HP, every=3 * 4 * N, seeds=(5,),
+                                best_path=tmp_path / "never.zip", min_easterly=1e9)
     saver = SaveCallback(tmp_path, every=5 * 4 * N, config=CONFIG, hparams=HP)
-    model.learn(10 * 4 * N, callback=[schedule, evaluator, saver])
+    model.learn(10 * 4 * N, callback=[schedule, evaluator, never, saver])
     assert 0 < model.ent_coef < 0.2 * HP.ent_coef, "decayed towards 0 by the last rollout"
     assert len(evaluator.history) == 3
     assert [row["timesteps"] for row in evaluator.history] == [3 * 4 * N, 6 * 4 * N, 9 * 4 * N]
     row = evaluator.history[-1]
     assert 0 <= row["spacing_in_tolerance"] <= 1 and row["alive"] == N
     assert row["covered_area"] > 0, "the evaluation world tracks coverage"
+    best = max(evaluator.history, key=lambda r: r["spacing_in_tolerance"])
+    assert evaluator.best == best
+    assert ModelPolicy(tmp_path / "best.zip").name == f"model:{tmp_path.name}/best"
+    assert never.best is None and not (tmp_path / "never.zip").exists()
     assert [p.name for p in saver.saved] == ["step_00000000400.zip", "step_00000000800.zip"]
     policy = ModelPolicy(saver.saved[-1])
     assert policy.hparams == HP and policy.config == CONFIG

@@ -32,9 +32,9 @@ def run_dir(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("train")
     done = swarm("train", *WORLD, *SMALL, "--total-timesteps", "3000", "--seed", "1",
                  "--out", "run", "--checkpoint-every", "1000", "--eval-every", "1500",
-                 "--no-progress", "--reward-spacing", "2.0", cwd=root)
+                 "--no-progress", "--reward-spacing", "2.0", "--min-easterly", "-100", cwd=root)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert "agent-samples/s" in done.stdout and "held-out episode" in done.stdout
+    assert "agent-samples/s" in done.stdout and "validation episodes" in done.stdout
     return root / "run"
 
 
@@ -52,6 +52,8 @@ def test_train_writes_model_logs_and_checkpoints(run_dir):
     assert float(evals[-1]["time/total_timesteps"]) >= 3000
     assert list(run_dir.glob("events.out.tfevents.*")), "TensorBoard events written"
     assert (run_dir / "learning_curve.png").stat().st_size > 0
+    best = json.loads((run_dir / "best.json").read_text())
+    assert best["selected_by"]["seeds"] and best["timesteps"] <= meta["timesteps"]
 
 
 def test_resume_continues_to_the_total(run_dir):

@@ -6,10 +6,11 @@
   and the agent-samples per second of the whole loop so far
   (``time/agent_samples_per_s``), into every configured logger format (CSV,
   TensorBoard): the learning curve.
-- :class:`HeldOutEvalCallback` runs, every ``every`` timesteps, one episode of
-  the current policy (most likely actions) on a seed the training swarms never
-  use, and logs its final metrics under ``eval/``: the learning curve of what
-  ``swarm compare`` measures.
+- :class:`HeldOutEvalCallback` runs, every ``every`` timesteps, episodes of
+  the current policy (most likely actions) on validation seeds the training
+  swarms never use, logs their final metrics under ``eval/`` (the learning
+  curve of what ``swarm compare`` measures), and keeps the best policy so far
+  that moves at least ``min_easterly`` inches east.
 - :class:`EntropyScheduleCallback` decays PPO's entropy weight linearly to 0
   over training (``HyperParams.ent_schedule = "linear"``).
 - :class:`SaveCallback` writes a checkpoint every ``every`` timesteps with
@@ -104,25 +105,39 @@ class EntropyScheduleCallback(BaseCallback):
         return True
 
 
-EVAL_SEED = 999_999
-"""Seed of the held-out evaluation episode (training seeds its swarms seed + k, small)."""
+EVAL_SEEDS: tuple[int, ...] = (999_999, 999_998)
+"""Validation seeds of the held-out episodes: training seeds its swarms seed + k (small) and
+``swarm compare`` tests on 1000..1004, so these are neither."""
 
 
 class HeldOutEvalCallback(BaseCallback):
-    """One deterministic episode on a held-out seed every ``every`` timesteps (``eval/...``)."""
+    """Deterministic episodes on validation seeds every ``every`` timesteps (``eval/...``).
+
+    Logs the means over ``seeds`` of the final metrics. With ``best_path``, it also keeps
+    the best policy so far there (:func:`save_model`): the one with the highest spacing
+    within tolerance among those whose mean easterly motion is at least ``min_easterly``
+    inches (early stopping on validation seeds; the test seeds stay untouched).
+    """
 
     def __init__(self, config: SwarmConfig, hparams: HyperParams, every: int,
-                 seed: int = EVAL_SEED, verbose: int = 0) -> None:
+                 seeds: tuple[int, ...] = EVAL_SEEDS, best_path: str | Path | None = None,
+                 min_easterly: float = 300.0, verbose: int = 0) -> None:
         super().__init__(verbose)
         if not (isinstance(every, int) and every >= 1):
             raise ValueError(f"eval every={every!r} is invalid: allowed an int >= 1")
+        if len(seeds) == 0:
+            raise ValueError("eval seeds is empty: allowed one or more ints >= 0")
         self.config = config.replace(track_coverage=True)
         self.hparams = hparams
         self.every = every
-        self.seed = seed
+        self.seeds = tuple(int(s) for s in seeds)
+        self.best_path = Path(best_path) if best_path is not None else None
+        self.min_easterly = float(min_easterly)
+        self.best: dict[str, float] | None = None
+        """The row of the best evaluation so far (None: none qualified yet)."""
         self._next = 0
         self.history: list[dict[str, float]] = []
-        """One row per evaluation: timesteps, then the LOGGED_METRICS of the episode's end."""
+        """One row per evaluation: timesteps, then the LOGGED_METRICS means over the seeds."""
 
     def _on_training_start(self) -> None:
         self._next = (self.model.num_timesteps // self.every + 1) * self.every
@@ -131,19 +146,28 @@ class HeldOutEvalCallback(BaseCallback):
         return True
 
     def evaluate(self) -> dict[str, float]:
-        """Run the episode now; returns (and logs) its final metrics."""
+        """Run the episodes now; returns (and logs) the means of their final metrics."""
         from baselines import run_episode
 
         from .model_policy import LearnedPolicy
 
         policy = LearnedPolicy(self.model, self.hparams, self.config,
                                self.model.get_vec_normalize_env(), deterministic=True)
-        final = run_episode(self.config, policy, self.seed).final
+        finals = [run_episode(self.config, policy, seed).final for seed in self.seeds]
         row = {"timesteps": float(self.model.num_timesteps)}
         for name in LOGGED_METRICS:
-            row[name] = float(getattr(final, name))
+            row[name] = float(np.mean([getattr(f, name) for f in finals]))
             self.logger.record(f"eval/{name}", row[name])
         self.history.append(row)
+        qualifies = row["easterly"] >= self.min_easterly
+        if self.best_path is not None and qualifies and (
+                self.best is None or row["spacing_in_tolerance"] > self.best["spacing_in_tolerance"]):
+            self.best = row
+            save_model(self.model, self.best_path, self.config, self.hparams,
+                       extra={"selected_by": {"seeds": list(self.seeds),
+                                              "min_easterly": self.min_easterly, **row}})
+        if self.best is not None:
+            self.logger.record("eval/best_spacing_in_tolerance", self.best["spacing_in_tolerance"])
         return row
 
     def _on_rollout_end(self) -> None:

@@ -80,13 +80,17 @@ def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFa
 
 
 def _model_name(path: str) -> str:
-    """``model:<run dir>`` for ``.../<run dir>/model.zip`` or a run dir, else ``model:<stem>``."""
+    """``model:<run>`` for ``<run>/model.zip`` or a run dir, ``model:<run>/<stem>`` for another
+    .zip of the run (``best.zip``, a checkpoint)."""
     from pathlib import Path
 
     p = Path(path)
     if p.name in ("model.zip", "model"):
         return f"model:{p.parent.name}"
-    return f"model:{p.stem}" if p.suffix == ".zip" else f"model:{p.name}"
+    if p.suffix != ".zip":
+        return f"model:{p.name}"
+    run = p.parent.parent if p.parent.name == "checkpoints" else p.parent
+    return f"model:{run.name}/{p.stem}"
 
 
 @dataclass

@@ -8,6 +8,9 @@ live-slot buffer, and writes to ``out_dir``:
 - ``model.zip`` + ``model.json`` (+ ``model.vecnormalize.pkl``): the final model,
   loadable with :class:`training.model_policy.ModelPolicy` for evaluation;
 - ``checkpoints/step_<timesteps>.zip`` (+ sidecars) every ``checkpoint_every``;
+- ``best.zip`` (+ sidecars): of the policies evaluated every ``eval_every``
+  timesteps on validation seeds, the one with the most spacing within
+  tolerance among those moving at least ``min_easterly`` inches east;
 - ``progress.csv`` and TensorBoard event files: SB3's losses plus the swarm
   metrics of every ended episode (``swarm/...``) and ``time/agent_samples_per_s``;
 - ``learning_curve.png``: spacing within tolerance, efficiency and easterly
@@ -58,7 +61,9 @@ class TrainResult:
     history: list[dict[str, float]]
     """Per-rollout means of the ended swarm episodes' metrics (see SwarmMetricsCallback)."""
     evaluations: list[dict[str, float]]
-    """Held-out deterministic episodes (see HeldOutEvalCallback); empty without eval_every."""
+    """Validation episodes' means (see HeldOutEvalCallback); empty without eval_every."""
+    best: dict[str, float] | None
+    """The evaluation row of ``best.zip`` (None: no evaluation qualified, or none run)."""
 
 
 # -- the world ---------------------------------------------------------------------------------
@@ -185,7 +190,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
           seed: int = DEFAULT_SEED, out_dir: str | Path = "runs/train",
           resume: str | Path | None = None, checkpoint_every: int | None = None,
           progress_bar: bool = False, log_formats: tuple[str, ...] = ("csv", "tensorboard"),
-          plot: bool = True, eval_every: int | None = None) -> TrainResult:
+          plot: bool = True, eval_every: int | None = None,
+          min_easterly: float = 300.0) -> TrainResult:
     """Train, save and return a :class:`TrainResult` (module docstring for the files)."""
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.logger import configure
@@ -225,7 +231,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
         callbacks.append(EntropyScheduleCallback(hparams.ent_coef))
     evaluator = None
     if eval_every:
-        evaluator = HeldOutEvalCallback(config, hparams, eval_every)
+        evaluator = HeldOutEvalCallback(config, hparams, eval_every, best_path=out / "best.zip",
+                                        min_easterly=min_easterly)
         callbacks.append(evaluator)
     if checkpoint_every:
         callbacks.append(SaveCallback(out / "checkpoints", checkpoint_every, config, hparams))
@@ -247,7 +254,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
 
         plot_learning_curve(out / "progress.csv", out / "learning_curve.png")
     return TrainResult(path, model.num_timesteps, seconds, rate, metrics.history,
-                       evaluator.history if evaluator is not None else [])
+                       evaluator.history if evaluator is not None else [],
+                       evaluator.best if evaluator is not None else None)
 
 
 # -- the sub-command ---------------------------------------------------------------------------
@@ -268,6 +276,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--eval-every", type=int, default=2_000_000,
                      help="Timesteps between held-out evaluation episodes, logged as eval/... "
                           "(0: none; default: 2,000,000).")
+    run.add_argument("--min-easterly", type=float, default=300.0,
+                     help="best.zip keeps the evaluated policy with the most spacing among "
+                          "those moving at least this far east, inches (default: 300).")
     run.add_argument("--no-progress", dest="progress", action="store_false",
                      help="No progress bar.")
     run.add_argument("--compare-supersuit", action="store_true",
@@ -293,9 +304,9 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or f"runs/train-{args.preset}-seed{args.seed}"
     result = train(config, hparams, args.total_timesteps, args.seed, out, resume=args.resume,
                    checkpoint_every=args.checkpoint_every or None, progress_bar=args.progress,
-                   eval_every=args.eval_every or None)
+                   eval_every=args.eval_every or None, min_easterly=args.min_easterly)
     last = result.history[-1] if result.history else {}
-    print(f"trained {result.timesteps:,} agent-samples in {result.seconds:.0f} s: "
+    print(f"trained {result.timesteps:,} agent-samples in {result.seconds:.1f} s: "
           f"{result.samples_per_second:,.0f} agent-samples/s")
     if last:
         print(f"last training episodes: spacing within tolerance "
@@ -303,8 +314,12 @@ def run(args: argparse.Namespace) -> int:
               f"easterly {last['easterly']:.1f} in")
     if result.evaluations:
         final = result.evaluations[-1]
-        print(f"held-out episode (most likely actions): spacing within tolerance "
+        print(f"validation episodes (most likely actions): spacing within tolerance "
               f"{final['spacing_in_tolerance']:.3f}, efficiency {final['efficiency']:.3f}, "
               f"easterly {final['easterly']:.1f} in")
+    if result.best is not None:
+        print(f"best.zip (at {result.best['timesteps']:,.0f} agent-samples): spacing within "
+              f"tolerance {result.best['spacing_in_tolerance']:.3f}, efficiency "
+              f"{result.best['efficiency']:.3f}, easterly {result.best['easterly']:.1f} in")
     print(f"model: {result.model_path}")
     return 0
