@@ -41,3 +41,21 @@ def test_entropy_decays_linearly_eval_logs_and_checkpoints_load(tmp_path):
     assert [p.name for p in saver.saved] == ["step_00000000400.zip", "step_00000000800.zip"]
     policy = ModelPolicy(saver.saved[-1])
     assert policy.hparams == HP and policy.config == CONFIG
+
+
+def test_progress_weight_follows_the_easterly_target():
+    from training.callbacks import ProgressWeightCallback, SwarmMetricsCallback
+
+    torch.set_num_threads(1)
+    hp = HP.replace(n_swarms=2)
+    env = make_env(CONFIG, hp, seed=0)
+    model = make_model(env, hp, seed=0)
+    metrics = SwarmMetricsCallback()
+    # 12-step episodes cannot go 1000 inches east: the weight must only grow.
+    up = ProgressWeightCallback(metrics, target=1000.0, rate=0.5)
+    model.learn(6 * 4 * 2 * N, callback=[metrics, up])
+    assert up.weight > CONFIG.rewards.progress
+    assert env.reward_weights["progress"] == up.weight
+    down = ProgressWeightCallback(metrics, target=0.5, rate=0.5, low=0.05)
+    model.learn(6 * 4 * 2 * N, callback=[metrics, down], reset_num_timesteps=False)
+    assert down.weight < up.weight

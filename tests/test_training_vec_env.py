@@ -305,3 +305,25 @@ def test_ppo_seed_reproducible_and_masked_ppo_trains():
     actions = model.rollout_buffer.actions.reshape(-1).astype(int)
     assert (masks < 1).any(), "the dense drop must mask some moves"
     assert masks[np.arange(len(actions)), actions].all(), "no masked action is ever taken"
+
+
+def test_reward_weights_can_change_during_training():
+    config = small()
+    env = SwarmVecEnv(config, n_swarms=1)
+    env.seed(2)
+    env.reset()
+    shadow = Swarm(config)
+    shadow.reset(seed=2)
+    assert env.reward_weights == {"progress": 0.1, "spacing": 1.0, "blocked": -0.2,
+                                  "coverage": 0.0}
+    env.set_reward_weight("progress", 0.5)
+    actions = np.ones(N, dtype=np.int64)
+    _, rewards, _, _ = env.step(actions)
+    _, core_rewards, _, _, info = shadow.step(actions)
+    terms = info["reward_terms"]
+    np.testing.assert_allclose(rewards, 0.5 * terms["progress"] + terms["spacing"]
+                               - 0.2 * terms["blocked"], rtol=1e-6)
+    assert (terms["progress"] > 0).any() and not np.allclose(rewards, core_rewards)
+    assert config.rewards.progress == 0.1, "the world's RewardConfig is untouched"
+    with pytest.raises(ValueError, match="reward term"):
+        env.set_reward_weight("speed", 1.0)

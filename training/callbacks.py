@@ -13,6 +13,9 @@
   that moves at least ``min_easterly`` inches east.
 - :class:`EntropyScheduleCallback` decays PPO's entropy weight linearly to 0
   over training (``HyperParams.ent_schedule = "linear"``).
+- :class:`ProgressWeightCallback` adapts the progress reward's weight so the
+  training episodes' mean easterly motion stays near a target (a Lagrange
+  multiplier on "move at least this far east").
 - :class:`SaveCallback` writes a checkpoint every ``every`` timesteps with
   :func:`save_model` (model, metadata sidecar, VecNormalize statistics).
 """
@@ -62,6 +65,8 @@ class SwarmMetricsCallback(BaseCallback):
         """One row per rollout with ended episodes: timesteps, then the LOGGED_METRICS means."""
         self._start_time = 0.0
         self._start_steps = 0
+        self.last_ended: list[Any] = []
+        """SwarmMetrics of the swarm episodes that ended in the latest rollout."""
 
     def _on_training_start(self) -> None:
         self._start_time = time.perf_counter()
@@ -80,6 +85,7 @@ class SwarmMetricsCallback(BaseCallback):
         self.logger.record("time/agent_samples_per_s", round(self.samples_per_second, 1))
         pop = getattr(self.training_env, "pop_episode_metrics", None)
         ended = pop() if pop is not None else []
+        self.last_ended = ended
         if not ended:
             return
         row: dict[str, float] = {"timesteps": float(self.model.num_timesteps)}
@@ -88,6 +94,46 @@ class SwarmMetricsCallback(BaseCallback):
             row[name] = value
             self.logger.record(f"swarm/{name}", value)
         self.history.append(row)
+
+
+class ProgressWeightCallback(BaseCallback):
+    """Keeps the training episodes' mean easterly motion near ``target`` inches.
+
+    After each rollout in which swarm episodes ended (as seen by ``metrics``), the
+    progress weight becomes ``w * exp(rate * (target - easterly) / target)``, clipped to
+    ``[low, high]``: it grows while the swarms lag, shrinks while they march past the
+    target, so the policy buys spacing with exactly the slack the target leaves.
+    Logged as ``train/progress_weight``.
+    """
+
+    def __init__(self, metrics: SwarmMetricsCallback, target: float, rate: float = 0.5,
+                 low: float = 0.02, high: float = 1.0, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if not (target > 0 and rate > 0 and 0 < low <= high):
+            raise ValueError(f"target={target!r}, rate={rate!r}, low={low!r}, high={high!r} "
+                             "are invalid: allowed target > 0, rate > 0, 0 < low <= high")
+        self.metrics = metrics
+        self.target = float(target)
+        self.rate = float(rate)
+        self.low, self.high = float(low), float(high)
+        self.weight = 0.0
+
+    def _on_training_start(self) -> None:
+        self.weight = float(self.training_env.reward_weights["progress"])
+        self.weight = min(max(self.weight, self.low), self.high)
+        self.training_env.set_reward_weight("progress", self.weight)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        ended = self.metrics.last_ended
+        if ended:
+            easterly = float(np.mean([m.easterly for m in ended]))
+            step = self.rate * (self.target - easterly) / self.target
+            self.weight = min(max(self.weight * float(np.exp(step)), self.low), self.high)
+            self.training_env.set_reward_weight("progress", self.weight)
+        self.logger.record("train/progress_weight", self.weight)
 
 
 class EntropyScheduleCallback(BaseCallback):

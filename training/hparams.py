@@ -60,6 +60,9 @@ class HyperParams:
                              "(a well-scaled feature around the target spacing).")
     normalize_obs: bool = _doc(False, "Wrap the VecEnv in VecNormalize for observations.")
     normalize_reward: bool = _doc(False, "Wrap the VecEnv in VecNormalize for rewards.")
+    easterly_target: float | None = _doc(
+        None, "Adapt the progress reward's weight after each batch of ended training episodes "
+              "so their mean easterly motion stays near this many inches (None: fixed weight).")
     masked: bool = _doc(False, "Train sb3-contrib's MaskablePPO with the action masks "
                                "(moves into occupied cells are never sampled).")
     threads: int = _doc(1, "Torch and numba threads of this process.")
@@ -101,6 +104,9 @@ class HyperParams:
             check(isinstance(getattr(self, name), bool), name, "True or False")
         check(self.frame in FRAMES, "frame", f"one of {FRAMES}")
         check(is_int(self.n_stack) and 1 <= self.n_stack <= 64, "n_stack", "an int in 1..64")
+        check(self.easterly_target is None
+              or (is_real(self.easterly_target) and self.easterly_target > 0),
+              "easterly_target", "None or a number > 0 (inches)")
 
     @property
     def features(self) -> FeatureSpec:
@@ -157,7 +163,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         if isinstance(default, bool):
             group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction,
                                default=default, help=text)
-        elif f.name == "target_kl":
+        elif f.name in ("target_kl", "easterly_target"):
             group.add_argument(flag, dest=f.name, type=_optional_float, default=default,
                                metavar="FLOAT|none", help=text)
         else:

@@ -199,6 +199,7 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     from .callbacks import (
         EntropyScheduleCallback,
         HeldOutEvalCallback,
+        ProgressWeightCallback,
         SaveCallback,
         SwarmMetricsCallback,
         save_model,
@@ -227,6 +228,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     model.set_logger(configure(str(out), list(log_formats)))
     metrics = SwarmMetricsCallback()
     callbacks = [LiveSlotCallback(), metrics]
+    if hparams.easterly_target is not None:
+        callbacks.append(ProgressWeightCallback(metrics, hparams.easterly_target))
     if hparams.ent_schedule == "linear":
         callbacks.append(EntropyScheduleCallback(hparams.ent_coef))
     evaluator = None

@@ -39,6 +39,10 @@ except per-agent methods (:func:`per_agent`, e.g. ``action_masks``), whose
 (N, ...) result is split into one row per slot. ``env_is_wrapped`` is False
 for every slot (a swarm is not a gym env, nothing wraps it).
 
+Rewards are the core's (``RewardConfig``'s weights) unless
+:meth:`SwarmVecEnv.set_reward_weight` changes a weight during training (the
+terms come from the core's ``info["reward_terms"]``).
+
 Rendering: ``render_mode="rgb_array"``; ``get_images()`` returns one frame per
 *swarm* (not per slot) and ``render()`` tiles them, so ``VecVideoRecorder``
 records all swarms side by side.
@@ -62,6 +66,9 @@ from swarm_env.metrics import SwarmMetrics
 from swarm_env.sensors import Sensor
 
 from .features import FeaturePipeline, FeatureSpec
+
+REWARD_TERMS: tuple[str, ...] = ("progress", "spacing", "blocked", "coverage")
+"""The core's reward terms (``info["reward_terms"]``), weighted by ``RewardConfig``."""
 
 RENDER_MODES: tuple[str | None, ...] = (None, "rgb_array")
 """Allowed ``render_mode`` values."""
@@ -153,6 +160,7 @@ class SwarmVecEnv(VecEnv):
         self._limits = self._first_limits()
         self._started = time.perf_counter()
         self._renderers: list[Any] = []
+        self._weights: dict[str, float] | None = None
         self.episode_metrics: list[SwarmMetrics] = []
         """Metrics of each full-length swarm episode that ended (appended in order)."""
         self._ready = False
@@ -246,7 +254,10 @@ class SwarmVecEnv(VecEnv):
             sl = self._slots(k)
             acted = swarm.alive
             self._acted[sl] = acted
-            raw, reward, terminated, truncated, _ = swarm.step(actions[sl])
+            raw, reward, terminated, truncated, info = swarm.step(actions[sl])
+            if self._weights is not None:
+                terms = info["reward_terms"]
+                reward = sum(np.float32(w) * terms[name] for name, w in self._weights.items())
             feats = self._pipelines[k].push(raw)
             at_limit = swarm.t >= self._limits[k]
             if at_limit:
@@ -281,6 +292,25 @@ class SwarmVecEnv(VecEnv):
                 "episode": {"r": float(self._ep_return[i]), "l": int(self._ep_length[i]),
                             "t": elapsed},
             }
+
+    @property
+    def reward_weights(self) -> dict[str, float]:
+        """Weight of each reward term (``RewardConfig``'s names) used for the rewards now."""
+        if self._weights is not None:
+            return dict(self._weights)
+        w = self.config.rewards
+        return {name: float(getattr(w, name)) for name in REWARD_TERMS}
+
+    def set_reward_weight(self, name: str, value: float) -> None:
+        """Change one reward term's weight from the next step on (e.g. a constraint's
+        multiplier); the world's RewardConfig is untouched, metrics are unaffected."""
+        if name not in REWARD_TERMS:
+            raise ValueError(f"reward term {name!r} is invalid: allowed one of {REWARD_TERMS}")
+        if not (isinstance(value, (int, float)) and np.isfinite(value)):
+            raise ValueError(f"{name} weight={value!r} is invalid: allowed a finite number")
+        weights = self.reward_weights
+        weights[name] = float(value)
+        self._weights = weights
 
     def pop_episode_metrics(self) -> list[SwarmMetrics]:
         """The metrics of the swarm episodes ended since the last call (and forget them)."""
