@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+import pytest
 import torch
 
 from swarm_env import SwarmConfig
@@ -56,6 +58,14 @@ def test_progress_weight_follows_the_easterly_target():
     model.learn(6 * 4 * 2 * N, callback=[metrics, up])
     assert up.weight > CONFIG.rewards.progress
     assert env.reward_weights["progress"] == up.weight
-    down = ProgressWeightCallback(metrics, target=0.5, rate=0.5, low=0.05)
-    model.learn(6 * 4 * 2 * N, callback=[metrics, down], reset_num_timesteps=False)
-    assert down.weight < up.weight
+    # The update rule on known episodes: 30 inches east against a target of 20.
+    from types import SimpleNamespace
+
+    down = ProgressWeightCallback(metrics, target=20.0, rate=0.5, low=0.05)
+    down.init_callback(model)
+    down.on_training_start(locals(), globals())
+    assert down.weight == up.weight
+    metrics.last_ended = [SimpleNamespace(easterly=30.0), SimpleNamespace(easterly=30.0)]
+    down.on_rollout_end()
+    assert down.weight == pytest.approx(up.weight * np.exp(0.5 * (20.0 - 30.0) / 20.0))
+    assert env.reward_weights["progress"] == down.weight

@@ -56,13 +56,15 @@ class HyperParams:
     frame: str = _doc("world", f"Observation features: sector directions in the {FRAMES[0]!r} "
                                f"or {FRAMES[1]!r} frame, or the core's {FRAMES[2]!r} columns.")
     n_stack: int = _doc(4, "Most recent observation frames stacked for the network.")
-    band: bool = _doc(False, "Add each sector's range relative to the spacing band "
+    band: bool = _doc(True, "Add each sector's range relative to the spacing band "
                              "(a well-scaled feature around the target spacing).")
     normalize_obs: bool = _doc(False, "Wrap the VecEnv in VecNormalize for observations.")
     normalize_reward: bool = _doc(False, "Wrap the VecEnv in VecNormalize for rewards.")
     easterly_target: float | None = _doc(
-        None, "Adapt the progress reward's weight after each batch of ended training episodes "
+        400.0, "Adapt the progress reward's weight after each batch of ended training episodes "
               "so their mean easterly motion stays near this many inches (None: fixed weight).")
+    easterly_rate: float = _doc(0.15, "How fast that weight adapts: it is multiplied by "
+                                      "exp(rate * (target - easterly) / target) each time.")
     masked: bool = _doc(False, "Train sb3-contrib's MaskablePPO with the action masks "
                                "(moves into occupied cells are never sampled).")
     threads: int = _doc(1, "Torch and numba threads of this process.")
@@ -104,6 +106,8 @@ class HyperParams:
             check(isinstance(getattr(self, name), bool), name, "True or False")
         check(self.frame in FRAMES, "frame", f"one of {FRAMES}")
         check(is_int(self.n_stack) and 1 <= self.n_stack <= 64, "n_stack", "an int in 1..64")
+        check(is_real(self.easterly_rate) and self.easterly_rate > 0, "easterly_rate",
+              "a number > 0")
         check(self.easterly_target is None
               or (is_real(self.easterly_target) and self.easterly_target > 0),
               "easterly_target", "None or a number > 0 (inches)")

@@ -229,7 +229,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     metrics = SwarmMetricsCallback()
     callbacks = [LiveSlotCallback(), metrics]
     if hparams.easterly_target is not None:
-        callbacks.append(ProgressWeightCallback(metrics, hparams.easterly_target))
+        callbacks.append(ProgressWeightCallback(metrics, hparams.easterly_target,
+                                                hparams.easterly_rate))
     if hparams.ent_schedule == "linear":
         callbacks.append(EntropyScheduleCallback(hparams.ent_coef))
     evaluator = None
@@ -265,8 +266,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_world_arguments(parser)
     run = parser.add_argument_group("the run")
-    run.add_argument("--total-timesteps", type=int, default=20_000_000,
-                     help="Agent-samples to train on in all (default: 20,000,000).")
+    run.add_argument("--total-timesteps", type=int, default=36_000_000,
+                     help="Agent-samples to train on in all (default: 36,000,000).")
     run.add_argument("--seed", type=int, default=DEFAULT_SEED,
                      help="Seed of the training swarms (swarm k: seed + k) and of PPO "
                           f"(default: {DEFAULT_SEED}).")
@@ -274,11 +275,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="Run directory (default: runs/train-<preset>-seed<seed>).")
     run.add_argument("--resume", default=None, metavar="PATH",
                      help="Continue from a checkpoint .zip or a run directory.")
-    run.add_argument("--checkpoint-every", type=int, default=2_000_000,
-                     help="Timesteps between checkpoints (0: none; default: 2,000,000).")
-    run.add_argument("--eval-every", type=int, default=2_000_000,
-                     help="Timesteps between held-out evaluation episodes, logged as eval/... "
-                          "(0: none; default: 2,000,000).")
+    run.add_argument("--checkpoint-every", type=int, default=4_000_000,
+                     help="Timesteps between checkpoints (0: none; default: 4,000,000).")
+    run.add_argument("--eval-every", type=int, default=1_000_000,
+                     help="Timesteps between validation episodes (two seeds, most likely "
+                          "actions), logged as eval/... and feeding best.zip (0: none; "
+                          "default: 1,000,000).")
     run.add_argument("--min-easterly", type=float, default=300.0,
                      help="best.zip keeps the evaluated policy with the most spacing among "
                           "those moving at least this far east, inches (default: 300).")
