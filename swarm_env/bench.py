@@ -161,8 +161,6 @@ def run(args: argparse.Namespace) -> int:
     if problem:
         print(f"swarm bench: {problem}", file=sys.stderr)
         return 2
-    if args.threads is not None:
-        os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
     if args._child is not None:
         print(json.dumps(measure(args._child, args.agent_steps, args.min_steps, args.skip)))
         return 0
@@ -171,9 +169,12 @@ def run(args: argparse.Namespace) -> int:
               f" {'s/step':>8} {'peak MiB':>9}")
     print("agent-steps per second (death + imperfect sensing, R = 100, ~1 agent / 900 sq in)")
     print(header)
+    child_env = os.environ.copy()  # this process's own numba settings stay as they are
+    if args.threads is not None:
+        child_env["NUMBA_NUM_THREADS"] = str(args.threads)
     for n in args.sizes:
         proc = subprocess.run(_child_command(args, n), capture_output=True, text=True,
-                              env=os.environ.copy(), check=False)
+                              env=child_env, check=False)
         if proc.returncode != 0:
             print(proc.stderr, file=sys.stderr)
             return proc.returncode

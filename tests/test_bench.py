@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,7 @@ from swarm_env.cli import main
 
 
 def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    environ = dict(os.environ)
     out = tmp_path / "bench.json"
     assert main(["bench", "--sizes", "40", "120", "--agent-steps", "400", "--min-steps", "2",
                  "--threads", "1", "--json", str(out)]) == 0
@@ -20,6 +22,7 @@ def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture
         for key in ("swarm_step_agent_steps_per_s", "scripted_agent_steps_per_s",
                     "parallel_env_agent_steps_per_s", "peak_rss_mib", "step_s"):
             assert row[key] > 0, key
+    assert dict(os.environ) == environ, "bench must leave this process's environment alone"
     printed = capsys.readouterr().out
     assert "Swarm.step" in printed and "\n      120 " in printed
 
