@@ -22,7 +22,7 @@ CURVE_METRICS: tuple[tuple[str, str], ...] = (
 )
 SOURCES: tuple[tuple[str, str], ...] = (
     ("swarm", "training episodes (sampled actions)"),
-    ("eval", "held-out episode (most likely actions)"),
+    ("eval", "validation episodes (2 seeds, most likely actions)"),
 )
 
 
