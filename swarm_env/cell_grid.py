@@ -1,15 +1,17 @@
 """The fast path of neighbour sensing: a dense cell grid and one fused kernel.
 
-Agents are counting-sorted into square cells over the visible agents' bounding
-box, row-major, with sorted copies of their coordinates, so the candidates of a
-query are a few contiguous runs (one per row of cells, clipped to the sensing
-disc). The kernel classifies candidates into sectors with cross products
-against the sectors' edge vectors and falls back to the exact rule of
-:func:`swarm_env.kernels.sense_neighbours` (``atan2`` of the offset minus the
-heading angle, compared with the sector's edges) whenever a candidate lies
-within ``BOUNDARY_EPS`` radians of an edge, so its output is bit-identical to
-that kernel's. It also returns each observer's true nearest neighbour within a
-second radius (for the spacing term), from the same pass.
+Agents are counting-sorted into square cells (a power of two inches on a
+side) over the visible agents' bounding box, row-major, with sorted copies of
+their coordinates, so the candidates of a query are a few contiguous runs (one
+per row of cells, clipped to the sensing disc). The kernel ranks candidates by
+a division-only stand-in for the bearing (``pseudo_angle``) in a branch-free
+loop the compiler vectorises, and settles every candidate within ``DELTA_Q`` of
+a sector edge by the exact rule of :func:`swarm_env.kernels.sense_neighbours`
+(``atan2`` of the offset minus the heading angle, compared with the sector's
+edges), so its output is bit-identical to that kernel's. Detection thresholds
+and ``atan2`` of every offset within range come from tables computed with the
+same operations. It also returns each observer's true nearest neighbour within
+a second radius (for the spacing term), from the same pass.
 
 The grid is dense over the bounding box; ``grid_fits`` says when that is
 affordable (a swarm with far outliers uses the hashed grid of ``kernels``).
@@ -22,30 +24,39 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import pair_uniform, relative_bearing, write_sector
+from .kernels import splitmix64, wrap_pi, write_sector
 
 DELTA_Q = 1e-9
-"""Candidates within this of a sector edge, in diamond-angle units (at most ~2e-9 rad),
+"""Candidates within this of a sector edge, in pseudo-angle units (at most ~2e-9 rad),
 take the exact path; float error in the fast path is below 1e-15."""
 EDGE_Q = 2.0 - DELTA_Q
 """Candidates this close to straight behind (the +/-pi seam) always take the exact path."""
 
 DETECTION_TABLE_MAX = 2**22
-"""Longest detection-probability table (entries, float64): 32 MiB, R up to 2048."""
+"""Longest detection-threshold table (entries, int64): 32 MiB, R up to 2048."""
+BEARING_TABLE_MAX = 2**22
+"""Largest atan2 table (entries, float64): 32 MiB, offsets up to +/-1023 cells."""
+NONE = np.int64(0x7FFFFFFFFFFFFFFF)
+"""Packed key of "no candidate" (greater than every real one)."""
+LOW32 = np.int64(0xFFFFFFFF)
+_S11 = np.uint64(11)
+OBSERVERS_PER_CHUNK = 1024
+"""Observers per unit of parallel work (each unit allocates its own scratch arrays)."""
 
 MAX_CELLS_PER_AGENT = 16
 """A dense grid may have up to this many cells per member (and at least 2**20 cells)."""
 
 
 @njit(cache=True)
-def bounding_cells(x, y, member, cell):
-    """(min_cx, min_cy, max_cx, max_cy, count) of the members' cells; count 0: none."""
+def bounding_cells(x, y, member, shift):
+    """(min_cx, min_cy, max_cx, max_cy, count) of the members' cells of side 2**shift;
+    count 0: none."""
     count = 0
     min_cx = min_cy = max_cx = max_cy = np.int64(0)
     for i in range(x.shape[0]):
         if member[i]:
-            cx = x[i] // cell
-            cy = y[i] // cell
+            cx = x[i] >> shift
+            cy = y[i] >> shift
             if count == 0:
                 min_cx = max_cx = cx
                 min_cy = max_cy = cy
@@ -67,8 +78,9 @@ def grid_fits(bounds: tuple[int, int, int, int, int]) -> bool:
 
 
 @njit(cache=True)
-def build_dense_grid(x, y, member, cell, min_cx, min_cy, width, height):
-    """Counting sort of the members into a (height, width) grid of cells, row-major.
+def build_dense_grid(x, y, member, shift, min_cx, min_cy, width, height):
+    """Counting sort of the members into a (height, width) grid of cells of side
+    2**shift, row-major.
 
     Returns (starts (width * height + 1,), ids, xs, ys): the members of cell c are
     ids[starts[c]:starts[c + 1]] (increasing index), at xs, ys (sorted copies).
@@ -78,7 +90,7 @@ def build_dense_grid(x, y, member, cell, min_cx, min_cy, width, height):
     cell_of = np.empty(x.shape[0], np.int64)
     for i in range(x.shape[0]):
         if member[i]:
-            c = (y[i] // cell - min_cy) * width + (x[i] // cell - min_cx)
+            c = ((y[i] >> shift) - min_cy) * width + ((x[i] >> shift) - min_cx)
             cell_of[i] = c
             starts[c + 1] += 1
     for c in range(n_cells):
@@ -117,126 +129,224 @@ def pseudo_angle(x, y):
     return q - 4.0 if q >= 2.0 else q
 
 
-def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, cell, min_cx, min_cy,
-                 width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
-                 offsets, edges, cuts, imperfect, detect_p, mean_range, key, out, nn_radius,
-                 nn_out):
-    """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
-
-    ``edges``: (M, S, 2) pseudo-angles of each sector's low and high edge
-    (``sector_edges``), M = N (per-agent offsets) or 1 (shared); ``cuts``: (M, S)
-    the midpoints between neighbouring sectors (``sector_cuts``); ``heading_cs``:
-    (8, 2) cos, sin of each heading; ``detect_p``: (K,) exp(-sqrt(d2) / mean_range)
-    for d2 < K (``detection_table``; beyond K it is computed). ``out``: (N, 4 S) float32 as in
-    ``kernels.sense_neighbours``; ``nn_out``: (N,) int64 squared distance to the
-    nearest member within ``nn_radius`` (any direction), -1 if none. ``order``: the
-    observers' indices, best in grid order (``observer_order``) so that memory is
-    read near where it was last read. Rows of other agents are left as they are.
-    Needs max_range < 46340 (packed keys).
-    """
-    n_sectors = sector_lo.shape[0]
-    r2 = max_range * max_range
-    nn_r2 = nn_radius * nn_radius
-    stride = np.int64(1) if edges.shape[0] > 1 else np.int64(0)
-    none = np.int64(0x7FFFFFFFFFFFFFFF)
-    low32 = np.int64(0xFFFFFFFF)
-    reach = np.int64(math.floor(max_range))
-    r2_cells = np.int64(math.floor(r2))  # d2 <= r2_cells  <=>  float(d2) <= r2
-    nn_r2_cells = np.int64(math.floor(nn_r2))
-    n_table = detect_p.shape[0]
-    best_all = np.empty((order.shape[0], n_sectors), np.int64)
-    for k in prange(order.shape[0]):
-        i = order[k]
-        best = best_all[k]  # per sector: d2 << 32 | j of the best so far (min wins)
-        for s in range(n_sectors):
-            best[s] = none
-        e = np.int64(i) * stride
-        nn_best = none
-        xi = x[i]
-        yi = y[i]
-        hc = heading_cs[heading[i], 0]
-        hs = heading_cs[heading[i], 1]
-        h_angle = heading_angles[heading[i]]
-        row_lo = max((yi - reach) // cell - min_cy, np.int64(0))
-        row_hi = min((yi + reach) // cell - min_cy, height - 1)
-        for row in range(row_lo, row_hi + 1):
-            y_lo = (row + min_cy) * cell
-            gap = max(y_lo - yi, yi - (y_lo + cell - 1), np.int64(0))
-            room = r2 - np.float64(gap * gap)
-            if room < 0.0:
-                continue
-            half = np.int64(math.floor(math.sqrt(room)))
-            col_lo = max((xi - half) // cell - min_cx, np.int64(0))
-            col_hi = min((xi + half) // cell - min_cx, width - 1)
-            if col_lo > col_hi:
-                continue
-            base = row * width
-            for t in range(starts[base + col_lo], starts[base + col_hi + 1]):
-                # The common case is branch-free (selects and min-reductions on packed
-                # keys); only candidates near a sector edge, or in two overlapping
-                # sectors, or straight behind, take the exact path below.
-                dx = xs[t] - xi
-                dy = ys[t] - yi
-                d2 = dx * dx + dy * dy
-                j = ids[t]
-                packed = (d2 << 32) | j
-                valid = (d2 <= r2_cells) & (d2 != 0)
-                nn_best = min(nn_best, packed if valid & (d2 <= nn_r2_cells) else none)
-                fdx = np.float64(dx)
-                fdy = np.float64(dy)
-                q = pseudo_angle(fdx * hc + fdy * hs, fdy * hc - fdx * hs) if d2 != 0 else 0.0
-                s0 = np.int64(0)
-                for k in range(1, n_sectors):
-                    s0 += np.int64(q >= cuts[e, k])
-                lo = edges[e, s0, 0]
-                hi = edges[e, s0, 1]
-                rare = ((q <= lo + DELTA_Q) & (q >= lo - DELTA_Q)) | (q >= hi - DELTA_Q) & (
-                    q < hi + DELTA_Q) | (q <= -EDGE_Q) | (q >= EDGE_Q) | (
-                    (s0 > 0) & (q < edges[e, max(s0 - 1, 0), 1] + DELTA_Q)) | (
-                    (s0 + 1 < n_sectors) & (q >= edges[e, min(s0 + 1, n_sectors - 1), 0] - DELTA_Q))
-                detected = True
-                if imperfect:
-                    if d2 < n_table:
-                        p = detect_p[d2]
-                    elif valid:  # a table shorter than max_range**2 (very long ranges)
-                        p = math.exp(-math.sqrt(np.float64(d2)) / mean_range)
-                    else:
-                        p = 0.0
-                    detected = pair_uniform(key, i, j) < p
-                if valid & rare:
-                    s_first = max(s0 - 1, 0)
-                    s_last = min(s0 + 1, n_sectors - 1)
-                    for s in range(s_first, s_last + 1):
-                        if packed >= best[s]:
-                            continue
-                        rel = relative_bearing(dx, dy, h_angle)
-                        if rel < sector_lo[s] + offsets[i, s] or rel >= sector_hi[s] + offsets[i, s]:
-                            continue
-                        if detected:
-                            best[s] = packed
-                else:
-                    take = valid & detected & (q > lo) & (q < hi)
-                    best[s0] = min(best[s0], packed if take else none)
-        nn_out[i] = nn_best >> 32 if nn_best != none else np.int64(-1)
-        for s in range(n_sectors):
-            found = best[s] != none
-            j = best[s] & low32
-            write_sector(out, i, s, found, best[s] >> 32,
-                         relative_bearing(x[j] - xi, y[j] - yi, h_angle) + offsets[i, s]
-                         if found else 0.0, types[j] if found else 0)
-
-
 @njit(cache=True)
-def detection_table(size, mean_range):
-    """(size,) float64: exp(-sqrt(d2) / mean_range) for d2 = 0..size-1, as the kernels compute it."""
-    table = np.empty(size)
+def detection_thresholds(size, mean_range):
+    """(size,) int64: u < exp(-sqrt(d2) / mean_range) <=> (h >> 11) < out[d2], for d2 < size.
+
+    ``pair_uniform`` draws u = (h >> 11) * 2**-53 exactly, so the integer test
+    gives the same bits as the float one (and needs no int-to-float conversion).
+    """
+    table = np.empty(size, np.int64)
     for d2 in range(size):
-        table[d2] = math.exp(-math.sqrt(np.float64(d2)) / mean_range)
+        table[d2] = _threshold(d2, mean_range)
     return table
 
 
-sense_dense_serial = njit(cache=True)(_sense_dense)
-sense_dense_parallel = njit(cache=True, parallel=True)(_sense_dense)
+@njit(cache=True, inline="always")
+def _threshold(d2, mean_range):
+    p = math.exp(-math.sqrt(np.float64(d2)) / mean_range)
+    return np.int64(math.ceil(p * 9007199254740992.0))
+
+
+@njit(cache=True)
+def bearing_table(reach):
+    """((2 reach + 1)**2,) float64: atan2(dy, dx) at [(dy + reach) * (2 reach + 1) + dx + reach],
+    the very bits ``math.atan2`` gives, for offsets within +/-reach cells."""
+    side = 2 * reach + 1
+    table = np.empty(side * side)
+    for dy in range(-reach, reach + 1):
+        for dx in range(-reach, reach + 1):
+            table[(dy + reach) * side + dx + reach] = math.atan2(np.float64(dy), np.float64(dx))
+    return table
+
+
+@njit(cache=True, inline="always")
+def _atan2(dx, dy, bearings, b_reach):
+    """atan2(dy, dx) of an integer offset: from the table within +/-b_reach, else computed."""
+    if abs(dx) <= b_reach and abs(dy) <= b_reach:
+        return bearings[(dy + b_reach) * (2 * b_reach + 1) + dx + b_reach]
+    return math.atan2(np.float64(dy), np.float64(dx))
+
+
+@njit(cache=True, inline="always")
+def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cells, nn_best,
+              q_out, key_out, draw_out):
+    """Phase 1 over one contiguous run of grid members (vectorised: no branches, no gathers).
+
+    Writes per candidate its pseudo-angle relative to the heading, its packed key
+    (d2 << 32 | j, or NONE outside the range) and, under imperfect sensing, its
+    detection draw (h >> 11). Returns the nearest-neighbour key so far.
+    """
+    for u in range(xs.shape[0]):
+        dx = xs[u] - xi
+        dy = ys[u] - yi
+        d2 = dx * dx + dy * dy
+        packed = (d2 << 32) | ids[u]
+        valid = (d2 <= r2_cells) & (d2 != 0)
+        nn_best = min(nn_best, packed if valid & (d2 <= nn_r2_cells) else NONE)
+        if imperfect:
+            draw_out[u] = np.int64(splitmix64(ikey ^ np.uint64(ids[u])) >> _S11)
+        fdx = np.float64(dx)
+        fdy = np.float64(dy)
+        rx = fdx * hc + fdy * hs
+        ry = fdy * hc - fdx * hs
+        p = ry / (abs(rx) + abs(ry))  # pseudo_angle(rx, ry), inlined; NaN for d2 == 0
+        q = p if rx >= 0.0 else math.copysign(2.0, ry) - p
+        q_out[u] = q - 4.0 if q >= 2.0 else q
+        key_out[u] = packed if valid else NONE
+    return nn_best
+
+
+@njit(cache=True, inline="always")
+def _keep_detected(n, q, keys, draws, imperfect, thresholds, mean_range):
+    """Compact the candidates in range (and detected, under imperfect sensing) to the
+    front of q, keys; returns how many. Scalar: the threshold lookup is a gather."""
+    kept = np.int64(0)
+    t_max = np.int64(thresholds.shape[0] - 1)
+    for m in range(n):
+        k = keys[m]
+        q[kept] = q[m]
+        keys[kept] = k
+        if imperfect:
+            d2 = k >> 32
+            limit = thresholds[min(d2, t_max)]
+            if d2 > t_max and k != NONE:  # ranges beyond the table (R > 2048)
+                limit = _threshold(d2, mean_range)
+            kept += np.int64((k != NONE) & (draws[m] < limit))
+        else:
+            kept += np.int64(k != NONE)
+    return kept
+
+
+@njit(cache=True, inline="always")
+def _nearest_in_sector(n, q, keys, lo, hi, rule_lo, rule_hi, x, y, xi, yi, h_angle, bearings,
+                       b_reach):
+    """Phase 2: the least key among the n kept candidates inside pseudo-angles (lo, hi).
+
+    Candidates within DELTA_Q of an edge (or straight behind, for a sector that
+    reaches there) are settled by the exact rule, rule_lo <= bearing < rule_hi.
+    """
+    lo_in = lo + DELTA_Q
+    hi_in = hi - DELTA_Q
+    lo_out = lo - DELTA_Q
+    hi_out = hi + DELTA_Q
+    touches_seam = (hi_out > EDGE_Q) | (lo_out < -EDGE_Q)
+    best = NONE
+    doubt = np.int64(0)
+    if not touches_seam:
+        for m in range(n):
+            qm = q[m]
+            best = min(best, keys[m] if (qm > lo_in) & (qm < hi_in) else NONE)
+            doubt |= np.int64((qm >= lo_out) & (qm <= lo_in)) | np.int64((qm >= hi_in) & (qm < hi_out))
+    else:
+        for m in range(n):
+            qm = q[m]
+            seam = (qm <= -EDGE_Q) | (qm >= EDGE_Q)
+            best = min(best, keys[m] if (qm > lo_in) & (qm < hi_in) & ~seam else NONE)
+            doubt |= np.int64((qm >= lo_out) & (qm <= lo_in)) | np.int64(
+                (qm >= hi_in) & (qm < hi_out)) | np.int64(seam)
+    if doubt:
+        for m in range(n):
+            qm = q[m]
+            k = keys[m]
+            if k >= best or not ((qm >= lo_out) & (qm < hi_out)
+                                 | touches_seam & ((qm <= -EDGE_Q) | (qm >= EDGE_Q))):
+                continue
+            j = k & LOW32
+            rel = wrap_pi(_atan2(x[j] - xi, y[j] - yi, bearings, b_reach) - h_angle)
+            if rel >= rule_lo and rel < rule_hi:
+                best = k
+    return best
+
+
+def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx, min_cy,
+                 width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
+                 offsets, edges, imperfect, thresholds, mean_range, bearings, b_reach, key, out,
+                 nn_radius, nn_out):
+    """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
+
+    Per observer: phase 1 walks the grid rows that cross its sensing disc (each
+    clipped to the disc) and writes every candidate's pseudo-angle, packed key and
+    detection draw to scratch arrays, branch-free so that the compiler vectorises
+    it; the candidates in range and detected are then compacted; phase 2 takes,
+    per sector, the least packed key (nearest, ties to the lower index) among the
+    candidates strictly inside the sector's pseudo-angle interval, and settles the
+    few within ``DELTA_Q`` of an edge by the exact ``atan2`` rule of
+    ``kernels.sense_neighbours``, so the output is bit-identical to that kernel's.
+
+    ``shift``: cells are 2**shift inches square (floor division is a shift);
+    ``edges``: (M, S, 2) pseudo-angles of each sector's edges (``sector_edges``),
+    M = N (per-agent offsets) or 1 (shared); ``heading_cs``: (8, 2) cos, sin of each
+    heading; ``thresholds``: ``detection_thresholds`` for d2 < its length (beyond,
+    computed); ``bearings``: ``bearing_table(b_reach)`` (b_reach = -1: none).
+    ``out``: (N, 4 S) float32 as in ``kernels.sense_neighbours``; ``nn_out``: (N,)
+    int64 squared distance to the nearest member within ``nn_radius`` (any
+    direction), -1 if none. ``order``: the observers, best in grid order
+    (``observer_order``). Rows of other agents are left as they are. Needs
+    max_range < 46340 (packed keys).
+    """
+    n_sectors = sector_lo.shape[0]
+    r2 = max_range * max_range
+    cell = np.int64(1) << shift
+    stride = np.int64(1) if edges.shape[0] > 1 else np.int64(0)
+    reach = np.int64(math.floor(max_range))
+    r2_cells = np.int64(math.floor(r2))  # d2 <= r2_cells  <=>  float(d2) <= r2
+    nn_r2_cells = np.int64(math.floor(nn_radius * nn_radius))
+    n_obs = order.shape[0]
+    n_chunks = (n_obs + OBSERVERS_PER_CHUNK - 1) // OBSERVERS_PER_CHUNK
+    capacity = ids.shape[0]  # rows do not overlap: at most every member is a candidate
+    for chunk in prange(n_chunks):
+        q = np.empty(capacity, np.float64)
+        keys = np.empty(capacity, np.int64)
+        draws = np.empty(capacity if imperfect else 0, np.int64)
+        for k in range(chunk * OBSERVERS_PER_CHUNK, min(n_obs, (chunk + 1) * OBSERVERS_PER_CHUNK)):
+            i = order[k]
+            e = np.int64(i) * stride
+            xi = x[i]
+            yi = y[i]
+            hc = heading_cs[heading[i], 0]
+            hs = heading_cs[heading[i], 1]
+            h_angle = heading_angles[heading[i]]
+            ikey = splitmix64(key ^ np.uint64(i))  # pair_uniform's first half, per observer
+            nn_best = NONE
+            n = np.int64(0)
+            row_lo = max(((yi - reach) >> shift) - min_cy, np.int64(0))
+            row_hi = min(((yi + reach) >> shift) - min_cy, height - 1)
+            for row in range(row_lo, row_hi + 1):
+                y_lo = (row + min_cy) * cell
+                gap = max(y_lo - yi, yi - (y_lo + cell - 1), np.int64(0))
+                room = r2 - np.float64(gap * gap)
+                if room < 0.0:
+                    continue
+                half = np.int64(math.floor(math.sqrt(room)))
+                col_lo = max(((xi - half) >> shift) - min_cx, np.int64(0))
+                col_hi = min(((xi + half) >> shift) - min_cx, width - 1)
+                if col_lo > col_hi:
+                    continue
+                a = starts[row * width + col_lo]
+                b = starts[row * width + col_hi + 1]
+                nn_best = _scan_run(xs[a:b], ys[a:b], ids[a:b], xi, yi, hc, hs, ikey, imperfect,
+                                    r2_cells, nn_r2_cells, nn_best, q[n:n + b - a],
+                                    keys[n:n + b - a], draws[n:n + b - a] if imperfect else draws)
+                n += b - a
+            nn_out[i] = nn_best >> 32 if nn_best != NONE else np.int64(-1)
+            n = _keep_detected(n, q, keys, draws, imperfect, thresholds, mean_range)
+            for s in range(n_sectors):
+                best = _nearest_in_sector(n, q, keys, edges[e, s, 0], edges[e, s, 1],
+                                          sector_lo[s] + offsets[i, s],
+                                          sector_hi[s] + offsets[i, s], x, y, xi, yi, h_angle,
+                                          bearings, b_reach)
+                found = best != NONE
+                j = best & LOW32
+                bearing = 0.0
+                if found:
+                    bearing = wrap_pi(_atan2(x[j] - xi, y[j] - yi, bearings, b_reach)
+                                      - h_angle) + offsets[i, s]
+                write_sector(out, i, s, found, best >> 32, bearing, types[j] if found else 0)
+
+
+sense_dense_serial = njit(cache=True, error_model="numpy")(_sense_dense)
+sense_dense_parallel = njit(cache=True, parallel=True, error_model="numpy")(_sense_dense)
 
 
 def sector_edges(sector_lo: np.ndarray, sector_hi: np.ndarray,
@@ -257,13 +367,3 @@ def pseudo_angle_array(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     p = y / (np.abs(x) + np.abs(y))
     q = np.where(x >= 0.0, p, np.copysign(2.0, y) - p)
     return np.where(q >= 2.0, q - 4.0, q)
-
-
-def sector_cuts(edges: np.ndarray) -> np.ndarray:
-    """(M, S) float64: cuts[:, k] = midpoint between sector k - 1's high and k's low edge."""
-    cuts = np.zeros(edges.shape[:2])
-    cuts[:, 1:] = 0.5 * (edges[:, :-1, 1] + edges[:, 1:, 0])
-    return cuts
-
-
-

@@ -83,20 +83,20 @@ class SensingContext:
             self._grid = (starts, items, bits)
         return self._grid
 
-    def dense_grid(self, cell: int) -> tuple | None:
-        """The dense cell grid over the visible agents (``cell_grid``), or None when the
-        visible agents are too spread out for one (built once per cell size)."""
-        if cell not in self._dense:
-            bounds = cell_grid.bounding_cells(self.x, self.y, self.visible, np.int64(cell))
+    def dense_grid(self, shift: int) -> tuple | None:
+        """The dense grid of cells 2**shift inches square over the visible agents
+        (``cell_grid``), or None when they are too spread out for one (built once per size)."""
+        if shift not in self._dense:
+            bounds = cell_grid.bounding_cells(self.x, self.y, self.visible, np.int64(shift))
             if not cell_grid.grid_fits(bounds):
-                self._dense[cell] = None
+                self._dense[shift] = None
             else:
                 min_cx, min_cy, max_cx, max_cy, _ = bounds
                 width, height = max_cx - min_cx + 1, max_cy - min_cy + 1
-                arrays = cell_grid.build_dense_grid(self.x, self.y, self.visible, np.int64(cell),
+                arrays = cell_grid.build_dense_grid(self.x, self.y, self.visible, np.int64(shift),
                                                     min_cx, min_cy, width, height)
-                self._dense[cell] = (min_cx, min_cy, width, height, *arrays)
-        return self._dense[cell]
+                self._dense[shift] = (min_cx, min_cy, width, height, *arrays)
+        return self._dense[shift]
 
 
 @runtime_checkable
@@ -151,25 +151,21 @@ class NeighbourDetector:
         half_span = width * sensing.n_sectors / 2.0
         self.sector_lo = np.array([-half_span + s * width for s in range(self.n_sectors)])
         self.sector_hi = self.sector_lo + width
-        # The dense kernel needs packed keys (range < 46340) and sectors that overlap
-        # at most their neighbours under offset errors.
+        # The dense kernel needs packed keys (range < 46340).
         if kernel not in KERNELS:
             raise ValueError(f"kernel={kernel!r} is invalid: allowed one of {KERNELS}")
         self.kernel = kernel
-        dense_possible = (sensing.max_range < 40_000
-                          and 2 * sensing.max_offset_deg < sensing.sector_width_deg)
+        dense_possible = sensing.max_range < 40_000
         if kernel == "dense" and not dense_possible:
-            raise ValueError("kernel='dense' needs max_range < 40000 and max_offset_deg < "
-                             "sector_width_deg / 2")
+            raise ValueError("kernel='dense' needs max_range < 40000")
         self._dense_ok = dense_possible and kernel != "hashed"
-        self._dense_cell = max(1, math.ceil(sensing.max_range / 2))
-        table = min(math.floor(sensing.max_range ** 2) + 1, cell_grid.DETECTION_TABLE_MAX)
-        self._detect_p = (cell_grid.detection_table(table, float(sensing.mean_detection_range))
-                          if self._dense_ok and sensing.imperfect else np.zeros(1))
-        shared = cell_grid.sector_edges(self.sector_lo, self.sector_hi,
-                                        np.zeros((1, self.n_sectors)))
-        self._shared_edges = (shared, cell_grid.sector_cuts(shared))
-        self._edge_cache: tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None] | None = None
+        # Cells of the smallest power of two >= R / 2 (a row of cells then spans the disc
+        # in a few runs, and floor division by the cell is a shift).
+        self._dense_shift = max(0, math.ceil(math.log2(max(sensing.max_range / 2, 1.0))))
+        self._shared_edges = cell_grid.sector_edges(self.sector_lo, self.sector_hi,
+                                                    np.zeros((1, self.n_sectors)))
+        self._edge_cache: tuple[np.ndarray, np.ndarray] | None = None
+        self._tables: tuple[np.ndarray, np.ndarray, int] | None = None
 
     def columns(self) -> tuple[str, ...]:
         return tuple(f"sector{s}_{what}" for s in range(self.n_sectors)
@@ -195,28 +191,28 @@ class NeighbourDetector:
         one; both give the same bits. Also fills ``ctx.nearest_sq`` when asked for a
         radius within range and the dense kernel runs.
         """
-        edges = self._edges(state) if self._dense_ok else None
-        grid = ctx.dense_grid(self._dense_cell) if edges is not None else None
+        grid = ctx.dense_grid(self._dense_shift) if self._dense_ok else None
         if grid is None and self.kernel == "dense":
             raise ValueError("kernel='dense' cannot run here: the visible agents are too "
-                             "spread out for a dense grid, or an offset is at least half a "
-                             "sector (use kernel='auto')")
+                             "spread out for a dense grid (use kernel='auto')")
         if grid is None:
             self._observe_hashed(ctx, state, out)
             return
         min_cx, min_cy, width, height, starts, ids, xs, ys = grid
-        edges, cuts = edges
+        edges = self._edges(state)
+        thresholds, bearings, b_reach = self._dense_tables()
         want_nearest = ctx.nearest_radius is not None and ctx.nearest_radius <= self.sensing.max_range
         nearest = np.empty(len(ctx.x), dtype=np.int64)
         kernel = (cell_grid.sense_dense_parallel if use_parallel(len(ctx.x))
                   else cell_grid.sense_dense_serial)
         order = cell_grid.observer_order(ids, ctx.observer, ctx.visible)
         kernel(ctx.x, ctx.y, ctx.heading, ctx.types, order, starts, ids, xs, ys,
-               np.int64(self._dense_cell), min_cx, min_cy, width, height,
+               np.int64(self._dense_shift), min_cx, min_cy, width, height,
                float(self.sensing.max_range), HEADING_ANGLES, HEADING_CS, self.sector_lo,
-               self.sector_hi, state, edges, cuts, self.sensing.imperfect, self._detect_p,
-               float(self.sensing.mean_detection_range), np.uint64(ctx.key), out,
-               float(ctx.nearest_radius if want_nearest else 0.0), nearest)
+               self.sector_hi, state, edges, self.sensing.imperfect, thresholds,
+               float(self.sensing.mean_detection_range), bearings, np.int64(b_reach),
+               np.uint64(ctx.key), out, float(ctx.nearest_radius if want_nearest else 0.0),
+               nearest)
         if want_nearest:
             ctx.nearest_sq = nearest
 
@@ -230,19 +226,29 @@ class NeighbourDetector:
             HEADING_ANGLES, self.sector_lo, self.sector_hi, state, self.sensing.imperfect,
             float(self.sensing.mean_detection_range), np.uint64(ctx.key), out)
 
-    def _edges(self, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """Sector edges and cuts for these offsets (cached while the same array is used),
-        or None when an offset is too large for the dense kernel (half a sector)."""
+    def _edges(self, offsets: np.ndarray) -> np.ndarray:
+        """Sector edges as pseudo-angles for these offsets (cached while the same array is used)."""
         if not offsets.any():
             return self._shared_edges
         if self._edge_cache is None or self._edge_cache[0] is not offsets:
-            limit = math.radians(self.sensing.sector_width_deg) / 2
-            if float(np.abs(offsets).max()) >= limit:
-                self._edge_cache = (offsets, None)
-            else:
-                edges = cell_grid.sector_edges(self.sector_lo, self.sector_hi, offsets)
-                self._edge_cache = (offsets, (edges, cell_grid.sector_cuts(edges)))
+            self._edge_cache = (offsets, cell_grid.sector_edges(self.sector_lo, self.sector_hi,
+                                                                offsets))
         return self._edge_cache[1]
+
+    def _dense_tables(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """(detection thresholds, atan2 table, its reach or -1): built on first use."""
+        if self._tables is None:
+            r = self.sensing.max_range
+            size = min(math.floor(r * r) + 1, cell_grid.DETECTION_TABLE_MAX)
+            thresholds = (cell_grid.detection_thresholds(size, float(self.sensing.mean_detection_range))
+                          if self.sensing.imperfect else np.zeros(1, np.int64))
+            reach = math.floor(r)
+            if (2 * reach + 1) ** 2 <= cell_grid.BEARING_TABLE_MAX:
+                bearings = cell_grid.bearing_table(np.int64(reach))
+            else:
+                bearings, reach = np.zeros(1), -1
+            self._tables = (thresholds, bearings, reach)
+        return self._tables
 
 
 class ObjectDetector:

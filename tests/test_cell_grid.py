@@ -41,13 +41,14 @@ def _layout(seed: int, n: int, side: int) -> tuple[np.ndarray, np.ndarray, np.nd
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31), n=st.integers(2, 400), imperfect=st.booleans(),
        max_range=st.sampled_from([7.5, 30.0, 100.0, 141.42]), n_sectors=st.integers(1, 8),
-       key=st.integers(0, 2**64 - 1))
+       key=st.integers(0, 2**64 - 1), max_offset=st.sampled_from([2.0, 30.0, 45.0]))
 def test_dense_equals_hashed(seed: int, n: int, imperfect: bool, max_range: float,
-                             n_sectors: int, key: int) -> None:
+                             n_sectors: int, key: int, max_offset: float) -> None:
+    """Also with offsets up to a whole sector, so that sectors overlap or leave gaps."""
     side = max(int(math.sqrt(n) * 25), 2)
     x, y, heading, visible = _layout(seed, n, side)
     sensing = SensingConfig(max_range=max_range, imperfect=imperfect, n_sectors=n_sectors,
-                            mean_detection_range=25.0)
+                            mean_detection_range=25.0, max_offset_deg=max_offset)
     dense = NeighbourDetector(sensing, n_types=3, kernel="dense")
     hashed = NeighbourDetector(sensing, n_types=3, kernel="hashed")
     offsets = dense.init_state(np.random.default_rng(seed + 1), n)
@@ -79,7 +80,7 @@ def test_spread_out_swarm_falls_back_to_the_hashed_kernel() -> None:
     x, y, heading, visible = _layout(5, 300, 500)
     visible[:] = True
     x[0], y[0] = 10**8, -(10**8)
-    bounds = cell_grid.bounding_cells(x, y, visible, np.int64(50))
+    bounds = cell_grid.bounding_cells(x, y, visible, np.int64(6))
     assert not cell_grid.grid_fits(bounds)
     sensing = SensingConfig(imperfect=True)
     auto = NeighbourDetector(sensing, kernel="auto")
