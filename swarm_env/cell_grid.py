@@ -40,6 +40,9 @@ NONE = np.int64(0x7FFFFFFFFFFFFFFF)
 """Packed key of "no candidate" (greater than every real one)."""
 LOW32 = np.int64(0xFFFFFFFF)
 _S11 = np.uint64(11)
+ADJACENT_DIRECTION = np.int64(0x1_2300_4765)
+"""Nibble (dx + 1) + 3 (dy + 1) of this: the direction index 0..7 (E, NE, ..., SE) of the
+adjacent offset (dx, dy); nibble 4 (the agent's own cell) is unused."""
 OBSERVERS_PER_CHUNK = 1024
 """Observers per unit of parallel work (each unit allocates its own scratch arrays)."""
 
@@ -170,12 +173,13 @@ def _atan2(dx, dy, bearings, b_reach):
 
 @njit(cache=True, inline="always")
 def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cells, nn_best,
-              q_out, key_out, draw_out):
+              adjacent_bits, q_out, key_out, draw_out):
     """Phase 1 over one contiguous run of grid members (vectorised: no branches, no gathers).
 
     Writes per candidate its pseudo-angle relative to the heading, its packed key
     (d2 << 32 | j, or NONE outside the range) and, under imperfect sensing, its
-    detection draw (h >> 11). Returns the nearest-neighbour key so far.
+    detection draw (h >> 11). Returns the nearest-neighbour key so far and the
+    adjacent-cell bits so far (bit k: a member in the cell of move k + 1).
     """
     for u in range(xs.shape[0]):
         dx = xs[u] - xi
@@ -184,6 +188,9 @@ def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cell
         packed = (d2 << 32) | ids[u]
         valid = (d2 <= r2_cells) & (d2 != 0)
         nn_best = min(nn_best, packed if valid & (d2 <= nn_r2_cells) else NONE)
+        cell_code = ((dx + 1 + 3 * (dy + 1)) * 4) & 63
+        adjacent_bits |= (np.int64(1) << ((ADJACENT_DIRECTION >> cell_code) & 15)
+                          if (d2 <= 2) & (d2 != 0) else np.int64(0))
         if imperfect:
             draw_out[u] = np.int64(splitmix64(ikey ^ np.uint64(ids[u])) >> _S11)
         fdx = np.float64(dx)
@@ -194,7 +201,7 @@ def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cell
         q = p if rx >= 0.0 else math.copysign(2.0, ry) - p
         q_out[u] = q - 4.0 if q >= 2.0 else q
         key_out[u] = packed if valid else NONE
-    return nn_best
+    return nn_best, adjacent_bits
 
 
 @njit(cache=True, inline="always")
@@ -262,7 +269,7 @@ def _nearest_in_sector(n, q, keys, lo, hi, rule_lo, rule_hi, x, y, xi, yi, h_ang
 def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx, min_cy,
                  width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
                  offsets, edges, imperfect, thresholds, mean_range, bearings, b_reach, key, out,
-                 nn_radius, nn_out):
+                 nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, adjacent):
     """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
 
     Per observer: phase 1 walks the grid rows that cross its sensing disc (each
@@ -281,7 +288,10 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
     computed); ``bearings``: ``bearing_table(b_reach)`` (b_reach = -1: none).
     ``out``: (N, 4 S) float32 as in ``kernels.sense_neighbours``; ``nn_out``: (N,)
     int64 squared distance to the nearest member within ``nn_radius`` (any
-    direction), -1 if none. ``order``: the observers, best in grid order
+    direction), -1 if none. With ``want_adjacent`` (needs max_range >= 2, and the
+    members to be every agent that occupies a cell), ``adjacent``: (N, 8) bool,
+    the cell of move k + 1 (``moves``) occupied by a member or outside the arena
+    (arena_w < 0: none). ``order``: the observers, best in grid order
     (``observer_order``). Rows of other agents are left as they are. Needs
     max_range < 46340 (packed keys).
     """
@@ -309,6 +319,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
             h_angle = heading_angles[heading[i]]
             ikey = splitmix64(key ^ np.uint64(i))  # pair_uniform's first half, per observer
             nn_best = NONE
+            adjacent_bits = np.int64(0)
             n = np.int64(0)
             row_lo = max(((yi - reach) >> shift) - min_cy, np.int64(0))
             row_hi = min(((yi + reach) >> shift) - min_cy, height - 1)
@@ -325,11 +336,18 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
                     continue
                 a = starts[row * width + col_lo]
                 b = starts[row * width + col_hi + 1]
-                nn_best = _scan_run(xs[a:b], ys[a:b], ids[a:b], xi, yi, hc, hs, ikey, imperfect,
-                                    r2_cells, nn_r2_cells, nn_best, q[n:n + b - a],
-                                    keys[n:n + b - a], draws[n:n + b - a] if imperfect else draws)
+                nn_best, adjacent_bits = _scan_run(
+                    xs[a:b], ys[a:b], ids[a:b], xi, yi, hc, hs, ikey, imperfect, r2_cells,
+                    nn_r2_cells, nn_best, adjacent_bits, q[n:n + b - a], keys[n:n + b - a],
+                    draws[n:n + b - a] if imperfect else draws)
                 n += b - a
             nn_out[i] = nn_best >> 32 if nn_best != NONE else np.int64(-1)
+            if want_adjacent:
+                for d in range(8):
+                    tx = xi + moves[d + 1, 0]
+                    ty = yi + moves[d + 1, 1]
+                    wall = arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h)
+                    adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
             n = _keep_detected(n, q, keys, draws, imperfect, thresholds, mean_range)
             for s in range(n_sectors):
                 best = _nearest_in_sector(n, q, keys, edges[e, s, 0], edges[e, s, 1],

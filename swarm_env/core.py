@@ -363,15 +363,12 @@ class Swarm:
         bits = np.int64(kernels.table_bits(n))
         keys, values = kernels.build_occupancy(self._x, self._y, self._present, bits)
         self._occupancy = (keys, values, bits)
-        occupied = np.zeros((n, 8), dtype=bool)
-        adjacent = (kernels.adjacent_occupancy if use_parallel(n)
-                    else kernels.adjacent_occupancy_serial)
-        adjacent(self._x, self._y, observer, keys, values, bits, MOVES, self._arena_w,
-                 self._arena_h, occupied)
         w = self.config.rewards
         ctx = SensingContext(x=self._x, y=self._y, heading=self._heading, types=self._types,
-                             observer=observer, visible=self._active,
-                             adjacent_occupied=occupied, key=key, grid_cell=self._grid_cell,
+                             observer=observer, visible=self._active, key=key,
+                             grid_cell=self._grid_cell, present=self._present,
+                             occupancy=self._occupancy,
+                             arena=(int(self._arena_w), int(self._arena_h)),
                              nearest_radius=float(w.spacing_target + w.spacing_tolerance))
         obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         for sensor, state, cols in zip(self.sensors, self._sensor_states,
@@ -381,7 +378,7 @@ class Swarm:
                    else self.nearest_neighbour_sq(observer))
         mask = np.zeros((n, N_ACTIONS), dtype=bool)
         mask[:, 0] = True
-        mask[:, 1:] = self._active[:, None] & ~occupied
+        mask[:, 1:] = self._active[:, None] & ~ctx.adjacent()
         return obs, mask, nearest
 
     @property

@@ -37,7 +37,7 @@ import numpy as np
 
 from . import cell_grid, kernels
 from .config import SensingConfig
-from .directions import HEADING_ANGLES
+from .directions import HEADING_ANGLES, MOVES
 from .parallel import use_parallel
 
 HEADING_CS = np.ascontiguousarray(np.stack([np.cos(HEADING_ANGLES), np.sin(HEADING_ANGLES)], 1))
@@ -60,12 +60,19 @@ class SensingContext:
     """bool: rows to fill."""
     visible: np.ndarray
     """bool: agents a neighbour detector can see (alive and active)."""
-    adjacent_occupied: np.ndarray
-    """(N, 8) bool: adjacent cells (E, NE, ..., SE) occupied or walled, for observers."""
     key: np.uint64
     """Per-step random key for detection draws."""
     grid_cell: int
     """Cell side of the hashed grid (``grid()``), inches."""
+    adjacent_occupied: np.ndarray | None = None
+    """(N, 8) bool: adjacent cells (E, NE, ..., SE) occupied or walled, for observers;
+    None until ``adjacent()`` computes it (or a neighbour detector fills it from its pass)."""
+    present: np.ndarray | None = None
+    """bool: agents that occupy a cell (alive, active or dormant); with ``occupancy``."""
+    occupancy: tuple[np.ndarray, np.ndarray, np.int64] | None = None
+    """(keys, values, bits) of ``kernels.build_occupancy`` over ``present``."""
+    arena: tuple[int, int] = (-1, -1)
+    """(width, height) of the walled arena, cells; (-1, -1): unbounded."""
     nearest_radius: float | None = None
     """If set, a neighbour detector that can do so from its own pass fills ``nearest_sq``."""
     nearest_sq: np.ndarray | None = None
@@ -73,6 +80,26 @@ class SensingContext:
     (any direction; -1 if none), for observers; None until a sensor fills it."""
     _grid: tuple[np.ndarray, np.ndarray, int] | None = field(default=None, repr=False)
     _dense: dict[int, tuple | None] = field(default_factory=dict, repr=False)
+
+    def adjacent(self) -> np.ndarray:
+        """``adjacent_occupied``, computed from ``occupancy`` on first use."""
+        if self.adjacent_occupied is None:
+            if self.occupancy is None:
+                raise ValueError("SensingContext needs adjacent_occupied or occupancy for the "
+                                 "object detector")
+            keys, values, bits = self.occupancy
+            out = np.zeros((len(self.x), 8), dtype=bool)
+            kernel = (kernels.adjacent_occupancy if use_parallel(len(self.x))
+                      else kernels.adjacent_occupancy_serial)
+            kernel(self.x, self.y, self.observer, keys, values, bits, MOVES,
+                   np.int64(self.arena[0]), np.int64(self.arena[1]), out)
+            self.adjacent_occupied = out
+        return self.adjacent_occupied
+
+    def visible_are_all_occupants(self) -> bool:
+        """Whether the visible agents are all that occupy cells (no dormant ones), so a
+        pass over the visible agents can tell the adjacent cells too."""
+        return self.present is not None and not (self.present & ~self.visible).any()
 
     def grid(self) -> tuple[np.ndarray, np.ndarray, int]:
         """(starts, items, bits) of the spatial grid over the visible agents (built once)."""
@@ -203,6 +230,9 @@ class NeighbourDetector:
         thresholds, bearings, b_reach = self._dense_tables()
         want_nearest = ctx.nearest_radius is not None and ctx.nearest_radius <= self.sensing.max_range
         nearest = np.empty(len(ctx.x), dtype=np.int64)
+        want_adjacent = (ctx.adjacent_occupied is None and self.sensing.max_range >= 2.0
+                         and ctx.visible_are_all_occupants())
+        adjacent = np.zeros((len(ctx.x) if want_adjacent else 0, 8), dtype=bool)
         kernel = (cell_grid.sense_dense_parallel if use_parallel(len(ctx.x))
                   else cell_grid.sense_dense_serial)
         order = cell_grid.observer_order(ids, ctx.observer, ctx.visible)
@@ -212,9 +242,12 @@ class NeighbourDetector:
                self.sector_hi, state, edges, self.sensing.imperfect, thresholds,
                float(self.sensing.mean_detection_range), bearings, np.int64(b_reach),
                np.uint64(ctx.key), out, float(ctx.nearest_radius if want_nearest else 0.0),
-               nearest)
+               nearest, want_adjacent, MOVES, np.int64(ctx.arena[0]), np.int64(ctx.arena[1]),
+               adjacent)
         if want_nearest:
             ctx.nearest_sq = nearest
+        if want_adjacent:
+            ctx.adjacent_occupied = adjacent
 
     def _observe_hashed(self, ctx: SensingContext, state: np.ndarray, out: np.ndarray) -> None:
         starts, items, bits = ctx.grid()
@@ -269,7 +302,7 @@ class ObjectDetector:
         return None
 
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
-        np.copyto(out, ctx.adjacent_occupied, where=ctx.observer[:, None])
+        np.copyto(out, ctx.adjacent(), where=ctx.observer[:, None])
 
 
 class HeadingSensor:

@@ -90,7 +90,8 @@ class RecordingSensor:
         frozen = replace(ctx, x=ctx.x.copy(), y=ctx.y.copy(), heading=ctx.heading.copy(),
                          types=ctx.types.copy(), observer=ctx.observer.copy(),
                          visible=ctx.visible.copy(),
-                         adjacent_occupied=ctx.adjacent_occupied.copy())
+                         adjacent_occupied=None if ctx.adjacent_occupied is None
+                         else ctx.adjacent_occupied.copy())
         self.calls.append(Recorded(frozen, copy.deepcopy(state)))
         self.inner.observe(ctx, state, out)
 

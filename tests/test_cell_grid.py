@@ -135,3 +135,38 @@ def test_dense_kernel_with_nobody_visible_gives_zero_rows() -> None:
     NeighbourDetector(SensingConfig(), kernel="dense").observe(
         _context(x, y, heading, np.zeros(10, bool), 1), np.zeros((10, 5)), out)
     assert (out == 0).all()
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 300), walled=st.booleans(),
+       dormant=st.booleans())
+def test_adjacent_cells_from_the_dense_pass_equal_the_hash_lookups(
+        seed: int, n: int, walled: bool, dormant: bool) -> None:
+    """The neighbour detector's pass fills the object detector's cells, walls included,
+    exactly as the occupancy-table lookups do; with dormant agents it leaves them alone."""
+    from swarm_env import kernels
+
+    side = max(int(math.sqrt(n) * 1.6), 2)  # crowded: most agents have an adjacent one
+    x, y, heading, visible = _layout(seed, n, side)
+    x -= x.min()
+    y -= y.min()
+    present = visible | dormant  # without dormant ones, the non-visible are the dead
+    observer = visible | (np.random.default_rng(seed).random(n) < 0.5)
+    arena = (int(x.max()) + 1, int(y.max()) + 1) if walled else (-1, -1)
+    bits = np.int64(kernels.table_bits(n))
+    keys, values = kernels.build_occupancy(x, y, present, bits)
+
+    def context() -> SensingContext:
+        return SensingContext(x=x, y=y, heading=heading, types=np.zeros(n, np.int64),
+                              observer=observer, visible=visible, key=np.uint64(seed),
+                              grid_cell=100, present=present, occupancy=(keys, values, bits),
+                              arena=arena)
+
+    expected = context().adjacent()
+    ctx = context()
+    NeighbourDetector(SensingConfig(), kernel="dense").observe(
+        ctx, np.zeros((n, 5)), np.zeros((n, 20), np.float32))
+    filled_by_pass = ctx.adjacent_occupied is not None
+    assert filled_by_pass == (not (present & ~visible).any())
+    np.testing.assert_array_equal(ctx.adjacent(), expected)
+    assert expected[observer].any(), "a crowd this dense must have adjacent agents"
