@@ -205,23 +205,32 @@ def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cell
 
 
 @njit(cache=True, inline="always")
-def _keep_detected(n, q, keys, draws, imperfect, thresholds, mean_range):
+def _keep_detected(n, q, keys, draws, imperfect, thresholds, r2_cells, mean_range):
     """Compact the candidates in range (and detected, under imperfect sensing) to the
     front of q, keys; returns how many. Scalar: the threshold lookup is a gather."""
     kept = np.int64(0)
     t_max = np.int64(thresholds.shape[0] - 1)
-    for m in range(n):
-        k = keys[m]
-        q[kept] = q[m]
-        keys[kept] = k
-        if imperfect:
-            d2 = k >> 32
-            limit = thresholds[min(d2, t_max)]
-            if d2 > t_max and k != NONE:  # ranges beyond the table (R > 2048)
-                limit = _threshold(d2, mean_range)
-            kept += np.int64((k != NONE) & (draws[m] < limit))
-        else:
+    if not imperfect:
+        for m in range(n):
+            k = keys[m]
+            q[kept] = q[m]
+            keys[kept] = k
             kept += np.int64(k != NONE)
+    elif t_max >= r2_cells:  # the table covers the range: no call in the loop
+        for m in range(n):
+            k = keys[m]
+            q[kept] = q[m]
+            keys[kept] = k
+            kept += np.int64((k != NONE) & (draws[m] < thresholds[min(k >> 32, t_max)]))
+    else:  # ranges beyond the table (R > 2048): farther thresholds are computed
+        for m in range(n):
+            k = keys[m]
+            q[kept] = q[m]
+            keys[kept] = k
+            d2 = k >> 32
+            if k != NONE:
+                limit = thresholds[d2] if d2 <= t_max else _threshold(d2, mean_range)
+                kept += np.int64(draws[m] < limit)
     return kept
 
 
@@ -238,20 +247,24 @@ def _nearest_in_sector(n, q, keys, lo, hi, rule_lo, rule_hi, x, y, xi, yi, h_ang
     lo_out = lo - DELTA_Q
     hi_out = hi + DELTA_Q
     touches_seam = (hi_out > EDGE_Q) | (lo_out < -EDGE_Q)
+    # best: among the candidates surely inside; wide: among those that may be inside.
+    # Only when a doubtful one beats every sure one (wide < best) is the exact rule needed.
     best = NONE
-    doubt = np.int64(0)
+    wide = NONE
     if not touches_seam:
         for m in range(n):
             qm = q[m]
-            best = min(best, keys[m] if (qm > lo_in) & (qm < hi_in) else NONE)
-            doubt |= np.int64((qm >= lo_out) & (qm <= lo_in)) | np.int64((qm >= hi_in) & (qm < hi_out))
+            k = keys[m]
+            best = min(best, k if (qm > lo_in) & (qm < hi_in) else NONE)
+            wide = min(wide, k if (qm >= lo_out) & (qm < hi_out) else NONE)
     else:
         for m in range(n):
             qm = q[m]
+            k = keys[m]
             seam = (qm <= -EDGE_Q) | (qm >= EDGE_Q)
-            best = min(best, keys[m] if (qm > lo_in) & (qm < hi_in) & ~seam else NONE)
-            doubt |= np.int64((qm >= lo_out) & (qm <= lo_in)) | np.int64(
-                (qm >= hi_in) & (qm < hi_out)) | np.int64(seam)
+            best = min(best, k if (qm > lo_in) & (qm < hi_in) & ~seam else NONE)
+            wide = min(wide, k if (qm >= lo_out) & (qm < hi_out) | seam else NONE)
+    doubt = wide < best
     if doubt:
         for m in range(n):
             qm = q[m]
@@ -348,7 +361,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
                     ty = yi + moves[d + 1, 1]
                     wall = arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h)
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
-            n = _keep_detected(n, q, keys, draws, imperfect, thresholds, mean_range)
+            n = _keep_detected(n, q, keys, draws, imperfect, thresholds, r2_cells, mean_range)
             for s in range(n_sectors):
                 best = _nearest_in_sector(n, q, keys, edges[e, s, 0], edges[e, s, 1],
                                           sector_lo[s] + offsets[i, s],
