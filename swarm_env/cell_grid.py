@@ -32,10 +32,11 @@ take the exact path; float error in the fast path is below 1e-15."""
 EDGE_Q = 2.0 - DELTA_Q
 """Candidates this close to straight behind (the +/-pi seam) always take the exact path."""
 
-DETECTION_TABLE_MAX = 2**22
-"""Longest detection-threshold table (entries, int64): 32 MiB, R up to 2048."""
-BEARING_TABLE_MAX = 2**22
-"""Largest atan2 table (entries, float64): 32 MiB, offsets up to +/-1023 cells."""
+MAX_RANGE = 1024.0
+"""The dense kernel takes sensing ranges below this (beyond: the hashed kernel). Its
+tables then cover every offset in range: atan2 of offsets up to +/-1023 cells
+(<= 32 MiB) and detection thresholds of d2 up to 1023**2 (<= 8 MiB), so the kernel
+makes no calls (which would make the compiler spill its vector registers)."""
 NONE = np.int64(0x7FFFFFFFFFFFFFFF)
 """Packed key of "no candidate" (greater than every real one)."""
 LOW32 = np.int64(0xFFFFFFFF)
@@ -141,14 +142,9 @@ def detection_thresholds(size, mean_range):
     """
     table = np.empty(size, np.int64)
     for d2 in range(size):
-        table[d2] = _threshold(d2, mean_range)
+        p = math.exp(-math.sqrt(np.float64(d2)) / mean_range)
+        table[d2] = np.int64(math.ceil(p * 9007199254740992.0))
     return table
-
-
-@njit(cache=True, inline="always")
-def _threshold(d2, mean_range):
-    p = math.exp(-math.sqrt(np.float64(d2)) / mean_range)
-    return np.int64(math.ceil(p * 9007199254740992.0))
 
 
 @njit(cache=True)
@@ -165,10 +161,8 @@ def bearing_table(reach):
 
 @njit(cache=True, inline="always")
 def _atan2(dx, dy, bearings, b_reach):
-    """atan2(dy, dx) of an integer offset: from the table within +/-b_reach, else computed."""
-    if abs(dx) <= b_reach and abs(dy) <= b_reach:
-        return bearings[(dy + b_reach) * (2 * b_reach + 1) + dx + b_reach]
-    return math.atan2(np.float64(dy), np.float64(dx))
+    """atan2(dy, dx) of an integer offset within +/-b_reach, from ``bearing_table(b_reach)``."""
+    return bearings[(dy + b_reach) * (2 * b_reach + 1) + dx + b_reach]
 
 
 @njit(cache=True, inline="always")
@@ -205,7 +199,7 @@ def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cell
 
 
 @njit(cache=True, inline="always")
-def _keep_detected(n, q, keys, draws, imperfect, thresholds, r2_cells, mean_range):
+def _keep_detected(n, q, keys, draws, imperfect, thresholds):
     """Compact the candidates in range (and detected, under imperfect sensing) to the
     front of q, keys; returns how many. Scalar: the threshold lookup is a gather."""
     kept = np.int64(0)
@@ -216,21 +210,12 @@ def _keep_detected(n, q, keys, draws, imperfect, thresholds, r2_cells, mean_rang
             q[kept] = q[m]
             keys[kept] = k
             kept += np.int64(k != NONE)
-    elif t_max >= r2_cells:  # the table covers the range: no call in the loop
+    else:  # the table covers the range (MAX_RANGE): a lookup, no call in the loop
         for m in range(n):
             k = keys[m]
             q[kept] = q[m]
             keys[kept] = k
             kept += np.int64((k != NONE) & (draws[m] < thresholds[min(k >> 32, t_max)]))
-    else:  # ranges beyond the table (R > 2048): farther thresholds are computed
-        for m in range(n):
-            k = keys[m]
-            q[kept] = q[m]
-            keys[kept] = k
-            d2 = k >> 32
-            if k != NONE:
-                limit = thresholds[d2] if d2 <= t_max else _threshold(d2, mean_range)
-                kept += np.int64(draws[m] < limit)
     return kept
 
 
@@ -281,7 +266,7 @@ def _nearest_in_sector(n, q, keys, lo, hi, rule_lo, rule_hi, x, y, xi, yi, h_ang
 
 def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx, min_cy,
                  width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
-                 offsets, edges, imperfect, thresholds, mean_range, bearings, b_reach, key, out,
+                 offsets, edges, imperfect, thresholds, bearings, b_reach, key, out,
                  nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, adjacent):
     """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
 
@@ -297,8 +282,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
     ``shift``: cells are 2**shift inches square (floor division is a shift);
     ``edges``: (M, S, 2) pseudo-angles of each sector's edges (``sector_edges``),
     M = N (per-agent offsets) or 1 (shared); ``heading_cs``: (8, 2) cos, sin of each
-    heading; ``thresholds``: ``detection_thresholds`` for d2 < its length (beyond,
-    computed); ``bearings``: ``bearing_table(b_reach)`` (b_reach = -1: none).
+    heading; ``thresholds``: ``detection_thresholds`` for every d2 <= max_range**2;
+    ``bearings``: ``bearing_table(b_reach)`` with b_reach >= max_range.
     ``out``: (N, 4 S) float32 as in ``kernels.sense_neighbours``; ``nn_out``: (N,)
     int64 squared distance to the nearest member within ``nn_radius`` (any
     direction), -1 if none. With ``want_adjacent`` (needs max_range >= 2, and the
@@ -306,7 +291,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
     the cell of move k + 1 (``moves``) occupied by a member or outside the arena
     (arena_w < 0: none). ``order``: the observers, best in grid order
     (``observer_order``). Rows of other agents are left as they are. Needs
-    max_range < 46340 (packed keys).
+    max_range < MAX_RANGE.
     """
     n_sectors = sector_lo.shape[0]
     r2 = max_range * max_range
@@ -361,7 +346,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
                     ty = yi + moves[d + 1, 1]
                     wall = arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h)
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
-            n = _keep_detected(n, q, keys, draws, imperfect, thresholds, r2_cells, mean_range)
+            n = _keep_detected(n, q, keys, draws, imperfect, thresholds)
             for s in range(n_sectors):
                 best = _nearest_in_sector(n, q, keys, edges[e, s, 0], edges[e, s, 1],
                                           sector_lo[s] + offsets[i, s],

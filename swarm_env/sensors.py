@@ -178,13 +178,13 @@ class NeighbourDetector:
         half_span = width * sensing.n_sectors / 2.0
         self.sector_lo = np.array([-half_span + s * width for s in range(self.n_sectors)])
         self.sector_hi = self.sector_lo + width
-        # The dense kernel needs packed keys (range < 46340).
         if kernel not in KERNELS:
             raise ValueError(f"kernel={kernel!r} is invalid: allowed one of {KERNELS}")
         self.kernel = kernel
-        dense_possible = sensing.max_range < 40_000
+        dense_possible = sensing.max_range < cell_grid.MAX_RANGE
         if kernel == "dense" and not dense_possible:
-            raise ValueError("kernel='dense' needs max_range < 40000")
+            raise ValueError(f"kernel='dense' needs max_range < {cell_grid.MAX_RANGE:g}, got "
+                             f"{sensing.max_range} (use kernel='auto' or 'hashed')")
         self._dense_ok = dense_possible and kernel != "hashed"
         # Cells of the smallest power of two >= R / 2 (a row of cells then spans the disc
         # in a few runs, and floor division by the cell is a shift).
@@ -239,8 +239,8 @@ class NeighbourDetector:
         kernel(ctx.x, ctx.y, ctx.heading, ctx.types, order, starts, ids, xs, ys,
                np.int64(self._dense_shift), min_cx, min_cy, width, height,
                float(self.sensing.max_range), HEADING_ANGLES, HEADING_CS, self.sector_lo,
-               self.sector_hi, state, edges, self.sensing.imperfect, thresholds,
-               float(self.sensing.mean_detection_range), bearings, np.int64(b_reach),
+               self.sector_hi, state, edges, self.sensing.imperfect, thresholds, bearings,
+               np.int64(b_reach),
                np.uint64(ctx.key), out, float(ctx.nearest_radius if want_nearest else 0.0),
                nearest, want_adjacent, MOVES, np.int64(ctx.arena[0]), np.int64(ctx.arena[1]),
                adjacent)
@@ -269,18 +269,15 @@ class NeighbourDetector:
         return self._edge_cache[1]
 
     def _dense_tables(self) -> tuple[np.ndarray, np.ndarray, int]:
-        """(detection thresholds, atan2 table, its reach or -1): built on first use."""
+        """(detection thresholds, atan2 table, its reach) for the dense kernel: built on
+        first use, covering every offset within range."""
         if self._tables is None:
-            r = self.sensing.max_range
-            size = min(math.floor(r * r) + 1, cell_grid.DETECTION_TABLE_MAX)
-            thresholds = (cell_grid.detection_thresholds(size, float(self.sensing.mean_detection_range))
-                          if self.sensing.imperfect else np.zeros(1, np.int64))
-            reach = math.floor(r)
-            if (2 * reach + 1) ** 2 <= cell_grid.BEARING_TABLE_MAX:
-                bearings = cell_grid.bearing_table(np.int64(reach))
-            else:
-                bearings, reach = np.zeros(1), -1
-            self._tables = (thresholds, bearings, reach)
+            reach = math.floor(self.sensing.max_range)
+            thresholds = (cell_grid.detection_thresholds(
+                math.floor(self.sensing.max_range ** 2) + 1,
+                float(self.sensing.mean_detection_range))
+                if self.sensing.imperfect else np.zeros(1, np.int64))
+            self._tables = (thresholds, cell_grid.bearing_table(np.int64(reach)), reach)
         return self._tables
 
 

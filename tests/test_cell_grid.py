@@ -112,21 +112,39 @@ def test_pseudo_angle_is_monotone_in_the_true_angle() -> None:
         assert cell_grid.pseudo_angle(math.cos(a), math.sin(a)) == pytest.approx(expected)
 
 
-def test_long_range_beyond_the_detection_table_equals_hashed() -> None:
-    """R = 2100: the probability table stops at 2**22 entries; farther ones are computed."""
-    assert 2100.0**2 > cell_grid.DETECTION_TABLE_MAX
+def test_long_range_takes_the_hashed_kernel() -> None:
+    """R >= MAX_RANGE: 'auto' runs the hashed kernel (same bits), 'dense' is refused."""
     x, y, heading, visible = _layout(11, 300, 12000)
     sensing = SensingConfig(max_range=2100.0, imperfect=True, mean_detection_range=3000.0)
-    dense = NeighbourDetector(sensing, kernel="dense")
+    assert sensing.max_range >= cell_grid.MAX_RANGE
+    with pytest.raises(ValueError, match="kernel='dense' needs max_range < 1024"):
+        NeighbourDetector(sensing, kernel="dense")
+    auto = NeighbourDetector(sensing, kernel="auto")
     hashed = NeighbourDetector(sensing, kernel="hashed")
-    offsets = dense.init_state(np.random.default_rng(2), 300)
+    offsets = auto.init_state(np.random.default_rng(2), 300)
     outs = []
-    for det in (dense, hashed):
+    for det in (auto, hashed):
         out = np.zeros((300, 20), np.float32)
         det.observe(_context(x, y, heading, visible, 77), offsets, out)
         outs.append(out)
     np.testing.assert_array_equal(*outs)
-    assert (outs[0][:, 1::4] > 2048).any(), "some detections beyond the table's reach"
+    assert (outs[0][:, 1::4] > 1024).any(), "some detections beyond the dense kernel's reach"
+
+
+def test_dense_kernel_at_its_longest_range_equals_hashed() -> None:
+    """Just under MAX_RANGE, where the tables are largest."""
+    x, y, heading, visible = _layout(12, 250, 6000)
+    sensing = SensingConfig(max_range=1023.9, imperfect=True, mean_detection_range=900.0)
+    dense = NeighbourDetector(sensing, kernel="dense")
+    hashed = NeighbourDetector(sensing, kernel="hashed")
+    offsets = dense.init_state(np.random.default_rng(3), 250)
+    outs = []
+    for det in (dense, hashed):
+        out = np.zeros((250, 20), np.float32)
+        det.observe(_context(x, y, heading, visible, 78), offsets, out)
+        outs.append(out)
+    np.testing.assert_array_equal(*outs)
+    assert (outs[0][:, 1::4] > 900).any(), "some detections near the end of the range"
 
 
 def test_dense_kernel_with_nobody_visible_gives_zero_rows() -> None:
