@@ -304,17 +304,38 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
     n_chunks = (n_obs + OBSERVERS_PER_CHUNK - 1) // OBSERVERS_PER_CHUNK
     capacity = ids.shape[0]  # rows do not overlap: at most every member is a candidate
     for chunk in prange(n_chunks):
+        first = chunk * OBSERVERS_PER_CHUNK
+        count = min(n_obs, first + OBSERVERS_PER_CHUNK) - first
+        # Gather the chunk's per-observer state first: in a loop of independent loads the
+        # memory system overlaps the cache misses (observers are in grid order, not by id).
+        own_x = np.empty(count, np.int64)
+        own_y = np.empty(count, np.int64)
+        own_heading = np.empty(count, np.int64)
+        own_offsets = np.empty((count, n_sectors))
+        own_edges = np.empty((count if stride else 1, n_sectors, 2))
+        for u in range(count):
+            i = order[first + u]
+            own_x[u] = x[i]
+            own_y[u] = y[i]
+            own_heading[u] = heading[i]
+            for s in range(n_sectors):
+                own_offsets[u, s] = offsets[i, s]
+                if stride:
+                    own_edges[u, s, 0] = edges[i, s, 0]
+                    own_edges[u, s, 1] = edges[i, s, 1]
+        if not stride:
+            own_edges[0] = edges[0]
         q = np.empty(capacity, np.float64)
         keys = np.empty(capacity, np.int64)
         draws = np.empty(capacity if imperfect else 0, np.int64)
-        for k in range(chunk * OBSERVERS_PER_CHUNK, min(n_obs, (chunk + 1) * OBSERVERS_PER_CHUNK)):
-            i = order[k]
-            e = np.int64(i) * stride
-            xi = x[i]
-            yi = y[i]
-            hc = heading_cs[heading[i], 0]
-            hs = heading_cs[heading[i], 1]
-            h_angle = heading_angles[heading[i]]
+        for u in range(count):
+            i = order[first + u]
+            e = u * stride
+            xi = own_x[u]
+            yi = own_y[u]
+            hc = heading_cs[own_heading[u], 0]
+            hs = heading_cs[own_heading[u], 1]
+            h_angle = heading_angles[own_heading[u]]
             ikey = splitmix64(key ^ np.uint64(i))  # pair_uniform's first half, per observer
             nn_best = NONE
             adjacent_bits = np.int64(0)
@@ -348,16 +369,16 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
             n = _keep_detected(n, q, keys, draws, imperfect, thresholds)
             for s in range(n_sectors):
-                best = _nearest_in_sector(n, q, keys, edges[e, s, 0], edges[e, s, 1],
-                                          sector_lo[s] + offsets[i, s],
-                                          sector_hi[s] + offsets[i, s], x, y, xi, yi, h_angle,
-                                          bearings, b_reach)
+                offset = own_offsets[u, s]
+                best = _nearest_in_sector(n, q, keys, own_edges[e, s, 0], own_edges[e, s, 1],
+                                          sector_lo[s] + offset, sector_hi[s] + offset, x, y,
+                                          xi, yi, h_angle, bearings, b_reach)
                 found = best != NONE
                 j = best & LOW32
                 bearing = 0.0
                 if found:
                     bearing = wrap_pi(_atan2(x[j] - xi, y[j] - yi, bearings, b_reach)
-                                      - h_angle) + offsets[i, s]
+                                      - h_angle) + offset
                 write_sector(out, i, s, found, best >> 32, bearing, types[j] if found else 0)
 
 
