@@ -87,3 +87,19 @@ def test_died_in_info_is_not_the_terminated_array() -> None:
     _, _, terminated, _, info = swarm.step(np.zeros(20, dtype=np.int64))
     assert terminated.any() and info["died"] is not terminated
     np.testing.assert_array_equal(info["died"], terminated)
+
+
+@pytest.mark.parametrize("kind", ["batch", "uniform"])
+def test_random_dispersions_number_agents_in_row_major_order(kind: str) -> None:
+    """Ids follow the cells south to north, then west to east (memory follows space),
+    and the positions are still a uniform draw of distinct cells."""
+    n = 500
+    swarm = Swarm(SwarmConfig.preset("perfect", n_agents=n, kind=kind, side=60))
+    swarm.reset(seed=4)
+    pos = swarm.positions
+    rank = (pos[:, 1] - pos[:, 1].min()) * 10**6 + pos[:, 0]
+    assert (np.diff(rank) > 0).all()
+    assert len({tuple(p) for p in pos}) == n
+    other = Swarm(swarm.config)
+    other.reset(seed=5)
+    assert not np.array_equal(other.positions, pos), "another seed, another draw"
