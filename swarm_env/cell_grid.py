@@ -114,11 +114,23 @@ def build_dense_grid(x, y, member, shift, min_cx, min_cy, width, height):
     return starts, ids, xs, ys
 
 
-def observer_order(ids: np.ndarray, observer: np.ndarray, visible: np.ndarray) -> np.ndarray:
-    """(M,) int64: the observers in grid order, then the observers not in the grid."""
-    in_grid = ids[observer[ids]]
-    rest = np.flatnonzero(observer & ~visible)
-    return np.concatenate([in_grid, rest]) if rest.size else in_grid
+@njit(cache=True)
+def observer_order(ids, observer, visible):
+    """(M,) int64: the observers in grid order (``ids``), then the observers not in the grid."""
+    count = 0
+    for i in range(observer.shape[0]):
+        count += observer[i]
+    order = np.empty(count, np.int64)
+    k = 0
+    for t in range(ids.shape[0]):
+        if observer[ids[t]]:
+            order[k] = ids[t]
+            k += 1
+    for i in range(observer.shape[0]):
+        if observer[i] and not visible[i]:
+            order[k] = i
+            k += 1
+    return order
 
 
 @njit(cache=True, inline="always")

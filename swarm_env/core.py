@@ -90,6 +90,9 @@ class Swarm:
         self._grid_cell = max(1, int(np.ceil(self.config.sensing.max_range)))
         self._rng: np.random.Generator | None = None
         self._swept = SweptArea(self.config.rewards.coverage_radius, self.config.arena)
+        w = self.config.rewards
+        self._reward_weights = np.array([w.progress, w.spacing, w.blocked, w.coverage],
+                                        dtype=np.float32)
         self._t = -1
 
     # -- public state -------------------------------------------------------------------------
@@ -273,38 +276,25 @@ class Swarm:
         if cfg.track_coverage:  # may refuse a swarm spread too far: before anything changes
             waking = self._dormant & (self._activation <= self._t + 1)
             self._swept.check(new_x, new_y, self._present & (moved | waking))
-        dx = new_x - self._x
-        self._x_motion += np.abs(dx)
-        self._y_motion += np.abs(new_y - self._y)
+        dx = np.empty_like(self._x)
+        kernels.commit_moves(self._x, self._y, new_x, new_y, moved, acts, self._heading,
+                             self._x_motion, self._y_motion, dx)
         self._x, self._y = new_x, new_y
-        self._heading[moved] = acts[moved] - 1
         self._blocked_total += int(np.count_nonzero(blocked))
         self._t += 1
         t = self._t
-        # Death, then waking.
-        died = acted & ((t - self._activation) >= self._lifetime)
-        n_died = int(np.count_nonzero(died))
-        if n_died:
-            self._active &= ~died
-            self._present &= ~died
-            self._deaths += n_died
-        woke = self._dormant & (self._activation <= t)
-        if woke.any():
-            self._dormant &= ~woke
-            self._active |= woke
-            self._start_x[woke] = self._x[woke]
-            self._start_y[woke] = self._y[woke]
+        died = np.empty(self.n_agents, dtype=bool)
+        woke = np.empty(self.n_agents, dtype=bool)
+        n_died, _ = kernels.age_and_wake(t, acted, self._activation, self._lifetime,
+                                         self._active, self._present, self._dormant, self._x,
+                                         self._y, self._start_x, self._start_y, died, woke)
+        self._deaths += n_died
         new_cells = 0
         if cfg.track_coverage:
             new_cells = self._swept.add(self._x, self._y, self._active & (moved | woke))
         observers = self._active | died if n_died else self._active
         obs, self._action_mask, nearest = self._observe(observers, self._next_key())
-        # Rewards of the agents that acted.
-        terms = self._reward_terms(acted, dx, blocked, new_cells, nearest)
-        w = cfg.rewards
-        rewards = (w.progress * terms["progress"] + w.spacing * terms["spacing"]
-                   + w.blocked * terms["blocked"] + w.coverage * terms["coverage"]
-                   ).astype(np.float32)
+        rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest)
         truncated = self._active & (t >= cfg.max_steps)
         info = {
             "alive": self._active.copy(), "dormant": self._dormant.copy(), "died": died.copy(),
@@ -313,18 +303,21 @@ class Swarm:
         }
         return obs, rewards, died, truncated, info
 
-    def _reward_terms(self, acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray,
-                      new_cells: int, nearest: np.ndarray) -> dict[str, np.ndarray]:
+    def _rewards(self, acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray, new_cells: int,
+                 nearest: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(rewards (N,) float32, the named terms (N,) float32) of the agents that acted."""
         w = self.config.rewards
+        n = self.n_agents
+        terms = {name: np.empty(n, dtype=np.float32)
+                 for name in ("progress", "spacing", "blocked", "coverage")}
+        rewards = np.empty(n, dtype=np.float32)
+        lo, hi = w.spacing_target - w.spacing_tolerance, w.spacing_target + w.spacing_tolerance
         n_acted = int(np.count_nonzero(acted))
-        in_band = in_tolerance(nearest, w.spacing_target, w.spacing_tolerance) & acted
-        f32 = np.float32
-        return {
-            "progress": np.where(acted, dx, 0).astype(f32),
-            "spacing": in_band.astype(f32),
-            "blocked": (blocked & acted).astype(f32),
-            "coverage": np.where(acted, new_cells / max(n_acted, 1), 0.0).astype(f32),
-        }
+        kernels.reward_terms(acted, dx, blocked, nearest, float(lo * lo), float(hi * hi),
+                             new_cells / max(n_acted, 1), self._reward_weights,
+                             terms["progress"], terms["spacing"], terms["blocked"],
+                             terms["coverage"], rewards)
+        return rewards, terms
 
     def nearest_neighbour_sq(self, observer: np.ndarray | None = None,
                              radius: float | None = None) -> np.ndarray:

@@ -240,6 +240,87 @@ def resolve_moves(x, y, actions, active, keys, values, bits, moves, arena_w, are
             blocked[i] = True
 
 
+@njit(cache=True)
+def commit_moves(x, y, new_x, new_y, moved, actions, heading, x_motion, y_motion, dx):
+    """After ``resolve_moves``: dx = new_x - x (cells), motion totals += |dx|, |dy|, and
+    the heading of every agent that moved becomes its move's direction (all (N,) arrays)."""
+    for i in range(x.shape[0]):
+        step_x = new_x[i] - x[i]
+        dx[i] = step_x
+        x_motion[i] += abs(step_x)
+        y_motion[i] += abs(new_y[i] - y[i])
+        if moved[i]:
+            heading[i] = actions[i] - 1
+
+
+@njit(cache=True)
+def age_and_wake(t, acted, activation, lifetime, active, present, dormant, x, y, start_x,
+                 start_y, died, woke):
+    """The clock is now t: agents that acted and whose lifetime has run out die (leave
+    ``active`` and ``present``); then dormant agents whose activation step has come wake
+    (their start position is where they stand). Fills died, woke (N,) bool; returns
+    (number died, number woke)."""
+    n_died = 0
+    n_woke = 0
+    for i in range(acted.shape[0]):
+        dies = acted[i] and (t - activation[i]) >= lifetime[i]
+        died[i] = dies
+        if dies:
+            active[i] = False
+            present[i] = False
+            n_died += 1
+        wakes = dormant[i] and activation[i] <= t
+        woke[i] = wakes
+        if wakes:
+            dormant[i] = False
+            active[i] = True
+            start_x[i] = x[i]
+            start_y[i] = y[i]
+            n_woke += 1
+    return n_died, n_woke
+
+
+@njit(cache=True)
+def reward_terms(acted, dx, blocked, nearest, band_lo2, band_hi2, coverage_share, weights,
+                 progress, spacing, blocked_term, coverage, rewards):
+    """Per-agent reward terms (float32, zero for agents that did not act) and their sum
+    weighted by ``weights`` (4,) float32 (progress, spacing, blocked, coverage), in float32
+    arithmetic term by term: progress = dx, spacing = nearest neighbour's squared distance
+    within [band_lo2, band_hi2], blocked = 1 if blocked, coverage = coverage_share."""
+    share = np.float32(coverage_share)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    for i in range(acted.shape[0]):
+        a = acted[i]
+        p = np.float32(dx[i]) if a else zero
+        sp = one if a and nearest[i] >= band_lo2 and nearest[i] <= band_hi2 else zero
+        b = one if a and blocked[i] else zero
+        c = share if a else zero
+        progress[i] = p
+        spacing[i] = sp
+        blocked_term[i] = b
+        coverage[i] = c
+        rewards[i] = weights[0] * p + weights[1] * sp + weights[2] * b + weights[3] * c
+
+
+@njit(cache=True)
+def copy_observer_rows(out, source, observer):
+    """out[i] = source[i] (cast to out's dtype) for the observers i; other rows untouched."""
+    for i in range(out.shape[0]):
+        if observer[i]:
+            for c in range(out.shape[1]):
+                out[i, c] = source[i, c]
+
+
+@njit(cache=True)
+def copy_table_rows(out, table, index, observer):
+    """out[i] = table[index[i]] for the observers i; other rows untouched."""
+    for i in range(out.shape[0]):
+        if observer[i]:
+            for c in range(out.shape[1]):
+                out[i, c] = table[index[i], c]
+
+
 # -- spatial grid over the visible agents -------------------------------------------------
 @njit(cache=True, inline="always")
 def _bucket(cx, cy, mask):

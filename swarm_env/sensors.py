@@ -299,7 +299,7 @@ class ObjectDetector:
         return None
 
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
-        np.copyto(out, ctx.adjacent(), where=ctx.observer[:, None])
+        kernels.copy_observer_rows(out, ctx.adjacent(), ctx.observer)
 
 
 class HeadingSensor:
@@ -317,7 +317,7 @@ class HeadingSensor:
         return None
 
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
-        np.copyto(out, HEADING_CS_F32[ctx.heading], where=ctx.observer[:, None])
+        kernels.copy_table_rows(out, HEADING_CS_F32, ctx.heading, ctx.observer)
 
 
 def default_sensors(sensing: SensingConfig, n_types: int = 1) -> tuple[Sensor, ...]:
