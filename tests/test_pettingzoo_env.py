@@ -364,6 +364,9 @@ def test_infos_hold_the_action_mask_and_what_each_agent_did() -> None:
         assert out[4][a]["blocked"] is bool(core["blocked"][i])
         np.testing.assert_array_equal(out[4][a]["action_mask"], core["action_mask"][i])
     assert any(i["blocked"] for i in out[4].values()) and any(i["moved"] for i in out[4].values())
+    mask = next(iter(out[4].values()))["action_mask"]
+    with pytest.raises(ValueError, match="read-only"):
+        mask[0] = 0  # masks are shared between agents: writing one must not change others
 
 
 def test_state_observe_and_metrics_pass_through() -> None:
