@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from . import kernels
+from . import grid_moves, kernels
 from .config import SwarmConfig
 from .coverage import SweptArea, covered_area
 from .directions import EAST, MOVES, N_ACTIONS
@@ -265,14 +265,23 @@ class Swarm:
         acts = self.validate_actions(actions)
         cfg = self.config
         acted = self._active.copy()
-        keys, values, bits = self._occupancy  # of the cells at the start of this step
         new_x = np.empty_like(self._x)
         new_y = np.empty_like(self._y)
         moved = np.empty(self.n_agents, dtype=bool)
         blocked = np.empty(self.n_agents, dtype=bool)
         move_key = self._next_key()
-        kernels.resolve_moves(self._x, self._y, acts, acted, keys, values, bits, MOVES,
-                              self._arena_w, self._arena_h, move_key, new_x, new_y, moved, blocked)
+        if self._move_grid is not None:  # the cells at the start of this step, as a grid
+            shift, (min_cx, min_cy, width, height, starts, ids, xs, ys) = self._move_grid
+            resolve = (grid_moves.resolve_moves_on_grid_parallel if use_parallel(self.n_agents)
+                       else grid_moves.resolve_moves_on_grid)
+            resolve(self._x, self._y, acts, acted, starts, xs, ys, ids, np.int64(shift), min_cx,
+                    min_cy, width, height, MOVES, self._arena_w, self._arena_h, move_key, new_x,
+                    new_y, moved, blocked)
+        else:  # ... or as a hash table
+            keys, values, bits = self._occupancy
+            kernels.resolve_moves(self._x, self._y, acts, acted, keys, values, bits, MOVES,
+                                  self._arena_w, self._arena_h, move_key, new_x, new_y, moved,
+                                  blocked)
         if cfg.track_coverage:  # may refuse a swarm spread too far: before anything changes
             waking = self._dormant & (self._activation <= self._t + 1)
             self._swept.check(new_x, new_y, self._present & (moved | waking))
@@ -349,18 +358,15 @@ class Swarm:
 
         ``nearest`` is each observer's squared distance to its true nearest active
         neighbour within the spacing band's upper edge (-1 if none), taken from the
-        neighbour detector's pass when it can give it. Also caches the occupancy
-        table, which is the next step's start-of-step occupancy.
+        neighbour detector's pass when it can give it. Also keeps the cells occupied
+        now, which are the next step's start-of-step cells (``_move_grid`` or
+        ``_occupancy``).
         """
         n = self.n_agents
-        bits = np.int64(kernels.table_bits(n))
-        keys, values = kernels.build_occupancy(self._x, self._y, self._present, bits)
-        self._occupancy = (keys, values, bits)
         w = self.config.rewards
         ctx = SensingContext(x=self._x, y=self._y, heading=self._heading, types=self._types,
                              observer=observer, visible=self._active, key=key,
                              grid_cell=self._grid_cell, present=self._present,
-                             occupancy=self._occupancy,
                              arena=(int(self._arena_w), int(self._arena_h)),
                              nearest_radius=float(w.spacing_target + w.spacing_tolerance))
         obs = np.zeros((n, self.obs_dim), dtype=np.float32)
@@ -372,6 +378,11 @@ class Swarm:
         mask = np.zeros((n, N_ACTIONS), dtype=bool)
         mask[:, 0] = True
         mask[:, 1:] = self._active[:, None] & ~ctx.adjacent()
+        # The next step's start-of-step cells: the sensors' dense grid when it holds every
+        # agent that occupies a cell, else the occupancy table.
+        grid = ctx.built_dense_grid()
+        self._move_grid = grid if grid is not None and ctx.visible_are_all_occupants() else None
+        self._occupancy = ctx.occupancy_table() if self._move_grid is None else None
         return obs, mask, nearest
 
     @property

@@ -70,7 +70,8 @@ class SensingContext:
     present: np.ndarray | None = None
     """bool: agents that occupy a cell (alive, active or dormant); with ``occupancy``."""
     occupancy: tuple[np.ndarray, np.ndarray, np.int64] | None = None
-    """(keys, values, bits) of ``kernels.build_occupancy`` over ``present``."""
+    """(keys, values, bits) of ``kernels.build_occupancy`` over ``present``; None: built
+    from ``present`` when first needed (``occupancy_table()``)."""
     arena: tuple[int, int] = (-1, -1)
     """(width, height) of the walled arena, cells; (-1, -1): unbounded."""
     nearest_radius: float | None = None
@@ -81,13 +82,31 @@ class SensingContext:
     _grid: tuple[np.ndarray, np.ndarray, int] | None = field(default=None, repr=False)
     _dense: dict[int, tuple | None] = field(default_factory=dict, repr=False)
 
+    def occupancy_table(self) -> tuple[np.ndarray, np.ndarray, np.int64]:
+        """``occupancy``, built from ``present`` on first use."""
+        if self.occupancy is None:
+            if self.present is None:
+                raise ValueError("SensingContext needs occupancy or present for the object "
+                                 "detector")
+            bits = np.int64(kernels.table_bits(len(self.x)))
+            keys, values = kernels.build_occupancy(self.x, self.y, self.present, bits)
+            self.occupancy = (keys, values, bits)
+        return self.occupancy
+
+    def built_dense_grid(self) -> tuple[int, tuple] | None:
+        """(shift, grid) of a dense grid some sensor built (``dense_grid``), or None."""
+        for shift, grid in self._dense.items():
+            if grid is not None:
+                return shift, grid
+        return None
+
     def adjacent(self) -> np.ndarray:
-        """``adjacent_occupied``, computed from ``occupancy`` on first use."""
+        """``adjacent_occupied``, computed from the occupancy table on first use."""
         if self.adjacent_occupied is None:
-            if self.occupancy is None:
-                raise ValueError("SensingContext needs adjacent_occupied or occupancy for the "
-                                 "object detector")
-            keys, values, bits = self.occupancy
+            if self.occupancy is None and self.present is None:
+                raise ValueError("SensingContext needs adjacent_occupied, occupancy or present "
+                                 "for the object detector")
+            keys, values, bits = self.occupancy_table()
             out = np.zeros((len(self.x), 8), dtype=bool)
             kernel = (kernels.adjacent_occupancy if use_parallel(len(self.x))
                       else kernels.adjacent_occupancy_serial)
