@@ -5,6 +5,8 @@ inches (a uniform spread, ``uniform_spacing`` 30), R = 100, imperfect sensing
 and death on, random actions. Each N runs in a fresh subprocess so that its
 peak resident memory is its own; compilation is warmed up before timing.
 Prints agent-steps per second; ``--json PATH`` (or ``-``) writes the same figures.
+``--repeats K`` times every figure K times and keeps the fastest (the least disturbed
+by whatever else the machine runs, as ``timeit`` does).
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="agent-steps to time per measurement (steps = this / N, "
                              "at least --min-steps; default: %(default)s)")
     parser.add_argument("--min-steps", type=int, default=3, help="fewest steps timed per N")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="time each figure this many times and keep the fastest "
+                             "(default: %(default)s)")
     parser.add_argument("--threads", type=int, default=None,
                         help="numba threads (default: numba's default, all cores)")
     parser.add_argument("--skip", nargs="*", default=[], choices=["scripted", "parallel_env"],
@@ -49,6 +54,17 @@ EPISODE_STEPS = 100
 """Timed steps between two (untimed) resets, so death thins the swarm by at most ~10 %."""
 
 
+def _best_time(step, n_steps: int, repeats: int, reset=None) -> float:
+    """The least wall time, over ``repeats`` tries, of ``n_steps`` calls of ``step``;
+    each try after the first starts from a fresh episode (``reset``, untimed)."""
+    times = []
+    for k in range(repeats):
+        if reset is not None and k:
+            reset()
+        times.append(_time_steps(step, n_steps, reset))
+    return min(times)
+
+
 def _time_steps(step, n_steps: int, reset=None) -> float:
     elapsed = 0.0
     done = 0
@@ -64,7 +80,8 @@ def _time_steps(step, n_steps: int, reset=None) -> float:
     return elapsed
 
 
-def measure(n: int, agent_steps: float, min_steps: int, skip: list[str]) -> dict[str, Any]:
+def measure(n: int, agent_steps: float, min_steps: int, skip: list[str],
+            repeats: int = 1) -> dict[str, Any]:
     """Run the measurements for one N in this process; returns the figures."""
     import numpy as np
 
@@ -84,19 +101,20 @@ def measure(n: int, agent_steps: float, min_steps: int, skip: list[str]) -> dict
         swarm.step(actions[next(counter) % 8])
 
     world_step()  # warm-up (compilation)
-    result: dict[str, Any] = {"n_agents": n, "steps": n_steps, "reset_s": reset_s}
-    elapsed = _time_steps(world_step, n_steps, reset=lambda: swarm.reset(seed=0))
+    result: dict[str, Any] = {"n_agents": n, "steps": n_steps, "repeats": repeats,
+                              "reset_s": reset_s}
+    elapsed = _best_time(world_step, n_steps, repeats, reset=lambda: swarm.reset(seed=0))
     result["step_s"] = elapsed / n_steps
     result["swarm_step_agent_steps_per_s"] = n * n_steps / elapsed
     if "scripted" not in skip:
-        result.update(_measure_scripted(swarm, n, n_steps))
+        result.update(_measure_scripted(swarm, n, n_steps, repeats))
     if "parallel_env" not in skip:
-        result.update(_measure_parallel_env(config, n, n_steps))
+        result.update(_measure_parallel_env(config, n, n_steps, repeats))
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return result
 
 
-def _measure_scripted(swarm: Any, n: int, n_steps: int) -> dict[str, Any]:
+def _measure_scripted(swarm: Any, n: int, n_steps: int, repeats: int) -> dict[str, Any]:
     try:
         from baselines import paper_controller
     except ImportError:
@@ -105,11 +123,11 @@ def _measure_scripted(swarm: Any, n: int, n_steps: int) -> dict[str, Any]:
     policy.reset(seed=0)
     obs = swarm.reset(seed=1)
     policy(obs)  # warm-up
-    elapsed = _time_steps(lambda: policy(obs), n_steps)
+    elapsed = _best_time(lambda: policy(obs), n_steps, repeats)
     return {"scripted_agent_steps_per_s": n * n_steps / elapsed}
 
 
-def _measure_parallel_env(config: Any, n: int, n_steps: int) -> dict[str, Any]:
+def _measure_parallel_env(config: Any, n: int, n_steps: int, repeats: int) -> dict[str, Any]:
     try:
         from .pettingzoo_env import parallel_env
     except ImportError:
@@ -127,13 +145,14 @@ def _measure_parallel_env(config: Any, n: int, n_steps: int) -> dict[str, Any]:
         env.step(dict(zip(env.agents, row[: len(env.agents)].tolist())))
 
     round_trip()
-    elapsed = _time_steps(round_trip, n_steps, reset=lambda: env.reset(seed=0))
+    elapsed = _best_time(round_trip, n_steps, repeats, reset=lambda: env.reset(seed=0))
     return {"parallel_env_agent_steps_per_s": n * n_steps / elapsed}
 
 
 def _child_command(args: argparse.Namespace, n: int) -> list[str]:
     cmd = [sys.executable, "-m", "swarm_env.cli", "bench", "--_child", str(n),
-           "--agent-steps", str(args.agent_steps), "--min-steps", str(args.min_steps)]
+           "--agent-steps", str(args.agent_steps), "--min-steps", str(args.min_steps),
+           "--repeats", str(args.repeats)]
     if args.skip:
         cmd += ["--skip", *args.skip]
     return cmd
@@ -153,6 +172,8 @@ def _check_args(args: argparse.Namespace) -> str | None:
         return f"--agent-steps={args.agent_steps} is invalid: allowed a number > 0"
     if args.min_steps < 1:
         return f"--min-steps={args.min_steps} is invalid: allowed an int >= 1"
+    if args.repeats < 1:
+        return f"--repeats={args.repeats} is invalid: allowed an int >= 1"
     return None
 
 
@@ -162,7 +183,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"swarm bench: {problem}", file=sys.stderr)
         return 2
     if args._child is not None:
-        print(json.dumps(measure(args._child, args.agent_steps, args.min_steps, args.skip)))
+        print(json.dumps(measure(args._child, args.agent_steps, args.min_steps, args.skip,
+                                 args.repeats)))
         return 0
     rows = []
     header = (f"{'N':>9} {'steps':>6} {'Swarm.step':>14} {'scripted':>14} {'ParallelEnv':>14}"
@@ -188,7 +210,8 @@ def run(args: argparse.Namespace) -> int:
               f"{fmt('scripted_agent_steps_per_s')} {fmt('parallel_env_agent_steps_per_s')} "
               f"{row['step_s']:8.4f} {row['peak_rss_mib']:9.0f}", flush=True)
     if args.json:
-        text = json.dumps({"threads": args.threads, "rows": rows}, indent=2)
+        text = json.dumps({"threads": args.threads, "repeats": args.repeats, "rows": rows},
+                          indent=2)
         if args.json == "-":
             print(text)
         else:

@@ -15,8 +15,10 @@ def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture
     environ = dict(os.environ)
     out = tmp_path / "bench.json"
     assert main(["bench", "--sizes", "40", "120", "--agent-steps", "400", "--min-steps", "2",
-                 "--threads", "1", "--json", str(out)]) == 0
-    rows = json.loads(out.read_text())["rows"]
+                 "--threads", "1", "--repeats", "2", "--json", str(out)]) == 0
+    written = json.loads(out.read_text())
+    rows = written["rows"]
+    assert written["repeats"] == 2 and all(r["repeats"] == 2 for r in rows)
     assert [r["n_agents"] for r in rows] == [40, 120]
     for row in rows:
         for key in ("swarm_step_agent_steps_per_s", "scripted_agent_steps_per_s",
@@ -31,6 +33,7 @@ def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture
     (["--threads", "0"], "--threads=0 is invalid"),
     (["--sizes", "0"], "--sizes 0 is invalid"),
     (["--agent-steps", "-1"], "--agent-steps=-1.0 is invalid"),
+    (["--repeats", "0"], "--repeats=0 is invalid"),
 ])
 def test_bench_refuses_bad_arguments(argv: list[str], pattern: str,
                                      capsys: pytest.CaptureFixture) -> None:
