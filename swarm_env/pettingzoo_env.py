@@ -382,8 +382,9 @@ class SwarmParallelEnv(ParallelEnv):
         infos = {a: {"action_mask": m, "moved": mv, "blocked": b}
                  for a, m, mv, b in zip(keys, masks, info["moved"][sel].tolist(),
                                         info["blocked"][sel].tolist())}
+        terminations, truncations = _flag_dicts(keys, terminated[sel], truncated[sel])
         result = (dict(zip(keys, obs[sel])), dict(zip(keys, rewards[sel].tolist())),
-                  _flags(keys, terminated, sel), _flags(keys, truncated, sel), infos)
+                  terminations, truncations, infos)
         if woke or terminated.any() or truncated.any():
             self._live = alive & ~truncated
             self._live_idx = np.flatnonzero(self._live)
@@ -439,11 +440,19 @@ class SwarmParallelEnv(ParallelEnv):
         return state
 
 
-def _flags(keys: list[str], flags: np.ndarray, sel: Any) -> dict[str, bool]:
-    """{agent: bool} of ``flags[sel]`` (all False is the common, fast case)."""
-    if not flags.any():
-        return dict.fromkeys(keys, False)
-    return dict(zip(keys, flags[sel].tolist()))
+
+
+
+def _flag_dicts(keys: list[str], terminated: np.ndarray,
+                truncated: np.ndarray) -> tuple[dict[str, bool], dict[str, bool]]:
+    """({agent: terminated}, {agent: truncated}): one dict built, the other copied, and the
+    few True entries set one by one (cheaper than two dicts from lists)."""
+    terminations = dict.fromkeys(keys, False)
+    truncations = terminations.copy()
+    for flags, out in ((terminated, terminations), (truncated, truncations)):
+        for i in np.flatnonzero(flags).tolist():
+            out[keys[i]] = True
+    return terminations, truncations
 
 
 def _hashable_in(key: Any, mapping: Mapping[str, int]) -> bool:
