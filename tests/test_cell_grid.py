@@ -157,9 +157,9 @@ def test_dense_kernel_with_nobody_visible_gives_zero_rows() -> None:
 
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2**31), n=st.integers(2, 300), walled=st.booleans(),
-       dormant=st.booleans())
+       dormant=st.booleans(), max_range=st.sampled_from([2.0, 3.5, 100.0]))
 def test_adjacent_cells_from_the_dense_pass_equal_the_hash_lookups(
-        seed: int, n: int, walled: bool, dormant: bool) -> None:
+        seed: int, n: int, walled: bool, dormant: bool, max_range: float) -> None:
     """The neighbour detector's pass fills the object detector's cells, walls included,
     exactly as the occupancy-table lookups do; with dormant agents it leaves them alone."""
     from swarm_env import kernels
@@ -182,7 +182,7 @@ def test_adjacent_cells_from_the_dense_pass_equal_the_hash_lookups(
 
     expected = context().adjacent()
     ctx = context()
-    NeighbourDetector(SensingConfig(), kernel="dense").observe(
+    NeighbourDetector(SensingConfig(max_range=max_range), kernel="dense").observe(
         ctx, np.zeros((n, 5)), np.zeros((n, 20), np.float32))
     filled_by_pass = ctx.adjacent_occupied is not None
     assert filled_by_pass == (not (present & ~visible).any())
