@@ -212,29 +212,27 @@ def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cell
 
 @njit(cache=True, inline="always")
 def _keep_detected(n, q, keys, draws, imperfect, thresholds):
-    """Compact the candidates in range (and detected, under imperfect sensing) to the
-    front of q, keys; returns how many. Scalar: the threshold lookup is a gather."""
-    kept = np.int64(0)
-    t_max = np.int64(thresholds.shape[0] - 1)
+    """Under imperfect sensing, compact the candidates in range and detected to the front
+    of q, keys and return how many (scalar: the threshold lookup is a gather). Under
+    perfect sensing return n: the keys out of range are NONE already, and skipping them
+    in phase 2 is cheaper than moving the others."""
     if not imperfect:
-        for m in range(n):
-            k = keys[m]
-            q[kept] = q[m]
-            keys[kept] = k
-            kept += np.int64(k != NONE)
-    else:  # the table covers the range (MAX_RANGE): a lookup, no call in the loop
-        for m in range(n):
-            k = keys[m]
-            q[kept] = q[m]
-            keys[kept] = k
-            kept += np.int64((k != NONE) & (draws[m] < thresholds[min(k >> 32, t_max)]))
+        return n
+    kept = np.int64(0)
+    t_max = np.int64(thresholds.shape[0] - 1)  # the table covers the range (MAX_RANGE)
+    for m in range(n):
+        k = keys[m]
+        q[kept] = q[m]
+        keys[kept] = k
+        kept += np.int64((k != NONE) & (draws[m] < thresholds[min(k >> 32, t_max)]))
     return kept
 
 
 @njit(cache=True, inline="always")
 def _nearest_in_sector(n, q, keys, lo, hi, rule_lo, rule_hi, x, y, xi, yi, h_angle, bearings,
                        b_reach):
-    """Phase 2: the least key among the n kept candidates inside pseudo-angles (lo, hi).
+    """Phase 2: the least key among the n candidates inside pseudo-angles (lo, hi) (NONE
+    keys, out of range, never win; NaN pseudo-angles, the observer's own, are never inside).
 
     Candidates within DELTA_Q of an edge (or straight behind, for a sector that
     reaches there) are settled by the exact rule, rule_lo <= bearing < rule_hi.
