@@ -283,10 +283,12 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
     Per observer: phase 1 walks the grid rows that cross its sensing disc (each
     clipped to the disc) and writes every candidate's pseudo-angle, packed key and
     detection draw to scratch arrays, branch-free so that the compiler vectorises
-    it; the candidates in range and detected are then compacted; phase 2 takes,
+    it (each chunk of observers first gathers its own state, in a loop of independent
+    loads); under imperfect sensing the candidates in range and detected are then
+    compacted; phase 2 takes, with two vectorised min-reductions
     per sector, the least packed key (nearest, ties to the lower index) among the
     candidates strictly inside the sector's pseudo-angle interval, and settles the
-    few within ``DELTA_Q`` of an edge by the exact ``atan2`` rule of
+    few within ``DELTA_Q`` of an edge (when one of them would win) by the exact rule of
     ``kernels.sense_neighbours``, so the output is bit-identical to that kernel's.
 
     ``shift``: cells are 2**shift inches square (floor division is a shift);
