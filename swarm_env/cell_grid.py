@@ -52,15 +52,15 @@ MAX_CELLS_PER_AGENT = 16
 
 
 @njit(cache=True)
-def bounding_cells(x, y, member, shift):
-    """(min_cx, min_cy, max_cx, max_cy, count) of the members' cells of side 2**shift;
-    count 0: none."""
+def bounding_cells(x, y, member, shift_x, shift_y):
+    """(min_cx, min_cy, max_cx, max_cy, count) of the members' cells, 2**shift_x inches
+    wide and 2**shift_y tall; count 0: none."""
     count = 0
     min_cx = min_cy = max_cx = max_cy = np.int64(0)
     for i in range(x.shape[0]):
         if member[i]:
-            cx = x[i] >> shift
-            cy = y[i] >> shift
+            cx = x[i] >> shift_x
+            cy = y[i] >> shift_y
             if count == 0:
                 min_cx = max_cx = cx
                 min_cy = max_cy = cy
@@ -82,9 +82,9 @@ def grid_fits(bounds: tuple[int, int, int, int, int]) -> bool:
 
 
 @njit(cache=True)
-def build_dense_grid(x, y, member, shift, min_cx, min_cy, width, height):
-    """Counting sort of the members into a (height, width) grid of cells of side
-    2**shift, row-major.
+def build_dense_grid(x, y, member, shift_x, shift_y, min_cx, min_cy, width, height):
+    """Counting sort of the members into a (height, width) grid of cells 2**shift_x
+    inches wide and 2**shift_y tall, row-major.
 
     Returns (starts (width * height + 1,), ids, xs, ys): the members of cell c are
     ids[starts[c]:starts[c + 1]] (increasing index), at xs, ys (sorted copies).
@@ -94,7 +94,7 @@ def build_dense_grid(x, y, member, shift, min_cx, min_cy, width, height):
     cell_of = np.empty(x.shape[0], np.int64)
     for i in range(x.shape[0]):
         if member[i]:
-            c = ((y[i] >> shift) - min_cy) * width + ((x[i] >> shift) - min_cx)
+            c = ((y[i] >> shift_y) - min_cy) * width + ((x[i] >> shift_x) - min_cx)
             cell_of[i] = c
             starts[c + 1] += 1
     for c in range(n_cells):
@@ -274,7 +274,8 @@ def _nearest_in_sector(n, q, keys, lo, hi, rule_lo, rule_hi, x, y, xi, yi, h_ang
     return best
 
 
-def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx, min_cy,
+def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shift_y, min_cx,
+                 min_cy,
                  width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
                  offsets, edges, imperfect, thresholds, bearings, b_reach, key, out,
                  nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, adjacent):
@@ -291,7 +292,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
     few within ``DELTA_Q`` of an edge (when one of them would win) by the exact rule of
     ``kernels.sense_neighbours``, so the output is bit-identical to that kernel's.
 
-    ``shift``: cells are 2**shift inches square (floor division is a shift);
+    ``shift_x``, ``shift_y``: cells are 2**shift_x inches wide and 2**shift_y tall (floor
+    division is a shift);
     ``edges``: (M, S, 2) pseudo-angles of each sector's edges (``sector_edges``),
     M = N (per-agent offsets) or 1 (shared); ``heading_cs``: (8, 2) cos, sin of each
     heading; ``thresholds``: ``detection_thresholds`` for every d2 <= max_range**2;
@@ -307,7 +309,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
     """
     n_sectors = sector_lo.shape[0]
     r2 = max_range * max_range
-    cell = np.int64(1) << shift
+    cell = np.int64(1) << shift_y  # the height of a row of cells
     stride = np.int64(1) if edges.shape[0] > 1 else np.int64(0)
     reach = np.int64(math.floor(max_range))
     r2_cells = np.int64(math.floor(r2))  # d2 <= r2_cells  <=>  float(d2) <= r2
@@ -352,8 +354,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
             nn_best = NONE
             adjacent_bits = np.int64(0)
             n = np.int64(0)
-            row_lo = max(((yi - reach) >> shift) - min_cy, np.int64(0))
-            row_hi = min(((yi + reach) >> shift) - min_cy, height - 1)
+            row_lo = max(((yi - reach) >> shift_y) - min_cy, np.int64(0))
+            row_hi = min(((yi + reach) >> shift_y) - min_cy, height - 1)
             for row in range(row_lo, row_hi + 1):
                 y_lo = (row + min_cy) * cell
                 gap = max(y_lo - yi, yi - (y_lo + cell - 1), np.int64(0))
@@ -361,8 +363,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift, min_cx
                 if room < 0.0:
                     continue
                 half = np.int64(math.floor(math.sqrt(room)))
-                col_lo = max(((xi - half) >> shift) - min_cx, np.int64(0))
-                col_hi = min(((xi + half) >> shift) - min_cx, width - 1)
+                col_lo = max(((xi - half) >> shift_x) - min_cx, np.int64(0))
+                col_hi = min(((xi + half) >> shift_x) - min_cx, width - 1)
                 if col_lo > col_hi:
                     continue
                 a = starts[row * width + col_lo]

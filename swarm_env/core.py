@@ -271,12 +271,12 @@ class Swarm:
         blocked = np.empty(self.n_agents, dtype=bool)
         move_key = self._next_key()
         if self._move_grid is not None:  # the cells at the start of this step, as a grid
-            shift, (min_cx, min_cy, width, height, starts, ids, xs, ys) = self._move_grid
+            shifts, (min_cx, min_cy, width, height, starts, ids, xs, ys) = self._move_grid
             resolve = (grid_moves.resolve_moves_on_grid_parallel if use_parallel(self.n_agents)
                        else grid_moves.resolve_moves_on_grid)
-            resolve(self._x, self._y, acts, acted, starts, xs, ys, ids, np.int64(shift), min_cx,
-                    min_cy, width, height, MOVES, self._arena_w, self._arena_h, move_key, new_x,
-                    new_y, moved, blocked)
+            resolve(self._x, self._y, acts, acted, starts, xs, ys, ids, np.int64(shifts[0]),
+                    np.int64(shifts[1]), min_cx, min_cy, width, height, MOVES, self._arena_w,
+                    self._arena_h, move_key, new_x, new_y, moved, blocked)
         else:  # ... or as a hash table
             keys, values, bits = self._occupancy
             kernels.resolve_moves(self._x, self._y, acts, acted, keys, values, bits, MOVES,

@@ -26,14 +26,14 @@ def _cell_range(lo, hi, shift, origin, size):
     return max((lo >> shift) - origin, np.int64(0)), min((hi >> shift) - origin, size - 1)
 
 
-def _resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, shift, min_cx, min_cy,
-                           width, height, moves, arena_w, arena_h, key, new_x, new_y, moved,
-                           blocked):
+def _resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, shift_x, shift_y,
+                           min_cx, min_cy, width, height, moves, arena_w, arena_h, key, new_x,
+                           new_y, moved, blocked):
     """Write new_x, new_y (N,) int64 and moved, blocked (N,) bool for one step.
 
     ``starts, xs, ys, ids``: ``cell_grid.build_dense_grid`` over the active agents at
     the start of the step, which must be every agent that occupies a cell;
-    cells are 2**shift inches square. arena_w < 0: unbounded.
+    cells are 2**shift_x inches wide and 2**shift_y tall. arena_w < 0: unbounded.
     """
     for i in prange(x.shape[0]):
         new_x[i] = x[i]
@@ -51,8 +51,8 @@ def _resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, shift, mi
         mine = agent_priority(key, i)
         free = True
         wins = True
-        row_lo, row_hi = _cell_range(ty - 1, ty + 1, shift, min_cy, height)
-        col_lo, col_hi = _cell_range(tx - 1, tx + 1, shift, min_cx, width)
+        row_lo, row_hi = _cell_range(ty - 1, ty + 1, shift_y, min_cy, height)
+        col_lo, col_hi = _cell_range(tx - 1, tx + 1, shift_x, min_cx, width)
         for row in range(row_lo, row_hi + 1):
             for t in range(starts[row * width + col_lo], starts[row * width + col_hi + 1]):
                 ox = xs[t] - tx

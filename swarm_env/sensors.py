@@ -80,7 +80,7 @@ class SensingContext:
     """(N,) int64: squared distance to the nearest visible agent within ``nearest_radius``
     (any direction; -1 if none), for observers; None until a sensor fills it."""
     _grid: tuple[np.ndarray, np.ndarray, int] | None = field(default=None, repr=False)
-    _dense: dict[int, tuple | None] = field(default_factory=dict, repr=False)
+    _dense: dict[tuple[int, int], tuple | None] = field(default_factory=dict, repr=False)
 
     def occupancy_table(self) -> tuple[np.ndarray, np.ndarray, np.int64]:
         """``occupancy``, built from ``present`` on first use."""
@@ -93,11 +93,12 @@ class SensingContext:
             self.occupancy = (keys, values, bits)
         return self.occupancy
 
-    def built_dense_grid(self) -> tuple[int, tuple] | None:
-        """(shift, grid) of a dense grid some sensor built (``dense_grid``), or None."""
-        for shift, grid in self._dense.items():
+    def built_dense_grid(self) -> tuple[tuple[int, int], tuple] | None:
+        """((shift_x, shift_y), grid) of a dense grid some sensor built (``dense_grid``),
+        or None."""
+        for shifts, grid in self._dense.items():
             if grid is not None:
-                return shift, grid
+                return shifts, grid
         return None
 
     def adjacent(self) -> np.ndarray:
@@ -129,20 +130,22 @@ class SensingContext:
             self._grid = (starts, items, bits)
         return self._grid
 
-    def dense_grid(self, shift: int) -> tuple | None:
-        """The dense grid of cells 2**shift inches square over the visible agents
-        (``cell_grid``), or None when they are too spread out for one (built once per size)."""
-        if shift not in self._dense:
-            bounds = cell_grid.bounding_cells(self.x, self.y, self.visible, np.int64(shift))
+    def dense_grid(self, shifts: tuple[int, int]) -> tuple | None:
+        """The dense grid of cells 2**shift_x inches wide and 2**shift_y tall over the
+        visible agents (``cell_grid``), or None when they are too spread out for one
+        (built once per cell shape)."""
+        if shifts not in self._dense:
+            shift_x, shift_y = np.int64(shifts[0]), np.int64(shifts[1])
+            bounds = cell_grid.bounding_cells(self.x, self.y, self.visible, shift_x, shift_y)
             if not cell_grid.grid_fits(bounds):
-                self._dense[shift] = None
+                self._dense[shifts] = None
             else:
                 min_cx, min_cy, max_cx, max_cy, _ = bounds
                 width, height = max_cx - min_cx + 1, max_cy - min_cy + 1
-                arrays = cell_grid.build_dense_grid(self.x, self.y, self.visible, np.int64(shift),
-                                                    min_cx, min_cy, width, height)
-                self._dense[shift] = (min_cx, min_cy, width, height, *arrays)
-        return self._dense[shift]
+                arrays = cell_grid.build_dense_grid(self.x, self.y, self.visible, shift_x,
+                                                    shift_y, min_cx, min_cy, width, height)
+                self._dense[shifts] = (min_cx, min_cy, width, height, *arrays)
+        return self._dense[shifts]
 
 
 @runtime_checkable
@@ -205,9 +208,12 @@ class NeighbourDetector:
             raise ValueError(f"kernel='dense' needs max_range < {cell_grid.MAX_RANGE:g}, got "
                              f"{sensing.max_range} (use kernel='auto' or 'hashed')")
         self._dense_ok = dense_possible and kernel != "hashed"
-        # Cells of the smallest power of two >= R / 2 (a row of cells then spans the disc
-        # in a few runs, and floor division by the cell is a shift).
-        self._dense_shift = max(0, math.ceil(math.log2(max(sensing.max_range / 2, 1.0))))
+        # Cells the smallest power of two >= R tall (a disc crosses two or three rows of
+        # cells: few, long runs for the vectorised scan) and an eighth of that wide (each
+        # run clipped close to the disc); powers of two, so floor division is a shift.
+        # Measured at R = 100: 14 % less time than 64 x 64 cells, 8 % less than 16 x 64.
+        shift_y = max(0, math.ceil(math.log2(max(sensing.max_range, 1.0))))
+        self._dense_shifts = (max(0, shift_y - 3), shift_y)
         self._shared_edges = cell_grid.sector_edges(self.sector_lo, self.sector_hi,
                                                     np.zeros((1, self.n_sectors)))
         self._edge_cache: tuple[np.ndarray, np.ndarray] | None = None
@@ -237,7 +243,7 @@ class NeighbourDetector:
         one; both give the same bits. Also fills ``ctx.nearest_sq`` when asked for a
         radius within range and the dense kernel runs.
         """
-        grid = ctx.dense_grid(self._dense_shift) if self._dense_ok else None
+        grid = ctx.dense_grid(self._dense_shifts) if self._dense_ok else None
         if grid is None and self.kernel == "dense":
             raise ValueError("kernel='dense' cannot run here: the visible agents are too "
                              "spread out for a dense grid (use kernel='auto')")
@@ -256,7 +262,8 @@ class NeighbourDetector:
                   else cell_grid.sense_dense_serial)
         order = cell_grid.observer_order(ids, ctx.observer, ctx.visible)
         kernel(ctx.x, ctx.y, ctx.heading, ctx.types, order, starts, ids, xs, ys,
-               np.int64(self._dense_shift), min_cx, min_cy, width, height,
+               np.int64(self._dense_shifts[0]), np.int64(self._dense_shifts[1]), min_cx,
+               min_cy, width, height,
                float(self.sensing.max_range), HEADING_ANGLES, HEADING_CS, self.sector_lo,
                self.sector_hi, state, edges, self.sensing.imperfect, thresholds, bearings,
                np.int64(b_reach),

@@ -80,7 +80,7 @@ def test_spread_out_swarm_falls_back_to_the_hashed_kernel() -> None:
     x, y, heading, visible = _layout(5, 300, 500)
     visible[:] = True
     x[0], y[0] = 10**8, -(10**8)
-    bounds = cell_grid.bounding_cells(x, y, visible, np.int64(6))
+    bounds = cell_grid.bounding_cells(x, y, visible, np.int64(4), np.int64(7))
     assert not cell_grid.grid_fits(bounds)
     sensing = SensingConfig(imperfect=True)
     auto = NeighbourDetector(sensing, kernel="auto")

@@ -55,11 +55,11 @@ def test_resolve_moves_matches_reference(layout, data, key: int, walled: bool) -
 
 @FAST
 @given(cells(min_agents=1, max_agents=80, max_side=12), st.data(), st.integers(0, MAX_U64),
-       st.booleans(), st.sampled_from([0, 1, 2, 6]))
+       st.booleans(), st.sampled_from([(0, 0), (1, 0), (0, 2), (2, 1), (4, 7), (6, 6)]))
 def test_moves_on_the_dense_grid_match_the_hash_tables(layout, data, key: int, walled: bool,
-                                                        shift: int) -> None:
+                                                        shifts: tuple[int, int]) -> None:
     """grid_moves (the core's path when no dormant agent occupies a cell) == resolve_moves,
-    whatever the cell size, in crowds where many agents contest the same cells."""
+    whatever the cell shape, in crowds where many agents contest the same cells."""
     x, y, side = layout
     n = len(x)
     if walled:
@@ -68,15 +68,15 @@ def test_moves_on_the_dense_grid_match_the_hash_tables(layout, data, key: int, w
     actions = np.array(data.draw(st.lists(st.integers(0, 8), min_size=n, max_size=n)))
     active = np.ones(n, bool)
     want = kernel_moves(x, y, actions, active, active, arena, key)
-    sh = np.int64(shift)
-    min_cx, min_cy, max_cx, max_cy, _ = cell_grid.bounding_cells(x, y, active, sh)
+    sx, sy = np.int64(shifts[0]), np.int64(shifts[1])
+    min_cx, min_cy, max_cx, max_cy, _ = cell_grid.bounding_cells(x, y, active, sx, sy)
     width, height = max_cx - min_cx + 1, max_cy - min_cy + 1
-    starts, ids, xs, ys = cell_grid.build_dense_grid(x, y, active, sh, min_cx, min_cy, width,
-                                                     height)
+    starts, ids, xs, ys = cell_grid.build_dense_grid(x, y, active, sx, sy, min_cx, min_cy,
+                                                     width, height)
     got = [np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, bool), np.empty(n, bool)]
     aw, ah = (np.int64(arena[0]), np.int64(arena[1])) if arena else (np.int64(-1), np.int64(-1))
     grid_moves.resolve_moves_on_grid(x, y, actions.astype(np.int64), active, starts, xs, ys,
-                                     ids, sh, min_cx, min_cy, width, height, MOVES, aw, ah,
+                                     ids, sx, sy, min_cx, min_cy, width, height, MOVES, aw, ah,
                                      np.uint64(key), *got)
     for name, g, w in zip(("new_x", "new_y", "moved", "blocked"), got, want):
         assert g.tolist() == w.tolist(), name
