@@ -115,13 +115,33 @@ def build_dense_grid(x, y, member, shift_x, shift_y, min_cx, min_cy, width, heig
 
 
 @njit(cache=True)
-def observer_order(ids, observer, visible):
-    """(M,) int64: the observers in grid order (``ids``), then the observers not in the grid."""
+def observer_order(ids, observer, visible, y, band):
+    """(M,) int64: the order in which the kernel visits the observers (any order gives
+    the same results; this is for memory locality).
+
+    When ids already follow space row by row (consecutive observers within ``band``
+    inches north-south of each other for at least 3 in 4 of them, as the dispersions
+    number agents, and so they stay while the swarm moves), id order, which reads every
+    per-agent array in order; else grid order (``ids``), then the observers not in the
+    grid.
+    """
     count = 0
+    along = 0
+    previous = -1
     for i in range(observer.shape[0]):
-        count += observer[i]
+        if observer[i]:
+            if previous >= 0 and abs(y[i] - y[previous]) <= band:
+                along += 1
+            previous = i
+            count += 1
     order = np.empty(count, np.int64)
     k = 0
+    if 4 * along >= 3 * (count - 1):
+        for i in range(observer.shape[0]):
+            if observer[i]:
+                order[k] = i
+                k += 1
+        return order
     for t in range(ids.shape[0]):
         if observer[ids[t]]:
             order[k] = ids[t]

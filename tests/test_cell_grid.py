@@ -188,3 +188,28 @@ def test_adjacent_cells_from_the_dense_pass_equal_the_hash_lookups(
     assert filled_by_pass == (not (present & ~visible).any())
     np.testing.assert_array_equal(ctx.adjacent(), expected)
     assert expected[observer].any(), "a crowd this dense must have adjacent agents"
+
+
+def test_observer_order_follows_ids_only_when_they_follow_space() -> None:
+    """Row-major ids (the dispersions') are visited in id order, random ids in grid order;
+    either way every observer once (results do not depend on the order: tests above)."""
+    rng = np.random.default_rng(0)
+    side = 300
+    flat = np.sort(rng.choice(side * side, size=400, replace=False))
+    x, y = (flat % side).astype(np.int64), (flat // side).astype(np.int64)
+    observer = rng.random(400) < 0.9
+    visible = observer.copy()
+    for shuffled in (False, True):
+        perm = rng.permutation(400) if shuffled else np.arange(400)
+        xp, yp, obs, vis = x[perm], y[perm], observer[perm], visible[perm]
+        bounds = cell_grid.bounding_cells(xp, yp, vis, np.int64(4), np.int64(7))
+        min_cx, min_cy, max_cx, max_cy, _ = bounds
+        _, ids, _, _ = cell_grid.build_dense_grid(xp, yp, vis, np.int64(4), np.int64(7), min_cx,
+                                                  min_cy, max_cx - min_cx + 1,
+                                                  max_cy - min_cy + 1)
+        order = cell_grid.observer_order(ids, obs, vis, yp, np.int64(128))
+        assert sorted(order.tolist()) == np.flatnonzero(obs).tolist()
+        in_id_order = bool((np.diff(order) > 0).all())
+        assert in_id_order == (not shuffled)
+        if shuffled:
+            np.testing.assert_array_equal(order, ids[obs[ids]])
