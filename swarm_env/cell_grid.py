@@ -1,9 +1,9 @@
 """The fast path of neighbour sensing: a dense cell grid and one fused kernel.
 
-Agents are counting-sorted into square cells (a power of two inches on a
-side) over the visible agents' bounding box, row-major, with sorted copies of
-their coordinates, so the candidates of a query are a few contiguous runs (one
-per row of cells, clipped to the sensing disc). The kernel ranks candidates by
+Agents are counting-sorted into rectangular cells (powers of two inches wide
+and tall) over the visible agents' bounding box, row-major, with sorted copies
+of their coordinates, so the candidates of a query are a few contiguous runs
+(one per row of cells, clipped to the sensing disc). The kernel ranks candidates by
 a division-only stand-in for the bearing (``pseudo_angle``) in a branch-free
 loop the compiler vectorises, and settles every candidate within ``DELTA_Q`` of
 a sector edge by the exact rule of :func:`swarm_env.kernels.sense_neighbours`
@@ -11,7 +11,8 @@ a sector edge by the exact rule of :func:`swarm_env.kernels.sense_neighbours`
 edges), so its output is bit-identical to that kernel's. Detection thresholds
 and ``atan2`` of every offset within range come from tables computed with the
 same operations. It also returns each observer's true nearest neighbour within
-a second radius (for the spacing term), from the same pass.
+a second radius (for the spacing term) and its adjacent occupied cells (for the
+object detector), from the same pass.
 
 The grid is dense over the bounding box; ``grid_fits`` says when that is
 affordable (a swarm with far outliers uses the hashed grid of ``kernels``).
@@ -323,13 +324,13 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     direction), -1 if none. With ``want_adjacent`` (needs max_range >= 2, and the
     members to be every agent that occupies a cell), ``adjacent``: (N, 8) bool,
     the cell of move k + 1 (``moves``) occupied by a member or outside the arena
-    (arena_w < 0: none). ``order``: the observers, best in grid order
-    (``observer_order``). Rows of other agents are left as they are. Needs
-    max_range < MAX_RANGE.
+    (arena_w < 0: none). ``order``: the observers, in any order (``observer_order``
+    picks one that reads memory in order). Rows of other agents are left as they are.
+    Needs max_range < MAX_RANGE.
     """
     n_sectors = sector_lo.shape[0]
     r2 = max_range * max_range
-    cell = np.int64(1) << shift_y  # the height of a row of cells
+    row_height = np.int64(1) << shift_y
     stride = np.int64(1) if edges.shape[0] > 1 else np.int64(0)
     reach = np.int64(math.floor(max_range))
     r2_cells = np.int64(math.floor(r2))  # d2 <= r2_cells  <=>  float(d2) <= r2
@@ -341,7 +342,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
         first = chunk * OBSERVERS_PER_CHUNK
         count = min(n_obs, first + OBSERVERS_PER_CHUNK) - first
         # Gather the chunk's per-observer state first: in a loop of independent loads the
-        # memory system overlaps the cache misses (observers are in grid order, not by id).
+        # memory system overlaps the cache misses (when observers are not in id order).
         own_x = np.empty(count, np.int64)
         own_y = np.empty(count, np.int64)
         own_heading = np.empty(count, np.int64)
@@ -377,8 +378,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
             row_lo = max(((yi - reach) >> shift_y) - min_cy, np.int64(0))
             row_hi = min(((yi + reach) >> shift_y) - min_cy, height - 1)
             for row in range(row_lo, row_hi + 1):
-                y_lo = (row + min_cy) * cell
-                gap = max(y_lo - yi, yi - (y_lo + cell - 1), np.int64(0))
+                y_lo = (row + min_cy) * row_height
+                gap = max(y_lo - yi, yi - (y_lo + row_height - 1), np.int64(0))
                 room = r2 - np.float64(gap * gap)
                 if room < 0.0:
                     continue
