@@ -77,6 +77,42 @@ def test_masked_model_never_moves_into_an_occupied_cell(saved):
         obs, *_ = swarm.step(actions)
 
 
+def test_normalizer_is_loaded_as_the_run_says_not_as_files_lie(saved, tmp_path):
+    """A run without VecNormalize saved where a normalized one was: the old statistics are
+    deleted and never applied; a normalized run whose statistics are missing is refused."""
+    normalized_path, model, _ = saved[False]  # trained with normalize_obs
+    norm_file = normalized_path.with_name("model.vecnormalize.pkl")
+    assert norm_file.exists() and ModelPolicy(normalized_path)._norm is not None
+    plain_hparams = HyperParams(n_steps=8, batch_size=120, n_swarms=1, net_arch="16",
+                                stagger=False)
+    plain_env = make_env(CONFIG, plain_hparams, seed=0)
+    plain = make_model(plain_env, plain_hparams, seed=0)
+    target = tmp_path / "model.zip"
+    target.with_name("model.vecnormalize.pkl").write_bytes(norm_file.read_bytes())  # stale
+    save_model(plain, target, CONFIG, plain_hparams)
+    assert not target.with_name("model.vecnormalize.pkl").exists()
+    assert ModelPolicy(target)._norm is None
+    copied = tmp_path / "normalized" / "model.zip"
+    copied.parent.mkdir()
+    for suffix in (".zip", ".json"):
+        copied.with_suffix(suffix).write_bytes(normalized_path.with_suffix(suffix).read_bytes())
+    with pytest.raises(FileNotFoundError, match="vecnormalize.pkl not found"):
+        ModelPolicy(copied)
+
+
+def test_resume_refuses_settings_the_checkpoint_was_not_trained_with(saved):
+    from training.train import load_for_resume
+
+    path, _, _ = saved[False]  # normalize_obs=True, frame "world"
+    trained = HyperParams(n_steps=8, batch_size=120, n_swarms=1, net_arch="16",
+                          normalize_obs=True, stagger=False)
+    assert load_for_resume(path, CONFIG, trained).num_timesteps >= 8 * N
+    for change, field in (({"normalize_obs": False}, "normalize_obs"),
+                          ({"frame": "relative"}, "frame"), ({"net_arch": "32"}, "net_arch")):
+        with pytest.raises(ValueError, match=f"resume: {field}=.* is invalid"):
+            load_for_resume(path, CONFIG, trained.replace(**change))
+
+
 def test_errors_name_the_problem(saved, tmp_path):
     with pytest.raises(FileNotFoundError, match="not found"):
         ModelPolicy(tmp_path / "nothing.zip")

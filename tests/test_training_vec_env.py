@@ -327,3 +327,24 @@ def test_reward_weights_can_change_during_training():
     assert config.rewards.progress == 0.1, "the world's RewardConfig is untouched"
     with pytest.raises(ValueError, match="reward term"):
         env.set_reward_weight("speed", 1.0)
+
+
+def test_a_seed_set_mid_episode_applies_to_the_next_reset_only():
+    """SB3's contract: seed() (and set_options) apply once; later automatic resets carry
+    the swarm's own stream on instead of replaying the same episode start."""
+    config = small(max_steps=4)
+    env = SwarmVecEnv(config, n_swarms=1)
+    env.seed(1)
+    env.reset()
+    rng = np.random.default_rng(0)
+    env.step(random_actions(rng, env.num_envs))
+    env.seed(9)  # mid-episode: for the next reset
+    starts = []
+    while len(starts) < 2:
+        env.step(random_actions(rng, env.num_envs))
+        if env.swarms[0].t == 0:
+            starts.append(env.swarms[0].positions)
+    reference = Swarm(config)
+    reference.reset(seed=9)
+    np.testing.assert_array_equal(starts[0], reference.positions)
+    assert not np.array_equal(starts[1], starts[0]), "the seed must not stick"

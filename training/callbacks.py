@@ -52,6 +52,8 @@ def save_model(model: BaseAlgorithm, path: str | Path, config: SwarmConfig,
     norm = model.get_vec_normalize_env()
     if isinstance(norm, VecNormalize):
         norm.save(str(norm_path))
+    elif norm_path.exists():  # an earlier run's statistics, which do not belong to this model
+        norm_path.unlink()
     write_metadata(zip_path, config, hparams, model.num_timesteps, extra)
     return zip_path
 

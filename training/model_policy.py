@@ -141,7 +141,10 @@ class ModelPolicy(LearnedPolicy):
         hparams: HyperParams = meta["hparams"]
         self.trained_config: SwarmConfig = meta["config"]
         normalizer = None
-        if norm_path.exists():
+        if hparams.normalize_obs or hparams.normalize_reward:  # as the run says, not as
+            if not norm_path.exists():  # whatever file an earlier run left there
+                raise FileNotFoundError(f"model path={str(path)!r}: {norm_path} not found "
+                                        "(the run used VecNormalize)")
             with open(norm_path, "rb") as handle:
                 normalizer = pickle.load(handle)
             normalizer.training = False

@@ -171,13 +171,25 @@ def make_model(env: Any, hparams: HyperParams, seed: int | None,
         seed=seed, device="cpu", verbose=0)
 
 
+RESUME_MUST_MATCH: tuple[str, ...] = ("frame", "n_stack", "band", "normalize_obs",
+                                      "normalize_reward", "masked", "net_arch", "activation")
+"""HyperParams a resumed run must share with its checkpoint (the features the network
+reads, their normalisation, the algorithm and the network)."""
+
+
 def load_for_resume(path: str | Path, config: SwarmConfig, hparams: HyperParams) -> Any:
-    """A saved model (checkpoint .zip or run directory) on a fresh training env."""
-    from .run_files import sidecar_paths
+    """A saved model (checkpoint .zip or run directory) on a fresh training env; its
+    ``RESUME_MUST_MATCH`` settings must equal ``hparams``' (else ValueError naming one)."""
+    from .run_files import read_metadata, sidecar_paths
 
     zip_path, _, norm_path = sidecar_paths(path)
     if not zip_path.exists():
         raise FileNotFoundError(f"resume={str(path)!r}: {zip_path} not found")
+    saved = read_metadata(zip_path)["hparams"]
+    for name in RESUME_MUST_MATCH:  # what the network was trained on, and how
+        if getattr(saved, name) != getattr(hparams, name):
+            raise ValueError(f"resume: {name}={getattr(hparams, name)!r} is invalid for this "
+                             f"checkpoint: allowed {getattr(saved, name)!r}, as it was trained")
     normalized = hparams.normalize_obs or hparams.normalize_reward
     if normalized and not norm_path.exists():
         raise FileNotFoundError(f"resume: {norm_path} not found (the run used VecNormalize)")

@@ -200,11 +200,16 @@ class SwarmVecEnv(VecEnv):
         return list(self._seeds)
 
     def _reset_swarm(self, k: int) -> np.ndarray:
-        """Reset swarm k with its pending seed and options; returns its stacked features."""
+        """Reset swarm k with its pending seed and options, which apply once (SB3's
+        contract: later automatic resets carry the swarm's own stream on); returns its
+        stacked features."""
         sl = self._slots(k)
         seed = self._seeds[sl.start]
         options = self._options[sl.start] or None
         raw = self.swarms[k].reset(seed=seed, options=options)
+        for i in range(sl.start, sl.stop):
+            self._seeds[i] = None
+            self._options[i] = {}
         pipe = self._pipelines[k]
         pipe.clear()
         self._ep_return[sl] = 0.0
