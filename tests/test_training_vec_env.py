@@ -213,6 +213,8 @@ def test_bad_input_names_the_field():
         env.step(np.array([0, 0, 0, 9] + [0] * (N - 4)))
     with pytest.raises(ValueError, match="seed"):
         env.seed(-1)
+    with pytest.raises(ValueError, match="features='world' is invalid"):
+        SwarmVecEnv(small(), features="world")
 
 
 def test_images_per_swarm_and_video_recorder(tmp_path, monkeypatch):

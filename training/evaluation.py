@@ -74,6 +74,9 @@ def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFa
             factory = getattr(importlib.import_module(module_name), attr)
         except (ImportError, AttributeError) as err:
             raise ValueError(f"policy {spec!r} is invalid: {err}") from err
+        if not callable(factory):
+            raise ValueError(f"policy {spec!r} is invalid: {module_name}.{attr} is a "
+                             f"{type(factory).__name__}, allowed a callable config -> Policy")
         return attr, factory
     raise ValueError(f"policy {spec!r} is invalid: allowed one of {sorted(POLICIES)}, "
                      "'model:PATH' or 'module:function'")

@@ -88,6 +88,8 @@ class HyperParams:
         for name in ("n_steps", "batch_size", "n_epochs", "n_swarms", "threads"):
             check(is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "an int >= 1")
         check(is_int(self.n_steps) and self.n_steps >= 2, "n_steps", "an int >= 2")
+        check(is_int(self.batch_size) and self.batch_size >= 2, "batch_size",
+              "an int >= 2 (PPO normalises advantages over a minibatch)")
         for name in ("gamma", "gae_lambda"):
             check(is_real(getattr(self, name)) and 0 <= getattr(self, name) <= 1, name,
                   "a number in [0, 1]")

@@ -102,9 +102,12 @@ def config_from_args(args: argparse.Namespace) -> SwarmConfig:
 
 # -- building blocks ---------------------------------------------------------------------------
 def set_threads(threads: int) -> None:
-    """Torch and numba threads of this process."""
+    """Torch and numba threads of this process (ValueError naming --threads if not 1..)."""
     import numba
     import torch
+
+    if not (isinstance(threads, int) and not isinstance(threads, bool) and threads >= 1):
+        raise ValueError(f"--threads={threads!r} is invalid: allowed an int >= 1")
 
     torch.set_num_threads(threads)
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
@@ -198,6 +201,24 @@ def load_for_resume(path: str | Path, config: SwarmConfig, hparams: HyperParams)
 
 
 # -- training ----------------------------------------------------------------------------------
+def check_train_inputs(total_timesteps: Any, seed: Any, checkpoint_every: Any,
+                       resume: str | Path | None) -> None:
+    """The arguments of :func:`train` other than the config and hyper-parameters; raises
+    ValueError (or FileNotFoundError for resume) naming the bad one."""
+    from .run_files import sidecar_paths
+
+    if not (isinstance(total_timesteps, int) and total_timesteps >= 1):
+        raise ValueError(f"total_timesteps={total_timesteps!r} is invalid: allowed an int >= 1")
+    if not (isinstance(seed, int) and seed >= 0):
+        raise ValueError(f"seed={seed!r} is invalid: allowed an int >= 0")
+    if checkpoint_every is not None and not (isinstance(checkpoint_every, int)
+                                             and checkpoint_every >= 0):
+        raise ValueError(f"checkpoint_every={checkpoint_every!r} is invalid: allowed an int "
+                         ">= 1, or 0 / None for none")
+    if resume is not None and not sidecar_paths(resume)[0].exists():
+        raise FileNotFoundError(f"resume={str(resume)!r}: {sidecar_paths(resume)[0]} not found")
+
+
 def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
           seed: int = DEFAULT_SEED, out_dir: str | Path = "runs/train",
           resume: str | Path | None = None, checkpoint_every: int | None = None,
@@ -218,10 +239,7 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     )
     from .live_slots import LiveSlotCallback
 
-    if not (isinstance(total_timesteps, int) and total_timesteps >= 1):
-        raise ValueError(f"total_timesteps={total_timesteps!r} is invalid: allowed an int >= 1")
-    if not (isinstance(seed, int) and seed >= 0):
-        raise ValueError(f"seed={seed!r} is invalid: allowed an int >= 0")
+    check_train_inputs(total_timesteps, seed, checkpoint_every, resume)
     set_threads(hparams.threads)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -319,6 +337,11 @@ def run(args: argparse.Namespace) -> int:
                                                    args.seed)))
         return 0
     out = args.out or f"runs/train-{args.preset}-seed{args.seed}"
+    try:
+        check_train_inputs(args.total_timesteps, args.seed, args.checkpoint_every, args.resume)
+    except (ValueError, FileNotFoundError) as err:
+        print(f"swarm train: {err}")
+        return 2
     result = train(config, hparams, args.total_timesteps, args.seed, out, resume=args.resume,
                    checkpoint_every=args.checkpoint_every or None, progress_bar=args.progress,
                    eval_every=args.eval_every or None, min_easterly=args.min_easterly)

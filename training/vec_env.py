@@ -141,6 +141,9 @@ class SwarmVecEnv(VecEnv):
         self.config = config
         self.n_swarms = n_swarms
         self.n_agents = config.n_agents
+        if features is not None and not isinstance(features, FeatureSpec):
+            raise ValueError(f"features={features!r:.60} is invalid: allowed None or a "
+                             "training.features.FeatureSpec")
         self.features = features if features is not None else FeatureSpec()
         self.stagger = bool(stagger)
         self.swarms = [Swarm(config, sensors) for _ in range(n_swarms)]
