@@ -31,6 +31,7 @@ and the SuperSuit route side by side on the same world and hyper-parameters
 from __future__ import annotations
 
 import argparse
+import numbers
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -106,11 +107,10 @@ def set_threads(threads: int) -> None:
     import numba
     import torch
 
-    if not (isinstance(threads, int) and not isinstance(threads, bool) and threads >= 1):
+    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1:
         raise ValueError(f"--threads={threads!r} is invalid: allowed an int >= 1")
-
-    torch.set_num_threads(threads)
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    torch.set_num_threads(int(threads))
+    numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
 
 
 def make_env(config: SwarmConfig, hparams: HyperParams, seed: int | None,
