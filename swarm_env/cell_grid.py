@@ -159,7 +159,8 @@ def pseudo_angle(x, y):
     """A cheap, branch-free monotone stand-in for atan2(y, x): [-2, 2) over [-pi, pi).
 
     y / (|x| + |y|) on the right half-plane, reflected onto [1, 2) and [-2, -1) on
-    the left; its slope is at least 1/2 per radian. (x, y) must not be (0, 0).
+    the left; its slope is at least 1/2 per radian. NaN at (0, 0) (under the kernels'
+    ``error_model="numpy"``).
     """
     p = y / (abs(x) + abs(y))
     q = p if x >= 0.0 else math.copysign(2.0, y) - p
@@ -222,11 +223,8 @@ def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cell
             draw_out[u] = np.int64(splitmix64(ikey ^ np.uint64(ids[u])) >> _S11)
         fdx = np.float64(dx)
         fdy = np.float64(dy)
-        rx = fdx * hc + fdy * hs
-        ry = fdy * hc - fdx * hs
-        p = ry / (abs(rx) + abs(ry))  # pseudo_angle(rx, ry), inlined; NaN for d2 == 0
-        q = p if rx >= 0.0 else math.copysign(2.0, ry) - p
-        q_out[u] = q - 4.0 if q >= 2.0 else q
+        # NaN for the observer itself (d2 == 0), whose key is NONE.
+        q_out[u] = pseudo_angle(fdx * hc + fdy * hs, fdy * hc - fdx * hs)
         key_out[u] = packed if valid else NONE
     return nn_best, adjacent_bits
 

@@ -81,6 +81,7 @@ class SensingContext:
     (any direction; -1 if none), for observers; None until a sensor fills it."""
     _grid: tuple[np.ndarray, np.ndarray, int] | None = field(default=None, repr=False)
     _dense: dict[tuple[int, int], tuple | None] = field(default_factory=dict, repr=False)
+    _all_occupants: bool | None = field(default=None, repr=False)
 
     def occupancy_table(self) -> tuple[np.ndarray, np.ndarray, np.int64]:
         """``occupancy``, built from ``present`` on first use."""
@@ -118,8 +119,11 @@ class SensingContext:
 
     def visible_are_all_occupants(self) -> bool:
         """Whether the visible agents are all that occupy cells (no dormant ones), so a
-        pass over the visible agents can tell the adjacent cells too."""
-        return self.present is not None and not (self.present & ~self.visible).any()
+        pass over the visible agents can tell the adjacent cells too (computed once)."""
+        if self._all_occupants is None:
+            self._all_occupants = (self.present is not None
+                                   and not (self.present & ~self.visible).any())
+        return self._all_occupants
 
     def grid(self) -> tuple[np.ndarray, np.ndarray, int]:
         """(starts, items, bits) of the spatial grid over the visible agents (built once)."""
