@@ -38,6 +38,22 @@ def _layout(seed: int, n: int, side: int) -> tuple[np.ndarray, np.ndarray, np.nd
     return x, y, heading, visible
 
 
+def _observe_alike(sensing: SensingConfig, kernels: tuple[str, str], x: np.ndarray,
+                   y: np.ndarray, heading: np.ndarray, visible: np.ndarray, key: int,
+                   offsets_seed: int, n_types: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Observe with both kernels on the same context and offsets, assert the same bits;
+    returns (the output, the offsets)."""
+    detectors = [NeighbourDetector(sensing, n_types=n_types, kernel=k) for k in kernels]
+    offsets = detectors[0].init_state(np.random.default_rng(offsets_seed), len(x))
+    outs = []
+    for det in detectors:
+        out = np.zeros((len(x), det.width), np.float32)
+        det.observe(_context(x, y, heading, visible, key), offsets, out)
+        outs.append(out)
+    np.testing.assert_array_equal(*outs)
+    return outs[0], offsets
+
+
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31), n=st.integers(2, 400), imperfect=st.booleans(),
        max_range=st.sampled_from([7.5, 30.0, 100.0, 141.42]), n_sectors=st.integers(1, 8),
@@ -49,14 +65,8 @@ def test_dense_equals_hashed(seed: int, n: int, imperfect: bool, max_range: floa
     x, y, heading, visible = _layout(seed, n, side)
     sensing = SensingConfig(max_range=max_range, imperfect=imperfect, n_sectors=n_sectors,
                             mean_detection_range=25.0, max_offset_deg=max_offset)
-    dense = NeighbourDetector(sensing, n_types=3, kernel="dense")
-    hashed = NeighbourDetector(sensing, n_types=3, kernel="hashed")
-    offsets = dense.init_state(np.random.default_rng(seed + 1), n)
-    out_dense = np.zeros((n, dense.width), np.float32)
-    out_hashed = np.zeros((n, dense.width), np.float32)
-    dense.observe(_context(x, y, heading, visible, key), offsets, out_dense)
-    hashed.observe(_context(x, y, heading, visible, key), offsets, out_hashed)
-    np.testing.assert_array_equal(out_dense, out_hashed)
+    out_dense, _ = _observe_alike(sensing, ("dense", "hashed"), x, y, heading, visible, key,
+                                  seed + 1, n_types=3)
     if n >= 50 and max_range >= 30:
         assert out_dense[:, 0::4].any(), "a crowd this dense must see someone"
 
@@ -83,14 +93,7 @@ def test_spread_out_swarm_falls_back_to_the_hashed_kernel() -> None:
     bounds = cell_grid.bounding_cells(x, y, visible, np.int64(4), np.int64(7))
     assert not cell_grid.grid_fits(bounds)
     sensing = SensingConfig(imperfect=True)
-    auto = NeighbourDetector(sensing, kernel="auto")
-    hashed = NeighbourDetector(sensing, kernel="hashed")
-    offsets = auto.init_state(np.random.default_rng(0), 300)
-    out_auto = np.zeros((300, 20), np.float32)
-    out_hashed = np.zeros((300, 20), np.float32)
-    auto.observe(_context(x, y, heading, visible, 9), offsets, out_auto)
-    hashed.observe(_context(x, y, heading, visible, 9), offsets, out_hashed)
-    np.testing.assert_array_equal(out_auto, out_hashed)
+    _, offsets = _observe_alike(sensing, ("auto", "hashed"), x, y, heading, visible, 9, 0)
     with pytest.raises(ValueError, match="kernel='dense' cannot run here"):
         NeighbourDetector(sensing, kernel="dense").observe(
             _context(x, y, heading, visible, 9), offsets, np.zeros((300, 20), np.float32))
@@ -119,32 +122,16 @@ def test_long_range_takes_the_hashed_kernel() -> None:
     assert sensing.max_range >= cell_grid.MAX_RANGE
     with pytest.raises(ValueError, match="kernel='dense' needs max_range < 1024"):
         NeighbourDetector(sensing, kernel="dense")
-    auto = NeighbourDetector(sensing, kernel="auto")
-    hashed = NeighbourDetector(sensing, kernel="hashed")
-    offsets = auto.init_state(np.random.default_rng(2), 300)
-    outs = []
-    for det in (auto, hashed):
-        out = np.zeros((300, 20), np.float32)
-        det.observe(_context(x, y, heading, visible, 77), offsets, out)
-        outs.append(out)
-    np.testing.assert_array_equal(*outs)
-    assert (outs[0][:, 1::4] > 1024).any(), "some detections beyond the dense kernel's reach"
+    out, _ = _observe_alike(sensing, ("auto", "hashed"), x, y, heading, visible, 77, 2)
+    assert (out[:, 1::4] > 1024).any(), "some detections beyond the dense kernel's reach"
 
 
 def test_dense_kernel_at_its_longest_range_equals_hashed() -> None:
     """Just under MAX_RANGE, where the tables are largest."""
     x, y, heading, visible = _layout(12, 250, 6000)
     sensing = SensingConfig(max_range=1023.9, imperfect=True, mean_detection_range=900.0)
-    dense = NeighbourDetector(sensing, kernel="dense")
-    hashed = NeighbourDetector(sensing, kernel="hashed")
-    offsets = dense.init_state(np.random.default_rng(3), 250)
-    outs = []
-    for det in (dense, hashed):
-        out = np.zeros((250, 20), np.float32)
-        det.observe(_context(x, y, heading, visible, 78), offsets, out)
-        outs.append(out)
-    np.testing.assert_array_equal(*outs)
-    assert (outs[0][:, 1::4] > 900).any(), "some detections near the end of the range"
+    out, _ = _observe_alike(sensing, ("dense", "hashed"), x, y, heading, visible, 78, 3)
+    assert (out[:, 1::4] > 900).any(), "some detections near the end of the range"
 
 
 def test_dense_kernel_with_nobody_visible_gives_zero_rows() -> None:

@@ -36,16 +36,23 @@ def assert_matches_reference(x, y, actions, active, present, arena, key) -> None
         assert g.tolist() == list(w), name
 
 
+def walled_layout(layout: tuple[np.ndarray, np.ndarray, int], walled: bool, data: st.DataObject
+                  ) -> tuple[np.ndarray, np.ndarray, tuple[int, int] | None, np.ndarray]:
+    """(x, y, arena, actions) of a drawn layout, moved into a square arena if walled."""
+    x, y, side = layout
+    if walled:
+        x, y = x - x.min(), y - y.min()
+    actions = np.array(data.draw(st.lists(st.integers(0, 8), min_size=len(x),
+                                          max_size=len(x))))
+    return x, y, ((side, side) if walled else None), actions
+
+
 @FAST
 @given(cells(min_agents=1, max_agents=60, max_side=12), st.data(), st.integers(0, MAX_U64),
        st.booleans())
 def test_resolve_moves_matches_reference(layout, data, key: int, walled: bool) -> None:
-    x, y, side = layout
+    x, y, arena, actions = walled_layout(layout, walled, data)
     n = len(x)
-    if walled:
-        x, y = x - x.min(), y - y.min()
-    arena = (side, side) if walled else None
-    actions = np.array(data.draw(st.lists(st.integers(0, 8), min_size=n, max_size=n)))
     present = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)))
     present |= np.arange(n) % 4 != 0
     active = present & np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)))
@@ -60,12 +67,8 @@ def test_moves_on_the_dense_grid_match_the_hash_tables(layout, data, key: int, w
                                                         shifts: tuple[int, int]) -> None:
     """grid_moves (the core's path when no dormant agent occupies a cell) == resolve_moves,
     whatever the cell shape, in crowds where many agents contest the same cells."""
-    x, y, side = layout
+    x, y, arena, actions = walled_layout(layout, walled, data)
     n = len(x)
-    if walled:
-        x, y = x - x.min(), y - y.min()
-    arena = (side, side) if walled else None
-    actions = np.array(data.draw(st.lists(st.integers(0, 8), min_size=n, max_size=n)))
     active = np.ones(n, bool)
     want = kernel_moves(x, y, actions, active, active, arena, key)
     sx, sy = np.int64(shifts[0]), np.int64(shifts[1])

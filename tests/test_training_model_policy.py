@@ -80,7 +80,7 @@ def test_masked_model_never_moves_into_an_occupied_cell(saved):
 def test_normalizer_is_loaded_as_the_run_says_not_as_files_lie(saved, tmp_path):
     """A run without VecNormalize saved where a normalized one was: the old statistics are
     deleted and never applied; a normalized run whose statistics are missing is refused."""
-    normalized_path, model, _ = saved[False]  # trained with normalize_obs
+    normalized_path, _, _ = saved[False]  # trained with normalize_obs
     norm_file = normalized_path.with_name("model.vecnormalize.pkl")
     assert norm_file.exists() and ModelPolicy(normalized_path)._norm is not None
     plain_hparams = HyperParams(n_steps=8, batch_size=120, n_swarms=1, net_arch="16",
