@@ -50,6 +50,13 @@ OBSERVERS_PER_CHUNK = 1024
 
 MAX_CELLS_PER_AGENT = 16
 """A dense grid may have up to this many cells per member (and at least 2**20 cells)."""
+RUN_PAD = 8
+"""Sentinel entries after the members in a dense grid's arrays. The kernel scans every run
+of candidates in whole blocks of this many (the vectorised loop then needs no scalar tail):
+the extra entries it reads are members of the following cells, out of range or candidates
+of another run (a min-reduction does not mind a duplicate), or these sentinels, far away."""
+SENTINEL_GAP = 4 * 1024
+"""Sentinels lie this far (inches, > MAX_RANGE) beyond every member in x and y."""
 
 
 @njit(cache=True)
@@ -88,7 +95,9 @@ def build_dense_grid(x, y, member, shift_x, shift_y, min_cx, min_cy, width, heig
     inches wide and 2**shift_y tall, row-major.
 
     Returns (starts (width * height + 1,), ids, xs, ys): the members of cell c are
-    ids[starts[c]:starts[c + 1]] (increasing index), at xs, ys (sorted copies).
+    ids[starts[c]:starts[c + 1]] (increasing index), at xs, ys (sorted copies). The three
+    arrays hold M = starts[-1] members and then ``RUN_PAD`` sentinels (id -1, at
+    ``SENTINEL_GAP`` inches beyond the members' largest x and y).
     """
     n_cells = width * height
     starts = np.zeros(n_cells + 1, np.int64)
@@ -102,9 +111,10 @@ def build_dense_grid(x, y, member, shift_x, shift_y, min_cx, min_cy, width, heig
         starts[c + 1] += starts[c]
     fill = starts[:-1].copy()
     total = starts[n_cells]
-    ids = np.empty(total, np.int64)
-    xs = np.empty(total, np.int64)
-    ys = np.empty(total, np.int64)
+    ids = np.empty(total + RUN_PAD, np.int64)
+    xs = np.empty(total + RUN_PAD, np.int64)
+    ys = np.empty(total + RUN_PAD, np.int64)
+    far_x = far_y = np.int64(0)
     for i in range(x.shape[0]):
         if member[i]:
             t = fill[cell_of[i]]
@@ -112,6 +122,12 @@ def build_dense_grid(x, y, member, shift_x, shift_y, min_cx, min_cy, width, heig
             xs[t] = x[i]
             ys[t] = y[i]
             fill[cell_of[i]] += 1
+            far_x = max(far_x, x[i])
+            far_y = max(far_y, y[i])
+    for t in range(total, total + RUN_PAD):
+        ids[t] = -1
+        xs[t] = far_x + SENTINEL_GAP
+        ys[t] = far_y + SENTINEL_GAP
     return starts, ids, xs, ys
 
 
@@ -120,6 +136,7 @@ def observer_order(ids, observer, visible, y, band):
     """(M,) int64: the order in which the kernel visits the observers (any order gives
     the same results; this is for memory locality).
 
+    ``ids``: the grid's members (``build_dense_grid``'s ids without the sentinels).
     When ids already follow space row by row (consecutive observers within ``band``
     inches north-south of each other for at least 3 in 4 of them, as the dispersions
     number agents, and so they stay while the swarm moves), id order, which reads every
@@ -335,7 +352,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     nn_r2_cells = np.int64(math.floor(nn_radius * nn_radius))
     n_obs = order.shape[0]
     n_chunks = (n_obs + OBSERVERS_PER_CHUNK - 1) // OBSERVERS_PER_CHUNK
-    capacity = ids.shape[0]  # rows do not overlap: at most every member is a candidate
+    capacity = ids.shape[0]  # runs do not overlap: at most every member, then one block
     for chunk in prange(n_chunks):
         first = chunk * OBSERVERS_PER_CHUNK
         count = min(n_obs, first + OBSERVERS_PER_CHUNK) - first
@@ -388,11 +405,12 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     continue
                 a = starts[row * width + col_lo]
                 b = starts[row * width + col_hi + 1]
+                c = a + ((b - a + RUN_PAD - 1) // RUN_PAD) * RUN_PAD  # whole blocks (RUN_PAD)
                 nn_best, adjacent_bits = _scan_run(
-                    xs[a:b], ys[a:b], ids[a:b], xi, yi, hc, hs, ikey, imperfect, r2_cells,
-                    nn_r2_cells, nn_best, adjacent_bits, q[n:n + b - a], keys[n:n + b - a],
-                    draws[n:n + b - a] if imperfect else draws)
-                n += b - a
+                    xs[a:c], ys[a:c], ids[a:c], xi, yi, hc, hs, ikey, imperfect, r2_cells,
+                    nn_r2_cells, nn_best, adjacent_bits, q[n:n + c - a], keys[n:n + c - a],
+                    draws[n:n + c - a] if imperfect else draws)
+                n += b - a  # the block's tail is overwritten by the next run, or left out
             nn_out[i] = nn_best >> 32 if nn_best != NONE else np.int64(-1)
             if want_adjacent:
                 for d in range(8):

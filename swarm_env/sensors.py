@@ -264,7 +264,7 @@ class NeighbourDetector:
         adjacent = np.zeros((len(ctx.x) if want_adjacent else 0, 8), dtype=bool)
         kernel = (cell_grid.sense_dense_parallel if use_parallel(len(ctx.x))
                   else cell_grid.sense_dense_serial)
-        order = cell_grid.observer_order(ids, ctx.observer, ctx.visible, ctx.y,
+        order = cell_grid.observer_order(ids[:starts[-1]], ctx.observer, ctx.visible, ctx.y,
                                          np.int64(1) << np.int64(self._dense_shifts[1]))
         kernel(ctx.x, ctx.y, ctx.heading, ctx.types, order, starts, ids, xs, ys,
                np.int64(self._dense_shifts[0]), np.int64(self._dense_shifts[1]), min_cx,

@@ -71,6 +71,64 @@ def test_dense_equals_hashed(seed: int, n: int, imperfect: bool, max_range: floa
         assert out_dense[:, 0::4].any(), "a crowd this dense must see someone"
 
 
+def test_grid_arrays_end_with_far_sentinels() -> None:
+    """The kernel scans runs in whole blocks: after the members come RUN_PAD sentinels,
+    out of every member's range."""
+    x = np.array([5, -40, 300, 7], np.int64)
+    y = np.array([-9, 2, 60, 1000], np.int64)
+    member = np.array([True, True, True, False])
+    min_cx, min_cy, max_cx, max_cy, count = cell_grid.bounding_cells(x, y, member, np.int64(4),
+                                                                     np.int64(7))
+    starts, ids, xs, ys = cell_grid.build_dense_grid(x, y, member, np.int64(4), np.int64(7),
+                                                     min_cx, min_cy, max_cx - min_cx + 1,
+                                                     max_cy - min_cy + 1)
+    assert starts[-1] == count == 3
+    assert sorted(ids[:3].tolist()) == [0, 1, 2]
+    assert ids[3:].tolist() == [-1] * cell_grid.RUN_PAD
+    assert (xs[3:] >= 300 + cell_grid.SENTINEL_GAP).all()
+    assert (ys[3:] >= 60 + cell_grid.SENTINEL_GAP).all()
+
+
+@pytest.mark.parametrize("shape", ["column", "few", "row"])
+def test_runs_read_past_their_end_harmlessly(shape: str) -> None:
+    """Runs that end a row of cells read into the next row's members (in range: duplicates
+    of another run's candidates) or into the sentinels; the results stay the hashed ones."""
+    rng = np.random.default_rng(3)
+    if shape == "column":  # one cell wide: every run is a whole row of cells
+        n = 300
+        x = rng.integers(0, 16, n).astype(np.int64)
+        y = rng.choice(4000, n, replace=False).astype(np.int64)
+    elif shape == "few":  # fewer members than a block
+        n = 5
+        x = np.array([0, 3, -4, 9, 1], np.int64)
+        y = np.array([0, 2, 5, -7, 40], np.int64)
+    else:  # one row of cells: runs end at the last members
+        n = 200
+        x = rng.choice(3000, n, replace=False).astype(np.int64)
+        y = rng.integers(0, 100, n).astype(np.int64)
+    heading = rng.integers(0, 8, n).astype(np.int64)
+    visible = np.ones(n, bool)
+    for imperfect in (False, True):
+        sensing = SensingConfig(max_range=100.0, imperfect=imperfect, mean_detection_range=60.0)
+        out, _ = _observe_alike(sensing, ("dense", "hashed"), x, y, heading, visible, 11, 2)
+        assert out[:, 0::4].any()
+    # The nearest neighbour and the adjacent cells from the same pass, against brute force.
+    ctx = SensingContext(x=x, y=y, heading=heading, types=np.zeros(n, np.int64),
+                         observer=visible, visible=visible, key=np.uint64(1), grid_cell=100,
+                         nearest_radius=36.0, present=visible)
+    NeighbourDetector(SensingConfig(max_range=100.0), kernel="dense").observe(
+        ctx, np.zeros((n, 5)), np.zeros((n, 20), np.float32))
+    d2 = (x[:, None] - x[None, :]) ** 2 + (y[:, None] - y[None, :]) ** 2
+    np.fill_diagonal(d2, np.iinfo(np.int64).max)
+    nearest = d2.min(axis=1)
+    np.testing.assert_array_equal(ctx.nearest_sq, np.where(nearest <= 36 ** 2, nearest, -1))
+    from swarm_env.directions import MOVES
+    cells = set(zip(x.tolist(), y.tolist()))
+    adjacent = [[(int(xi + dx), int(yi + dy)) in cells for dx, dy in MOVES[1:].tolist()]
+                for xi, yi in zip(x, y)]
+    np.testing.assert_array_equal(ctx.adjacent_occupied, np.array(adjacent, bool))
+
+
 def test_fused_nearest_equals_the_standalone_kernel() -> None:
     swarm = Swarm(SwarmConfig.preset("death+imperfect", n_agents=600, kind="uniform"))
     swarm.reset(seed=3)
@@ -191,9 +249,10 @@ def test_observer_order_follows_ids_only_when_they_follow_space() -> None:
         xp, yp, obs, vis = x[perm], y[perm], observer[perm], visible[perm]
         bounds = cell_grid.bounding_cells(xp, yp, vis, np.int64(4), np.int64(7))
         min_cx, min_cy, max_cx, max_cy, _ = bounds
-        _, ids, _, _ = cell_grid.build_dense_grid(xp, yp, vis, np.int64(4), np.int64(7), min_cx,
+        starts, ids, _, _ = cell_grid.build_dense_grid(xp, yp, vis, np.int64(4), np.int64(7), min_cx,
                                                   min_cy, max_cx - min_cx + 1,
                                                   max_cy - min_cy + 1)
+        ids = ids[:starts[-1]]
         order = cell_grid.observer_order(ids, obs, vis, yp, np.int64(128))
         assert sorted(order.tolist()) == np.flatnonzero(obs).tolist()
         in_id_order = bool((np.diff(order) > 0).all())
