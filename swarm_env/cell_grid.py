@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import splitmix64, wrap_pi, write_sector
+from .simd import LANES, keep_detected_block, sector_minima
 
 DELTA_Q = 1e-9
 """Candidates within this of a sector edge, in pseudo-angle units (at most ~2e-9 rad),
@@ -247,21 +248,36 @@ def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cell
 
 
 @njit(cache=True, inline="always")
-def _keep_detected(n, q, keys, draws, imperfect, thresholds):
+def _keep_detected(n, q, keys, draws, imperfect, thresholds, vector):
     """Under imperfect sensing, compact the candidates in range and detected to the front
-    of q, keys and return how many (scalar: the threshold lookup is a gather). Under
-    perfect sensing return n: the keys out of range are NONE already, and skipping them
-    in phase 2 is cheaper than moving the others."""
+    of q, keys and return how many (``vector`` True: in blocks of 8 with ``simd``; None:
+    scalar).
+    Under perfect sensing return n: the keys out of range are NONE already, and skipping
+    them in phase 2 is cheaper than moving the others."""
     if not imperfect:
         return n
     kept = np.int64(0)
     t_max = np.int64(thresholds.shape[0] - 1)  # the table covers the range (MAX_RANGE)
+    if vector is not None:
+        for start in range(0, n, LANES):
+            kept = keep_detected_block(q, keys, draws, thresholds, start, n, kept, t_max)
+        return kept
     for m in range(n):
         k = keys[m]
         q[kept] = q[m]
         keys[kept] = k
         kept += np.int64((k != NONE) & (draws[m] < thresholds[min(k >> 32, t_max)]))
     return kept
+
+
+@njit(cache=True, inline="always")
+def _sector_bounds(lo, hi):
+    """(lo_in, hi_in, lo_out, hi_out, touches_seam) of a sector with pseudo-angle edges
+    lo, hi: surely inside within (lo_in, hi_in), maybe inside within [lo_out, hi_out)
+    (and straight behind when it touches the seam)."""
+    lo_out = lo - DELTA_Q
+    hi_out = hi + DELTA_Q
+    return lo + DELTA_Q, hi - DELTA_Q, lo_out, hi_out, (hi_out > EDGE_Q) | (lo_out < -EDGE_Q)
 
 
 @njit(cache=True, inline="always")
@@ -273,11 +289,7 @@ def _nearest_in_sector(n, q, keys, lo, hi, rule_lo, rule_hi, x, y, xi, yi, h_ang
     Candidates within DELTA_Q of an edge (or straight behind, for a sector that
     reaches there) are settled by the exact rule, rule_lo <= bearing < rule_hi.
     """
-    lo_in = lo + DELTA_Q
-    hi_in = hi - DELTA_Q
-    lo_out = lo - DELTA_Q
-    hi_out = hi + DELTA_Q
-    touches_seam = (hi_out > EDGE_Q) | (lo_out < -EDGE_Q)
+    lo_in, hi_in, lo_out, hi_out, touches_seam = _sector_bounds(lo, hi)
     # best: among the candidates surely inside; wide: among those that may be inside.
     # Only when a doubtful one beats every sure one (wide < best) is the exact rule needed.
     best = NONE
@@ -295,8 +307,7 @@ def _nearest_in_sector(n, q, keys, lo, hi, rule_lo, rule_hi, x, y, xi, yi, h_ang
             seam = (qm <= -EDGE_Q) | (qm >= EDGE_Q)
             best = min(best, k if (qm > lo_in) & (qm < hi_in) & ~seam else NONE)
             wide = min(wide, k if (qm >= lo_out) & (qm < hi_out) | seam else NONE)
-    doubt = wide < best
-    if doubt:
+    if wide < best:
         for m in range(n):
             qm = q[m]
             k = keys[m]
@@ -314,7 +325,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                  min_cy,
                  width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
                  offsets, edges, imperfect, thresholds, bearings, b_reach, key, out,
-                 nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, adjacent):
+                 nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, adjacent, vector):
     """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
 
     Per observer: phase 1 walks the grid rows that cross its sensing disc (each
@@ -341,7 +352,10 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     the cell of move k + 1 (``moves``) occupied by a member or outside the arena
     (arena_w < 0: none). ``order``: the observers, in any order (``observer_order``
     picks one that reads memory in order). Rows of other agents are left as they are.
-    Needs max_range < MAX_RANGE.
+    ``vector``: True to compact the candidates and take the sector minima with the 8-lane
+    steps of ``simd`` (where ``simd.VECTOR_STEPS``), None for the scalar loops (a kernel
+    compiled for None has no vector steps); the same results either way. Needs max_range
+    < MAX_RANGE.
     """
     n_sectors = sector_lo.shape[0]
     r2 = max_range * max_range
@@ -375,6 +389,12 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     own_edges[u, s, 1] = edges[i, s, 1]
         if not stride:
             own_edges[0] = edges[0]
+        bounds = np.empty((5, LANES))  # per sector (lane): lo_in, hi_in, lo_out, hi_out, touch
+        bounds[0:3:2] = np.inf  # sectors past n_sectors: never inside
+        bounds[1:4:2] = -np.inf
+        bounds[4] = 0.0
+        best_of = np.empty(LANES, np.int64)
+        wide_of = np.empty(LANES, np.int64)
         q = np.empty(capacity, np.float64)
         keys = np.empty(capacity, np.int64)
         draws = np.empty(capacity if imperfect else 0, np.int64)
@@ -418,12 +438,27 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     ty = yi + moves[d + 1, 1]
                     wall = arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h)
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
-            n = _keep_detected(n, q, keys, draws, imperfect, thresholds)
+            n = _keep_detected(n, q, keys, draws, imperfect, thresholds, vector)
+            lanes = vector is not None and imperfect  # few candidates kept: one loop
+            if lanes:
+                for s in range(n_sectors):
+                    lo_in, hi_in, lo_out, hi_out, touches = _sector_bounds(own_edges[e, s, 0],
+                                                                           own_edges[e, s, 1])
+                    bounds[0, s] = lo_in
+                    bounds[1, s] = hi_in
+                    bounds[2, s] = lo_out
+                    bounds[3, s] = hi_out
+                    bounds[4, s] = 1.0 if touches else 0.0
+                sector_minima(q, keys, n, bounds, EDGE_Q, best_of, wide_of)
             for s in range(n_sectors):
                 offset = own_offsets[u, s]
-                best = _nearest_in_sector(n, q, keys, own_edges[e, s, 0], own_edges[e, s, 1],
-                                          sector_lo[s] + offset, sector_hi[s] + offset, x, y,
-                                          xi, yi, h_angle, bearings, b_reach)
+                if lanes and wide_of[s] >= best_of[s]:
+                    best = best_of[s]  # no candidate near an edge beats the sure ones
+                else:
+                    best = _nearest_in_sector(n, q, keys, own_edges[e, s, 0],
+                                              own_edges[e, s, 1], sector_lo[s] + offset,
+                                              sector_hi[s] + offset, x, y, xi, yi, h_angle,
+                                              bearings, b_reach)
                 found = best != NONE
                 j = best & LOW32
                 bearing = 0.0

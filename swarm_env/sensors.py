@@ -35,7 +35,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import cell_grid, kernels
+from . import cell_grid, kernels, simd
 from .config import SensingConfig
 from .directions import HEADING_ANGLES, MOVES
 from .parallel import use_parallel
@@ -207,6 +207,9 @@ class NeighbourDetector:
         if kernel not in KERNELS:
             raise ValueError(f"kernel={kernel!r} is invalid: allowed one of {KERNELS}")
         self.kernel = kernel
+        self.vector_steps = simd.VECTOR_STEPS
+        """Whether the dense kernel takes the 8-lane steps of ``simd`` (default: where the
+        CPU has AVX-512); the same bits either way."""
         dense_possible = sensing.max_range < cell_grid.MAX_RANGE
         if kernel == "dense" and not dense_possible:
             raise ValueError(f"kernel='dense' needs max_range < {cell_grid.MAX_RANGE:g}, got "
@@ -274,7 +277,7 @@ class NeighbourDetector:
                np.int64(b_reach),
                np.uint64(ctx.key), out, float(ctx.nearest_radius if want_nearest else 0.0),
                nearest, want_adjacent, MOVES, np.int64(ctx.arena[0]), np.int64(ctx.arena[1]),
-               adjacent)
+               adjacent, True if self.vector_steps else None)
         if want_nearest:
             ctx.nearest_sq = nearest
         if want_adjacent:
