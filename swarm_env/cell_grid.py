@@ -367,6 +367,9 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     n_obs = order.shape[0]
     n_chunks = (n_obs + OBSERVERS_PER_CHUNK - 1) // OBSERVERS_PER_CHUNK
     capacity = ids.shape[0]  # runs do not overlap: at most every member, then one block
+    half_width = np.empty(reach + 1, np.int64)  # of the disc, at each distance from its centre
+    for gap in range(reach + 1):
+        half_width[gap] = np.int64(math.floor(math.sqrt(r2 - np.float64(gap * gap))))
     for chunk in prange(n_chunks):
         first = chunk * OBSERVERS_PER_CHUNK
         count = min(n_obs, first + OBSERVERS_PER_CHUNK) - first
@@ -415,10 +418,9 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
             for row in range(row_lo, row_hi + 1):
                 y_lo = (row + min_cy) * row_height
                 gap = max(y_lo - yi, yi - (y_lo + row_height - 1), np.int64(0))
-                room = r2 - np.float64(gap * gap)
-                if room < 0.0:
+                if gap > reach:  # <=> gap * gap > r2
                     continue
-                half = np.int64(math.floor(math.sqrt(room)))
+                half = half_width[gap]
                 col_lo = max(((xi - half) >> shift_x) - min_cx, np.int64(0))
                 col_hi = min(((xi + half) >> shift_x) - min_cx, width - 1)
                 if col_lo > col_hi:
