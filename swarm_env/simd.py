@@ -114,8 +114,8 @@ def keep_detected_block(typingctx, q, keys, draws, thresholds, start, n, kept, t
         base = _splat(builder, builder.ptrtoint(thresholds_p, _I64), _V_I64)
         pointers = builder.inttoptr(builder.add(base, builder.shl(row, ir.Constant(
             _V_I64, [3] * LANES))), ir.VectorType(thresholds_p.type, LANES))
-        gather = _declare(builder, "llvm.masked.gather.v8i64.v8p0", _V_I64,
-                          [pointers.type, _I32, _V_I1, _V_I64])
+        gather = _declare(builder, f"llvm.masked.gather.v8i64.v8{thresholds_p.type.intrinsic_name}",
+                          _V_I64, [pointers.type, _I32, _V_I1, _V_I64])
         threshold = builder.call(gather, [pointers, ir.Constant(_I32, 8), live,
                                           ir.Constant(_V_I64, [0] * LANES)])
         keep = builder.and_(live, builder.icmp_signed("<", draw, threshold))
