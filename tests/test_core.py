@@ -465,3 +465,25 @@ def test_reward_terms_match_reference(seed: int, dormant: bool) -> None:
         want = sum(w * terms[k].astype(np.float64) for k, w in weights.items())
         np.testing.assert_allclose(rewards, want, rtol=1e-5, atol=1e-6)
         assert rewards.dtype == np.float32 and (rewards[~acted] == 0).all()
+
+
+def test_threaded_kernels_give_the_serial_results(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The threaded variants (above SWARM_PARALLEL_MIN_AGENTS; here forced for 400 agents)
+    of every kernel, the sensing one's vector steps included, give the serial bits."""
+    from swarm_env import parallel
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+    cfg = SwarmConfig.preset("death+imperfect", n_agents=400, max_steps=20, mean_lifetime=60.0)
+    saved = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        serial = rollout(cfg, 4)
+        numba.set_num_threads(2)
+        monkeypatch.setattr(parallel, "PARALLEL_MIN_AGENTS", 0)
+        assert parallel.use_parallel(cfg.n_agents)
+        threaded = rollout(cfg, 4)
+    finally:
+        numba.set_num_threads(saved)
+    for u, v in zip(serial, threaded):
+        assert_steps_equal(u, v)
