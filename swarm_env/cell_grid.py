@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import splitmix64, wrap_pi, write_sector
-from .simd import LANES, keep_detected_block, sector_minima
+from .simd import LANES, keep_detected_block, keep_in_range_block, sector_minima
 
 DELTA_Q = 1e-9
 """Candidates within this of a sector edge, in pseudo-angle units (at most ~2e-9 rad),
@@ -42,6 +42,8 @@ makes no calls (which would make the compiler spill its vector registers)."""
 NONE = np.int64(0x7FFFFFFFFFFFFFFF)
 """Packed key of "no candidate" (greater than every real one)."""
 LOW32 = np.int64(0xFFFFFFFF)
+OFFSET_BIAS = np.int64(1) << 20
+"""Added to each coordinate of a packed offset (keeps both halves non-negative)."""
 _S11 = np.uint64(11)
 ADJACENT_DIRECTION = np.int64(0x1_2300_4765)
 """Nibble (dx + 1) + 3 (dy + 1) of this: the direction index 0..7 (E, NE, ..., SE) of the
@@ -218,14 +220,13 @@ def _atan2(dx, dy, bearings, b_reach):
 
 
 @njit(cache=True, inline="always")
-def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cells, nn_best,
-              adjacent_bits, q_out, key_out, draw_out):
+def _scan_run(xs, ys, ids, xi, yi, r2_cells, nn_r2_cells, nn_best, adjacent_bits, key_out,
+              offset_out):
     """Phase 1 over one contiguous run of grid members (vectorised: no branches, no gathers).
 
-    Writes per candidate its pseudo-angle relative to the heading, its packed key
-    (d2 << 32 | j, or NONE outside the range) and, under imperfect sensing, its
-    detection draw (h >> 11). Returns the nearest-neighbour key so far and the
-    adjacent-cell bits so far (bit k: a member in the cell of move k + 1).
+    Writes per candidate its packed key (d2 << 32 | j, or NONE outside the range) and its
+    offset from the observer (``_pack_offset``). Returns the nearest-neighbour key so far
+    and the adjacent-cell bits so far (bit k: a member in the cell of move k + 1).
     """
     for u in range(xs.shape[0]):
         dx = xs[u] - xi
@@ -237,37 +238,63 @@ def _scan_run(xs, ys, ids, xi, yi, hc, hs, ikey, imperfect, r2_cells, nn_r2_cell
         cell_code = ((dx + 1 + 3 * (dy + 1)) * 4) & 63
         adjacent_bits |= (np.int64(1) << ((ADJACENT_DIRECTION >> cell_code) & 15)
                           if (d2 <= 2) & (d2 != 0) else np.int64(0))
-        if imperfect:
-            draw_out[u] = np.int64(splitmix64(ikey ^ np.uint64(ids[u])) >> _S11)
-        fdx = np.float64(dx)
-        fdy = np.float64(dy)
-        # NaN for the observer itself (d2 == 0), whose key is NONE.
-        q_out[u] = pseudo_angle(fdx * hc + fdy * hs, fdy * hc - fdx * hs)
         key_out[u] = packed if valid else NONE
+        offset_out[u] = _pack_offset(dx, dy)
     return nn_best, adjacent_bits
 
 
 @njit(cache=True, inline="always")
-def _keep_detected(n, q, keys, draws, imperfect, thresholds, vector):
-    """Under imperfect sensing, compact the candidates in range and detected to the front
-    of q, keys and return how many (``vector`` True: in blocks of 8 with ``simd``; None:
-    scalar).
-    Under perfect sensing return n: the keys out of range are NONE already, and skipping
-    them in phase 2 is cheaper than moving the others."""
-    if not imperfect:
-        return n
+def _pack_offset(dx, dy):
+    """An offset within the range (|dx|, |dy| < MAX_RANGE) as one int64 (garbage beyond)."""
+    return (dx + OFFSET_BIAS) | ((dy + OFFSET_BIAS) << 32)
+
+
+@njit(cache=True, inline="always")
+def _unpack_offset(packed):
+    return (packed & LOW32) - OFFSET_BIAS, (packed >> 32) - OFFSET_BIAS
+
+
+@njit(cache=True, inline="always")
+def _keep_detected(n, keys, offsets, ikey, imperfect, thresholds, vector, draws):
+    """Compact the candidates in range and (under imperfect sensing) detected to the front
+    of keys and offsets and return how many (``vector`` True: in blocks of 8 with ``simd``;
+    None: scalar, with the detection draws first in a loop the compiler vectorises, into
+    ``draws``)."""
     kept = np.int64(0)
+    if not imperfect:
+        if vector is not None:
+            for start in range(0, n, LANES):
+                kept = keep_in_range_block(keys, offsets, start, n, kept)
+            return kept
+        for m in range(n):
+            k = keys[m]
+            keys[kept] = k
+            offsets[kept] = offsets[m]
+            kept += np.int64(k != NONE)
+        return kept
     t_max = np.int64(thresholds.shape[0] - 1)  # the table covers the range (MAX_RANGE)
     if vector is not None:
         for start in range(0, n, LANES):
-            kept = keep_detected_block(q, keys, draws, thresholds, start, n, kept, t_max)
+            kept = keep_detected_block(keys, offsets, ikey, thresholds, start, n, kept, t_max)
         return kept
     for m in range(n):
+        draws[m] = np.int64(splitmix64(ikey ^ np.uint64(keys[m] & LOW32)) >> _S11)
+    for m in range(n):
         k = keys[m]
-        q[kept] = q[m]
         keys[kept] = k
+        offsets[kept] = offsets[m]
         kept += np.int64((k != NONE) & (draws[m] < thresholds[min(k >> 32, t_max)]))
     return kept
+
+
+@njit(cache=True, inline="always")
+def _pseudo_angles(n, offsets, hc, hs, q):
+    """q[m]: the pseudo-angle of offsets[m] relative to the heading (cos hc, sin hs)."""
+    for m in range(n):
+        dx, dy = _unpack_offset(offsets[m])
+        fdx = np.float64(dx)
+        fdy = np.float64(dy)
+        q[m] = pseudo_angle(fdx * hc + fdy * hs, fdy * hc - fdx * hs)
 
 
 @njit(cache=True, inline="always")
@@ -329,15 +356,16 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
 
     Per observer: phase 1 walks the grid rows that cross its sensing disc (each
-    clipped to the disc) and writes every candidate's pseudo-angle, packed key and
-    detection draw to scratch arrays, branch-free so that the compiler vectorises
-    it (each chunk of observers first gathers its own state, in a loop of independent
-    loads); under imperfect sensing the candidates in range and detected are then
-    compacted; phase 2 takes, with two vectorised min-reductions
-    per sector, the least packed key (nearest, ties to the lower index) among the
-    candidates strictly inside the sector's pseudo-angle interval, and settles the
-    few within ``DELTA_Q`` of an edge (when one of them would win) by the exact rule of
-    ``kernels.sense_neighbours``, so the output is bit-identical to that kernel's.
+    clipped to the disc) and writes every candidate's packed key and offset to scratch
+    arrays, branch-free so that the compiler vectorises it (each chunk of observers
+    first gathers its own state, in a loop of independent loads); the candidates in
+    range and (under imperfect sensing: the counter-based draw against the threshold
+    table) detected are then compacted, and only they get a pseudo-angle; phase 2 takes
+    per sector the least packed key (nearest, ties to the lower index) among the
+    candidates strictly inside the sector's pseudo-angle interval (two min-reductions:
+    sure-inside and maybe-inside), and settles the few within ``DELTA_Q`` of an edge
+    (when one of them would win) by the exact rule of ``kernels.sense_neighbours``, so
+    the output is bit-identical to that kernel's.
 
     ``shift_x``, ``shift_y``: cells are 2**shift_x inches wide and 2**shift_y tall (floor
     division is a shift);
@@ -400,7 +428,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
         wide_of = np.empty(LANES, np.int64)
         q = np.empty(capacity, np.float64)
         keys = np.empty(capacity, np.int64)
-        draws = np.empty(capacity if imperfect else 0, np.int64)
+        deltas = np.empty(capacity, np.int64)
+        draws = np.empty(capacity if vector is None and imperfect else 0, np.int64)
         for u in range(count):
             i = order[first + u]
             e = u * stride
@@ -429,9 +458,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                 b = starts[row * width + col_hi + 1]
                 c = a + ((b - a + RUN_PAD - 1) // RUN_PAD) * RUN_PAD  # whole blocks (RUN_PAD)
                 nn_best, adjacent_bits = _scan_run(
-                    xs[a:c], ys[a:c], ids[a:c], xi, yi, hc, hs, ikey, imperfect, r2_cells,
-                    nn_r2_cells, nn_best, adjacent_bits, q[n:n + c - a], keys[n:n + c - a],
-                    draws[n:n + c - a] if imperfect else draws)
+                    xs[a:c], ys[a:c], ids[a:c], xi, yi, r2_cells, nn_r2_cells, nn_best,
+                    adjacent_bits, keys[n:n + c - a], deltas[n:n + c - a])
                 n += b - a  # the block's tail is overwritten by the next run, or left out
             nn_out[i] = nn_best >> 32 if nn_best != NONE else np.int64(-1)
             if want_adjacent:
@@ -440,7 +468,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     ty = yi + moves[d + 1, 1]
                     wall = arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h)
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
-            n = _keep_detected(n, q, keys, draws, imperfect, thresholds, vector)
+            n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, vector, draws)
+            _pseudo_angles(n, deltas, hc, hs, q)  # NaN for the observer itself (key NONE)
             lanes = vector is not None and imperfect  # few candidates kept: one loop
             if lanes:
                 for s in range(n_sectors):

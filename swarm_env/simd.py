@@ -1,9 +1,9 @@
 """Explicit 8-lane vector steps of the dense sensing kernel (numba intrinsics).
 
 LLVM's loop vectoriser leaves two steps of :mod:`swarm_env.cell_grid` scalar: the
-compaction of the detected candidates (it needs a gather from the detection table
-and a compress, which it will not emit on AMD Zen CPUs) and the per-sector minima
-over the few candidates kept (too short a loop). These intrinsics write those
+compaction of the candidates in range and detected (the detection draw, a gather from
+the threshold table and a compress, which it will not emit on AMD Zen CPUs) and the
+per-sector minima over the few candidates kept (too short a loop). These intrinsics write those
 steps as LLVM vector IR over 8 lanes. The IR is target independent except for the
 compress, which takes the AVX-512 register form where the CPU numba compiles for
 has AVX-512 (the memory form is microcoded and slow on Zen 4) and LLVM's generic
@@ -69,61 +69,104 @@ def _data(context, builder, array_type, array_value) -> ir.Value:
 
 def _compress_store(builder: ir.IRBuilder, value: ir.Value, base: ir.Value, index: ir.Value,
                     keep: ir.Value) -> None:
-    """Write the lanes of ``value`` selected by ``keep`` to base[index], base[index + 1], ...
-    (AVX-512: all 8 lanes are written, the unselected ones after the selected)."""
-    vector_type = value.type
-    suffix = "v8i64" if vector_type == _V_I64 else "v8f64"
+    """Write the int64 lanes of ``value`` selected by ``keep`` to base[index], base[index +
+    1], ... (AVX-512: all 8 lanes are written, the unselected ones after the selected)."""
     pointer = builder.gep(base, [index])
     if VECTOR_STEPS:
-        compress = _declare(builder, f"llvm.x86.avx512.mask.compress.{suffix}", vector_type,
-                            [vector_type, vector_type, _V_I1])
-        packed = builder.call(compress, [value, ir.Constant(vector_type, ir.Undefined), keep])
-        builder.store(packed, builder.bitcast(pointer, vector_type.as_pointer()), align=8)
+        compress = _declare(builder, "llvm.x86.avx512.mask.compress.v8i64", _V_I64,
+                            [_V_I64, _V_I64, _V_I1])
+        packed = builder.call(compress, [value, ir.Constant(_V_I64, ir.Undefined), keep])
+        builder.store(packed, builder.bitcast(pointer, _V_I64.as_pointer()), align=8)
     else:
-        store = _declare(builder, f"llvm.masked.compressstore.{suffix}", ir.VoidType(),
-                         [vector_type, pointer.type, _V_I1])
+        store = _declare(builder, "llvm.masked.compressstore.v8i64", ir.VoidType(),
+                         [_V_I64, pointer.type, _V_I1])
         builder.call(store, [value, pointer, keep])
 
 
-@intrinsic
-def keep_detected_block(typingctx, q, keys, draws, thresholds, start, n, kept, t_max):
-    """Compact candidates start .. start + 7 (those < n): keep the ones in range (key not
-    NONE) and detected (draw < thresholds[min(key >> 32, t_max)]), appending their q and
-    key at index ``kept``; returns the new ``kept``.
+def _in_range_lanes(builder: ir.IRBuilder, keys_p: ir.Value, start: ir.Value, n: ir.Value
+                    ) -> tuple[ir.Value, ir.Value]:
+    """(keys[start:start + 8], mask of the lanes < n whose key is not NONE)."""
+    key = _load(builder, keys_p, start, _V_I64)
+    lane = builder.add(_splat(builder, start, _V_I64), ir.Constant(_V_I64, list(range(LANES))))
+    live = builder.and_(builder.icmp_signed("<", lane, _splat(builder, n, _V_I64)),
+                        builder.icmp_signed("!=", key, ir.Constant(_V_I64, [_NONE] * LANES)))
+    return key, live
 
-    Reads q, keys, draws[start:start + 8] and writes q, keys[kept:kept + 8]: the arrays
-    need 8 slots past n. kept <= start, so no unread candidate is overwritten.
+
+def _append(builder: ir.IRBuilder, keys_p: ir.Value, extra_p: ir.Value, start: ir.Value,
+            key: ir.Value, keep: ir.Value, kept: ir.Value) -> ir.Value:
+    """Append the kept lanes' key and extra[start:start + 8] at ``kept``; the new count."""
+    extra = _load(builder, extra_p, start, _V_I64)
+    _compress_store(builder, key, keys_p, kept, keep)
+    _compress_store(builder, extra, extra_p, kept, keep)
+    popcount = _declare(builder, "llvm.ctpop.i8", _I8, [_I8])
+    count = builder.call(popcount, [builder.bitcast(keep, _I8)])
+    return builder.add(kept, builder.zext(count, _I64))
+
+
+def _vector_constant(value: int) -> ir.Constant:
+    return ir.Constant(_V_I64, [value] * LANES)
+
+
+def _splitmix64(builder: ir.IRBuilder, z: ir.Value) -> ir.Value:
+    """``kernels.splitmix64`` over 8 lanes (wrapping 64-bit arithmetic)."""
+    z = builder.add(z, _vector_constant(0x9E3779B97F4A7C15 - 2**64))
+    z = builder.mul(builder.xor(z, builder.lshr(z, _vector_constant(30))),
+                    _vector_constant(0xBF58476D1CE4E5B9 - 2**64))
+    z = builder.mul(builder.xor(z, builder.lshr(z, _vector_constant(27))),
+                    _vector_constant(0x94D049BB133111EB - 2**64))
+    return builder.xor(z, builder.lshr(z, _vector_constant(31)))
+
+
+@intrinsic
+def keep_detected_block(typingctx, keys, extra, ikey, thresholds, start, n, kept, t_max):
+    """Compact candidates start .. start + 7 (those < n): keep the ones in range (key not
+    NONE) and detected, appending their key and ``extra`` at index ``kept``; returns the
+    new ``kept``. Detected: (splitmix64(ikey ^ j) >> 11) < thresholds[min(d2, t_max)] for
+    key = d2 << 32 | j, ``pair_uniform``'s draw.
+
+    Reads and writes 8 slots from start and from kept: the arrays need 8 slots past n.
+    kept <= start, so no unread candidate is overwritten.
     """
-    sig = types.int64(q, keys, draws, thresholds, types.int64, types.int64, types.int64,
-                      types.int64)
+    sig = types.int64(keys, extra, types.uint64, thresholds, types.int64, types.int64,
+                      types.int64, types.int64)
 
     def codegen(context, builder, signature, args):
-        start_v, n_v, kept_v, t_max_v = args[4:]
-        q_p, keys_p, draws_p, thresholds_p = (
-            _data(context, builder, t, v) for t, v in zip(signature.args[:4], args[:4]))
-        key = _load(builder, keys_p, start_v, _V_I64)
-        draw = _load(builder, draws_p, start_v, _V_I64)
-        angle = _load(builder, q_p, start_v, _V_F64)
-        lane = builder.add(_splat(builder, start_v, _V_I64),
-                           ir.Constant(_V_I64, list(range(LANES))))
-        live = builder.and_(builder.icmp_signed("<", lane, _splat(builder, n_v, _V_I64)),
-                            builder.icmp_signed("!=", key, ir.Constant(_V_I64, [_NONE] * LANES)))
-        d2 = builder.ashr(key, ir.Constant(_V_I64, [32] * LANES))
+        ikey_v, _, start_v, n_v, kept_v, t_max_v = args[2:]
+        keys_p = _data(context, builder, signature.args[0], args[0])
+        extra_p = _data(context, builder, signature.args[1], args[1])
+        thresholds_p = _data(context, builder, signature.args[3], args[3])
+        key, live = _in_range_lanes(builder, keys_p, start_v, n_v)
+        agent = builder.and_(key, _vector_constant(0xFFFFFFFF))
+        draw = builder.lshr(_splitmix64(builder, builder.xor(_splat(builder, ikey_v, _V_I64),
+                                                             agent)), _vector_constant(11))
+        d2 = builder.ashr(key, _vector_constant(32))
         cap = _splat(builder, t_max_v, _V_I64)
         row = builder.select(builder.icmp_signed("<", d2, cap), d2, cap)
         base = _splat(builder, builder.ptrtoint(thresholds_p, _I64), _V_I64)
-        pointers = builder.inttoptr(builder.add(base, builder.shl(row, ir.Constant(
-            _V_I64, [3] * LANES))), ir.VectorType(thresholds_p.type, LANES))
+        pointers = builder.inttoptr(builder.add(base, builder.shl(row, _vector_constant(3))),
+                                    ir.VectorType(thresholds_p.type, LANES))
         gather = _declare(builder, f"llvm.masked.gather.v8i64.v8{thresholds_p.type.intrinsic_name}",
                           _V_I64, [pointers.type, _I32, _V_I1, _V_I64])
         threshold = builder.call(gather, [pointers, ir.Constant(_I32, 8), live,
-                                          ir.Constant(_V_I64, [0] * LANES)])
+                                          _vector_constant(0)])
         keep = builder.and_(live, builder.icmp_signed("<", draw, threshold))
-        _compress_store(builder, key, keys_p, kept_v, keep)
-        _compress_store(builder, angle, q_p, kept_v, keep)
-        popcount = _declare(builder, "llvm.ctpop.i8", _I8, [_I8])
-        count = builder.call(popcount, [builder.bitcast(keep, _I8)])
-        return builder.add(kept_v, builder.zext(count, _I64))
+        return _append(builder, keys_p, extra_p, start_v, key, keep, kept_v)
+
+    return sig, codegen
+
+
+@intrinsic
+def keep_in_range_block(typingctx, keys, extra, start, n, kept):
+    """``keep_detected_block`` under perfect sensing: keep every candidate in range."""
+    sig = types.int64(keys, extra, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        start_v, n_v, kept_v = args[2:]
+        keys_p = _data(context, builder, signature.args[0], args[0])
+        extra_p = _data(context, builder, signature.args[1], args[1])
+        key, live = _in_range_lanes(builder, keys_p, start_v, n_v)
+        return _append(builder, keys_p, extra_p, start_v, key, live, kept_v)
 
     return sig, codegen
 

@@ -16,11 +16,14 @@ NONE = int(cell_grid.NONE)
 
 
 @njit
-def _compact_vector(n, q, keys, draws, thresholds):
+def _compact_vector(n, keys, extra, ikey, thresholds, imperfect):
     kept = np.int64(0)
     t_max = np.int64(thresholds.shape[0] - 1)
     for start in range(0, n, simd.LANES):
-        kept = simd.keep_detected_block(q, keys, draws, thresholds, start, n, kept, t_max)
+        if imperfect:
+            kept = simd.keep_detected_block(keys, extra, ikey, thresholds, start, n, kept, t_max)
+        else:
+            kept = simd.keep_in_range_block(keys, extra, start, n, kept)
     return kept
 
 
@@ -29,32 +32,39 @@ def _minima(q, keys, n, bounds, best, wide):
     simd.sector_minima(q, keys, n, bounds, cell_grid.EDGE_Q, best, wide)
 
 
-def _candidates(rng: np.random.Generator, n: int, detect: float):
+def _candidates(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q, keys, extra), each with 8 slots past n: about 70 % in range."""
     d2 = rng.integers(1, 14000, n + 8)
     keys = np.where(d2 <= 10000, (d2 << 32) | rng.integers(0, 5000, n + 8), NONE)
     q = rng.uniform(-2.0, 2.0, n + 8)
-    draws = (rng.integers(0, 2**53, n + 8) * (1.0 - detect) if detect < 1 else
-             np.zeros(n + 8)).astype(np.int64)
-    return q, keys.astype(np.int64), draws
+    extra = rng.integers(-2**62, 2**62, n + 8)
+    return q, keys.astype(np.int64), extra
 
 
-@pytest.mark.parametrize("detect", [0.0, 0.5, 1.0])
-def test_vector_compaction_equals_the_scalar_loop(detect: float) -> None:
-    """Any count (not a multiple of 8 too), none, some or all detected."""
-    rng = np.random.default_rng(int(detect * 10))
-    thresholds = cell_grid.detection_thresholds(10001, 40.0)
+@pytest.mark.parametrize(("imperfect", "mean_range"), [(True, 40.0), (True, 1e6), (False, 40.0)])
+def test_vector_compaction_equals_the_scalar_loop(imperfect: bool, mean_range: float) -> None:
+    """Any count (not a multiple of 8 too); detection draws as ``pair_uniform``'s (a mean
+    range of 1e6 detects nearly all); perfect sensing keeps every candidate in range."""
+    rng = np.random.default_rng(int(mean_range))
+    thresholds = cell_grid.detection_thresholds(10001, mean_range)
     kept_any = 0
-    for n in list(range(20)) + [61, 64, 97]:
-        q, keys, draws = _candidates(rng, n, detect)
-        qa, ka = q.copy(), keys.copy()
-        qb, kb = q.copy(), keys.copy()
-        a = cell_grid._keep_detected(n, qa, ka, draws, True, thresholds, None)
-        b = _compact_vector(n, qb, kb, draws, thresholds)
+    for n in [*range(20), 61, 64, 97]:
+        _, keys, extra = _candidates(rng, n)
+        ikey = np.uint64(rng.integers(0, 2**63))
+        ka, ea = keys.copy(), extra.copy()
+        kb, eb = keys.copy(), extra.copy()
+        a = cell_grid._keep_detected(n, ka, ea, ikey, imperfect, thresholds, None,
+                                     np.empty(n + 8, np.int64))
+        b = _compact_vector(n, kb, eb, ikey, thresholds, imperfect)
         assert a == b, n
         np.testing.assert_array_equal(ka[:a], kb[:b])
-        np.testing.assert_array_equal(qa[:a].view(np.int64), qb[:b].view(np.int64))
+        np.testing.assert_array_equal(ea[:a], eb[:b])
+        in_range = int((keys[:n] != NONE).sum())
+        assert a == in_range if not imperfect else a <= in_range
+        if imperfect and mean_range == 40.0 and n >= 61:
+            assert a < in_range, "at d2 up to 10,000 and a mean range of 40, some go unseen"
         kept_any += a
-    assert kept_any > 0 or detect == 0.0
+    assert kept_any > 0
 
 
 def test_sector_minima_equal_the_per_sector_loops() -> None:
@@ -63,7 +73,7 @@ def test_sector_minima_equal_the_per_sector_loops() -> None:
     for trial in range(300):
         n = int(rng.integers(0, 30))
         n_sectors = int(rng.integers(1, 9))
-        q, keys, _ = _candidates(rng, n, 0.0)
+        q, keys, _ = _candidates(rng, n)
         q[rng.random(n + 8) < 0.1] = np.nan
         q[rng.random(n + 8) < 0.1] = rng.choice([2.0 - 1e-10, -2.0, 1.9999999995])
         edges = np.sort(rng.uniform(-2.3, 2.3, (n_sectors, 2)), axis=1)
@@ -136,7 +146,7 @@ def test_vector_steps_compile_for_a_cpu_without_avx512(tmp_path) -> None:
         "from swarm_env import simd\n"
         "assert not simd.VECTOR_STEPS\n"
         "import tests.test_simd as t\n"
-        "t.test_vector_compaction_equals_the_scalar_loop(0.5)\n"
+        "t.test_vector_compaction_equals_the_scalar_loop(True, 40.0)\n"
         "t.test_sector_minima_equal_the_per_sector_loops()\n"
         "print('ok')\n")
     env = dict(os.environ, NUMBA_CPU_NAME="haswell", NUMBA_CACHE_DIR=str(tmp_path))
