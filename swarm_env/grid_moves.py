@@ -48,7 +48,8 @@ def _resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, shift_x, 
         if arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h):
             blocked[i] = True
             continue
-        mine = agent_priority(key, i)
+        mine = np.uint64(0)  # agent_priority(key, i), computed when a rival shows up
+        rivals = False
         free = True
         wins = True
         row_lo, row_hi = _cell_range(ty - 1, ty + 1, shift_y, min_cy, height)
@@ -66,6 +67,9 @@ def _resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, shift_x, 
                 b = actions[j]
                 if j == i or b == 0 or xs[t] + moves[b, 0] != tx or ys[t] + moves[b, 1] != ty:
                     continue
+                if not rivals:
+                    mine = agent_priority(key, i)
+                    rivals = True
                 theirs = agent_priority(key, j)
                 if theirs < mine or (theirs == mine and j < i):
                     wins = False
