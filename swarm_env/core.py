@@ -39,6 +39,10 @@ from .metrics import SwarmMetrics, in_tolerance, motion_columns
 from .parallel import use_parallel
 from .sensors import SensingContext, Sensor, default_sensors
 
+_RAW_IS_UINT64 = (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64)
+"""Bit generators whose raw output is the 64-bit draw ``Generator.integers`` takes for the
+whole uint64 range (MT19937's raw output is 32-bit)."""
+
 RESET_OPTIONS: tuple[str, ...] = ("positions", "activation_step", "types")
 """Keys allowed in ``reset(options=...)``."""
 
@@ -231,7 +235,12 @@ class Swarm:
         return array.astype(np.int64)
 
     def _next_key(self) -> np.uint64:
-        return self.np_random.integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True)
+        """A uniform 64-bit key from np_random: integers(0, 2**64 - 1, endpoint=True), read
+        as the bit generator's raw output where that is the same 64-bit draw (10 x faster)."""
+        generator = self.np_random
+        if type(generator.bit_generator) in _RAW_IS_UINT64:
+            return np.uint64(generator.bit_generator.random_raw())
+        return generator.integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True)
 
     # -- step -------------------------------------------------------------------------------
     def validate_actions(self, actions: Any) -> np.ndarray:

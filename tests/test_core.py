@@ -487,3 +487,18 @@ def test_threaded_kernels_give_the_serial_results(monkeypatch: pytest.MonkeyPatc
         numba.set_num_threads(saved)
     for u, v in zip(serial, threaded):
         assert_steps_equal(u, v)
+
+
+@pytest.mark.parametrize("bit_generator", [np.random.PCG64, np.random.PCG64DXSM,
+                                           np.random.Philox, np.random.SFC64,
+                                           np.random.MT19937])
+def test_step_keys_are_the_generators_uint64_draws(bit_generator: type) -> None:
+    """The fast raw read gives integers(0, 2**64 - 1, endpoint=True)'s values and leaves
+    the generator where it would be (MT19937, 32-bit raw output, takes integers itself)."""
+    swarm = Swarm(SwarmConfig(n_agents=4))
+    swarm._rng = np.random.Generator(bit_generator(8))
+    expected = np.random.Generator(bit_generator(8))
+    keys = [swarm._next_key() for _ in range(4)]
+    want = [expected.integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True) for _ in range(4)]
+    assert keys == want and all(type(k) is np.uint64 for k in keys)
+    assert swarm.np_random.random() == expected.random()
