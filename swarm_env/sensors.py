@@ -295,11 +295,10 @@ class NeighbourDetector:
 
     def _edges(self, offsets: np.ndarray) -> np.ndarray:
         """Sector edges as pseudo-angles for these offsets (cached while the same array is used)."""
-        if not offsets.any():
-            return self._shared_edges
         if self._edge_cache is None or self._edge_cache[0] is not offsets:
-            self._edge_cache = (offsets, cell_grid.sector_edges(self.sector_lo, self.sector_hi,
-                                                                offsets))
+            edges = (cell_grid.sector_edges(self.sector_lo, self.sector_hi, offsets)
+                     if offsets.any() else self._shared_edges)
+            self._edge_cache = (offsets, edges)
         return self._edge_cache[1]
 
     def _dense_tables(self) -> tuple[np.ndarray, np.ndarray, int]:
