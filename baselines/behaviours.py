@@ -157,7 +157,7 @@ class CollisionAvoidance:
         if not moving.any():
             return proposed
         rows = np.flatnonzero(moving)
-        occupied = layout.occupied_flags(obs[rows])                       # (M, 8)
+        occupied = layout.occupied_flags(obs)[rows]  # (M, 8): 8 columns, then the rows
         tries = (proposed[rows, None] - 1 + self._turns[None, :]) % 8     # (M, T) octants
         free = ~np.take_along_axis(occupied, tries, axis=1)
         first = np.argmax(free, axis=1)

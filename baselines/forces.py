@@ -154,7 +154,8 @@ def net_force(layout: ObsLayout, obs: np.ndarray, force: ForceField) -> np.ndarr
     relative bearing. Sectors that detected nothing contribute nothing.
     """
     detected, distance, angle, kind = layout.neighbours(obs)
-    safe = np.where(detected & (distance > 0), distance, 1.0)
-    magnitude = np.where(detected & (distance > 0), force(safe, kind), 0.0)
+    seen = detected & (distance > 0)
+    safe = np.where(seen, distance, 1.0)
+    magnitude = np.where(seen, force(safe, kind), 0.0)
     return np.stack([(magnitude * np.cos(angle)).sum(axis=1),
                      (magnitude * np.sin(angle)).sum(axis=1)], axis=1)

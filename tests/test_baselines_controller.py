@@ -238,3 +238,31 @@ def test_random_walk_controller_is_reproducible() -> None:
     walker.reset(12)
     assert not np.array_equal(walker(obs), first)
     assert len(set(first.tolist())) == 8 and 0 not in first
+
+
+@pytest.mark.parametrize("columns", [[0, 4, 8, 12, 16], [3, 7, 11], [5], [9, 2, 14], [1, 2, 6],
+                                     [6, 6, 6]])
+def test_layout_column_reads_equal_fancy_indexing(columns: list[int]) -> None:
+    """Evenly spaced increasing columns are read as a strided view, others by gathering:
+    the same values either way."""
+    from baselines.layout import _columns
+
+    obs = np.random.default_rng(0).random((50, 20)).astype(np.float32)
+    index = np.array(columns, dtype=np.int64)
+    np.testing.assert_array_equal(_columns(obs, index), obs[:, index])
+
+
+def test_controller_reads_a_permuted_layout_alike() -> None:
+    """The same observations with their columns shuffled (no column set evenly spaced any
+    more): the same actions."""
+    swarm = Swarm(CONFIG)
+    obs = swarm.reset(seed=3)
+    for _ in range(5):
+        obs = swarm.step(np.full(CONFIG.n_agents, 1))[0]
+    perm = np.random.default_rng(1).permutation(len(swarm.obs_columns))
+    shuffled = [swarm.obs_columns[i] for i in perm]
+    plain = paper_controller(CONFIG)
+    permuted = paper_controller(CONFIG, columns=shuffled)
+    plain.reset(seed=0)
+    permuted.reset(seed=0)
+    np.testing.assert_array_equal(plain(obs), permuted(obs[:, perm]))
