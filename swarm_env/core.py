@@ -250,9 +250,8 @@ class Swarm:
             raise ValueError(f"actions has shape {array.shape}: allowed ({self.n_agents},)")
         if array.dtype.kind not in "iu":
             raise ValueError(f"actions has dtype {array.dtype}: allowed integers 0..{N_ACTIONS - 1}")
-        bad = (array < 0) | (array >= N_ACTIONS)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
+        if len(array) and (array.min() < 0 or array.max() >= N_ACTIONS):
+            i = int(np.flatnonzero((array < 0) | (array >= N_ACTIONS))[0])
             raise ValueError(f"actions[{i}]={int(array[i])} is invalid: allowed 0..{N_ACTIONS - 1}")
         return array.astype(np.int64, copy=False)
 
@@ -384,9 +383,8 @@ class Swarm:
             sensor.observe(ctx, state, obs[:, cols])
         nearest = (ctx.nearest_sq if ctx.nearest_sq is not None
                    else self.nearest_neighbour_sq(observer))
-        mask = np.zeros((n, N_ACTIONS), dtype=bool)
-        mask[:, 0] = True
-        mask[:, 1:] = self._active[:, None] & ~ctx.adjacent()
+        mask = np.empty((n, N_ACTIONS), dtype=bool)
+        kernels.action_mask(self._active, ctx.adjacent(), mask)
         # The next step's start-of-step cells: the sensors' dense grid when it holds every
         # agent that occupies a cell, else the occupancy table.
         grid = ctx.built_dense_grid()

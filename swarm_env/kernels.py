@@ -304,6 +304,16 @@ def reward_terms(acted, dx, blocked, nearest, band_lo2, band_hi2, coverage_share
 
 
 @njit(cache=True)
+def action_mask(active, adjacent, out):
+    """out (N, 9) bool: stay (action 0) always allowed; move k + 1 where the agent is active
+    and adjacent[i, k] (that cell occupied or outside the arena) is False."""
+    for i in range(out.shape[0]):
+        out[i, 0] = True
+        for k in range(8):
+            out[i, k + 1] = active[i] and not adjacent[i, k]
+
+
+@njit(cache=True)
 def copy_observer_rows(out, source, observer):
     """out[i] = source[i] (cast to out's dtype) for the observers i; other rows untouched."""
     for i in range(out.shape[0]):
