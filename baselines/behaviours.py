@@ -24,6 +24,7 @@ from collections.abc import Mapping
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from numba import njit
 
 from swarm_env.directions import ACTION_NAMES, action_of_angle
 
@@ -127,6 +128,21 @@ class GroupFormation:
         return f"GroupFormation(field={self.field!r}, critical_force={self.critical_force})"
 
 
+@njit(cache=True)
+def _avoid(proposed, occupied, turns, out):
+    """out[i]: proposed[i] when it is not a move; else the first of the moves proposed[i]
+    turned by turns (octants) whose cell is free (occupied (N, 8) bool), STAY if none."""
+    for i in range(proposed.shape[0]):
+        out[i] = proposed[i]
+        if proposed[i] > STAY:
+            out[i] = STAY
+            for t in range(turns.shape[0]):
+                octant = (proposed[i] - 1 + turns[t]) % 8
+                if not occupied[i, octant]:
+                    out[i] = octant + 1
+                    break
+
+
 class CollisionAvoidance:
     """Look at the intended cell; if occupied, turn right (clockwise) and look again.
 
@@ -153,17 +169,8 @@ class CollisionAvoidance:
         return None
 
     def __call__(self, obs: np.ndarray, layout: ObsLayout, proposed: np.ndarray) -> np.ndarray:
-        moving = proposed > STAY
-        if not moving.any():
-            return proposed
-        rows = np.flatnonzero(moving)
-        occupied = layout.occupied_flags(obs)[rows]  # (M, 8): 8 columns, then the rows
-        tries = (proposed[rows, None] - 1 + self._turns[None, :]) % 8     # (M, T) octants
-        free = ~np.take_along_axis(occupied, tries, axis=1)
-        first = np.argmax(free, axis=1)
-        chosen = np.where(free.any(axis=1), tries[np.arange(len(rows)), first] + 1, STAY)
-        out = proposed.copy()
-        out[rows] = chosen
+        out = np.empty_like(proposed)
+        _avoid(proposed, layout.occupied_flags(obs), self._turns, out)
         return out
 
     def __repr__(self) -> str:

@@ -157,5 +157,16 @@ def net_force(layout: ObsLayout, obs: np.ndarray, force: ForceField) -> np.ndarr
     seen = detected & (distance > 0)
     safe = np.where(seen, distance, 1.0)
     magnitude = np.where(seen, force(safe, kind), 0.0)
-    return np.stack([(magnitude * np.cos(angle)).sum(axis=1),
-                     (magnitude * np.sin(angle)).sum(axis=1)], axis=1)
+    return np.stack([_row_sums(magnitude * np.cos(angle)),
+                     _row_sums(magnitude * np.sin(angle))], axis=1)
+
+
+def _row_sums(a: np.ndarray) -> np.ndarray:
+    """a.sum(axis=1), bit for bit: numpy adds fewer than 8 columns left to right (8 or more
+    pairwise), so those are added column by column here, 5 x faster for a few columns."""
+    if not 1 <= a.shape[1] < 8:
+        return a.sum(axis=1)
+    total = a[:, 0].copy()
+    for column in range(1, a.shape[1]):
+        total += a[:, column]
+    return total

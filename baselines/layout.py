@@ -43,6 +43,12 @@ class ObsLayout:
     heading_sin: int
     obs_dim: int
 
+    def __post_init__(self) -> None:
+        # How each column set is read: a slice (a strided view) where it can be.
+        views = {name: _as_slice(getattr(self, name))
+                 for name in ("detected", "range", "bearing", "type", "occupied")}
+        object.__setattr__(self, "_views", views)
+
     @property
     def n_sectors(self) -> int:
         return int(self.detected.shape[0])
@@ -106,22 +112,26 @@ class ObsLayout:
                                                     np.ndarray]:
         """Perceived neighbours, each (N, S): detected (bool), range (inches, float64),
         world-frame direction (radians: heading + perceived bearing), type (int64)."""
-        detected = _columns(obs, self.detected) > 0.5
-        distance = _columns(obs, self.range).astype(np.float64)
-        angle = self.heading_angle(obs)[:, None] + _columns(obs, self.bearing).astype(np.float64)
-        kind = np.rint(_columns(obs, self.type)).astype(np.int64)
+        views = self._views  # type: ignore[attr-defined]
+        detected = obs[:, views["detected"]] > 0.5
+        distance = obs[:, views["range"]].astype(np.float64)
+        angle = self.heading_angle(obs)[:, None] + obs[:, views["bearing"]].astype(np.float64)
+        kind = np.rint(obs[:, views["type"]]).astype(np.int64)
         return detected, distance, angle, kind
 
     def occupied_flags(self, obs: np.ndarray) -> np.ndarray:
         """(N, 8) bool: adjacent cell of action k + 1 (E..SE, world frame) occupied."""
-        return _columns(obs, self.occupied) > 0.5
+        return obs[:, self._views["occupied"]] > 0.5  # type: ignore[attr-defined]
 
 
-def _columns(obs: np.ndarray, columns: np.ndarray) -> np.ndarray:
-    """obs[:, columns]: a strided view (no gather, 4 x faster at a million rows) when the
-    columns are evenly spaced and increasing, as the default sensors' are."""
+def _as_slice(columns: np.ndarray) -> slice | np.ndarray:
+    """``columns`` as a slice when they are evenly spaced and increasing, as the default
+    sensors' are (obs[:, slice] is a strided view: no gather, 4 x faster at a million rows),
+    else themselves."""
     if len(columns) > 1:
         step = int(columns[1] - columns[0])
         if step > 0 and bool((np.diff(columns) == step).all()):
-            return obs[:, int(columns[0]):int(columns[-1]) + 1:step]
-    return obs[:, columns]
+            return slice(int(columns[0]), int(columns[-1]) + 1, step)
+    elif len(columns) == 1:
+        return slice(int(columns[0]), int(columns[0]) + 1)
+    return columns

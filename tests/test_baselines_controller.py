@@ -245,11 +245,11 @@ def test_random_walk_controller_is_reproducible() -> None:
 def test_layout_column_reads_equal_fancy_indexing(columns: list[int]) -> None:
     """Evenly spaced increasing columns are read as a strided view, others by gathering:
     the same values either way."""
-    from baselines.layout import _columns
+    from baselines.layout import _as_slice
 
     obs = np.random.default_rng(0).random((50, 20)).astype(np.float32)
     index = np.array(columns, dtype=np.int64)
-    np.testing.assert_array_equal(_columns(obs, index), obs[:, index])
+    np.testing.assert_array_equal(obs[:, _as_slice(index)], obs[:, index])
 
 
 def test_controller_reads_a_permuted_layout_alike() -> None:
