@@ -116,3 +116,13 @@ def test_undetected_sectors_contribute_nothing() -> None:
                                                  math.sin(math.radians(-40))])
     np.testing.assert_allclose(one[0], expected, rtol=1e-5)
     assert np.all(net_force(LAYOUT, _row([]), ForceField.of(ForceFunction())) == 0)
+
+
+@pytest.mark.parametrize("columns", range(1, 10))
+def test_row_sums_are_numpys_bit_for_bit(columns: int) -> None:
+    """Column by column below 8 columns (numpy's order there), numpy itself from 8 on."""
+    from baselines.forces import _row_sums
+
+    rng = np.random.default_rng(columns)
+    a = rng.normal(size=(3000, columns)) * 10.0 ** rng.uniform(-8, 8, size=(3000, columns))
+    np.testing.assert_array_equal(_row_sums(a).view(np.int64), a.sum(axis=1).view(np.int64))
