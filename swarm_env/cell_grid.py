@@ -251,6 +251,7 @@ def _pack_offset(dx, dy):
 
 @njit(cache=True, inline="always")
 def _unpack_offset(packed):
+    """(dx, dy) of ``_pack_offset``."""
     return (packed & LOW32) - OFFSET_BIAS, (packed >> 32) - OFFSET_BIAS
 
 
@@ -469,7 +470,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     wall = arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h)
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
             n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, vector, draws)
-            _pseudo_angles(n, deltas, hc, hs, q)  # NaN for the observer itself (key NONE)
+            _pseudo_angles(n, deltas, hc, hs, q)  # the kept only (never the observer itself)
             lanes = vector is not None and imperfect  # few candidates kept: one loop
             if lanes:
                 for s in range(n_sectors):

@@ -3,8 +3,8 @@
 LLVM's loop vectoriser leaves two steps of :mod:`swarm_env.cell_grid` scalar: the
 compaction of the candidates in range and detected (the detection draw, a gather from
 the threshold table and a compress, which it will not emit on AMD Zen CPUs) and the
-per-sector minima over the few candidates kept (too short a loop). These intrinsics write those
-steps as LLVM vector IR over 8 lanes. The IR is target independent except for the
+per-sector minima over the few candidates kept (too short a loop). These intrinsics
+write those steps as LLVM vector IR over 8 lanes. The IR is target independent except for the
 compress, which takes the AVX-512 register form where the CPU numba compiles for
 has AVX-512 (the memory form is microcoded and slow on Zen 4) and LLVM's generic
 ``masked.compressstore`` elsewhere; ``VECTOR_STEPS`` says whether the kernel
@@ -146,8 +146,8 @@ def keep_detected_block(typingctx, keys, extra, ikey, thresholds, start, n, kept
         base = _splat(builder, builder.ptrtoint(thresholds_p, _I64), _V_I64)
         pointers = builder.inttoptr(builder.add(base, builder.shl(row, _vector_constant(3))),
                                     ir.VectorType(thresholds_p.type, LANES))
-        gather = _declare(builder, f"llvm.masked.gather.v8i64.v8{thresholds_p.type.intrinsic_name}",
-                          _V_I64, [pointers.type, _I32, _V_I1, _V_I64])
+        name = f"llvm.masked.gather.v8i64.v8{thresholds_p.type.intrinsic_name}"
+        gather = _declare(builder, name, _V_I64, [pointers.type, _I32, _V_I1, _V_I64])
         threshold = builder.call(gather, [pointers, ir.Constant(_I32, 8), live,
                                           _vector_constant(0)])
         keep = builder.and_(live, builder.icmp_signed("<", draw, threshold))
