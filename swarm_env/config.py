@@ -144,6 +144,7 @@ class RewardConfig:
     spacing: float = 1.0
     blocked: float = -0.2
     coverage: float = 0.0
+    """Weight of the coverage term; non-zero needs ``SwarmConfig.track_coverage``."""
     spacing_target: float = 30.0
     """Desired spacing, inches (> 0)."""
     spacing_tolerance: float = 6.0
@@ -204,6 +205,9 @@ class SwarmConfig:
             width, height = self.arena
             _check(self.n_agents <= width * height, "n_agents", self.n_agents,
                    f"at most the arena's {width * height} cells")
+        _check(self.track_coverage or self.rewards.coverage == 0, "rewards.coverage",
+               self.rewards.coverage, "0 when track_coverage=False (the coverage reward "
+               "needs the swept-area bitmap)")
 
     # -- building -------------------------------------------------------------------------
     def replace(self, **overrides: Any) -> SwarmConfig:

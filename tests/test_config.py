@@ -198,3 +198,12 @@ def test_frozen(obj: Any, name: str) -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         setattr(obj, name, getattr(obj, name))
     assert hash(obj) == hash(dataclasses.replace(obj))
+
+
+def test_a_coverage_reward_needs_coverage_tracking() -> None:
+    """Without the swept-area bitmap the coverage term is always 0: a weight on it would
+    silently do nothing."""
+    with pytest.raises(ConfigError, match=r"rewards\.coverage=0\.5 is invalid.*track_coverage"):
+        SwarmConfig(track_coverage=False).replace(coverage=0.5)
+    assert SwarmConfig(track_coverage=True).replace(coverage=0.5).rewards.coverage == 0.5
+    assert SwarmConfig(track_coverage=False).rewards.coverage == 0.0

@@ -350,3 +350,15 @@ def test_a_seed_set_mid_episode_applies_to_the_next_reset_only():
     reference.reset(seed=9)
     np.testing.assert_array_equal(starts[0], reference.positions)
     assert not np.array_equal(starts[1], starts[0]), "the seed must not stick"
+
+
+def test_a_coverage_weight_needs_coverage_tracking() -> None:
+    """set_reward_weight('coverage', w != 0) on swarms that do not track coverage would do
+    nothing: a clear error instead; with tracking it applies."""
+    env = SwarmVecEnv(small(track_coverage=False), n_swarms=1)
+    with pytest.raises(ValueError, match="coverage weight=0.5 is invalid.*track_coverage"):
+        env.set_reward_weight("coverage", 0.5)
+    env.set_reward_weight("coverage", 0.0)
+    tracked = SwarmVecEnv(small(track_coverage=True), n_swarms=1)
+    tracked.set_reward_weight("coverage", 0.5)
+    assert tracked.reward_weights["coverage"] == 0.5

@@ -316,6 +316,9 @@ class SwarmVecEnv(VecEnv):
             raise ValueError(f"reward term {name!r} is invalid: allowed one of {REWARD_TERMS}")
         if not (isinstance(value, (int, float)) and np.isfinite(value)):
             raise ValueError(f"{name} weight={value!r} is invalid: allowed a finite number")
+        if name == "coverage" and value != 0 and not self.config.track_coverage:
+            raise ValueError(f"coverage weight={value!r} is invalid: allowed 0 when the "
+                             "swarms do not track coverage (SwarmConfig.track_coverage=False)")
         weights = self.reward_weights
         weights[name] = float(value)
         self._weights = weights
