@@ -69,3 +69,35 @@ def test_progress_weight_follows_the_easterly_target():
     down.on_rollout_end()
     assert down.weight == pytest.approx(up.weight * np.exp(0.5 * (20.0 - 30.0) / 20.0))
     assert env.reward_weights["progress"] == down.weight
+
+
+def test_a_resumed_run_starts_from_the_adapted_progress_weight(tmp_path):
+    """The checkpoint records the training env's reward weights; a resume puts back the
+    progress weight ProgressWeightCallback had reached (it restarted from the config's)."""
+    import json
+
+    from training.callbacks import ProgressWeightCallback, SwarmMetricsCallback, save_model
+    from training.train import restore_progress_weight
+
+    torch.set_num_threads(1)
+    env = make_env(CONFIG, HP, seed=0)
+    model = make_model(env, HP, seed=0)
+    metrics = SwarmMetricsCallback()
+    adapt = ProgressWeightCallback(metrics, target=1000.0, rate=0.5)
+    model.learn(6 * 4 * N, callback=[metrics, adapt])
+    assert adapt.weight > CONFIG.rewards.progress
+    path = save_model(model, tmp_path / "ckpt.zip", CONFIG, HP)
+    saved = json.loads((tmp_path / "ckpt.json").read_text())["reward_weights"]
+    assert saved["progress"] == adapt.weight and saved["spacing"] == CONFIG.rewards.spacing
+    fresh = make_env(CONFIG, HP, seed=1)
+    assert fresh.reward_weights["progress"] == CONFIG.rewards.progress
+    assert restore_progress_weight(fresh, path) == adapt.weight
+    assert fresh.reward_weights["progress"] == adapt.weight
+    resumed = ProgressWeightCallback(metrics, target=1000.0, rate=0.5)
+    resumed.init_callback(make_model(fresh, HP, seed=1))
+    resumed.on_training_start(locals(), globals())
+    assert resumed.weight == adapt.weight
+    meta = json.loads((tmp_path / "ckpt.json").read_text())
+    del meta["reward_weights"]  # a checkpoint written before weights were recorded
+    (tmp_path / "ckpt.json").write_text(json.dumps(meta))
+    assert restore_progress_weight(fresh, path) is None

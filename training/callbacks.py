@@ -45,7 +45,10 @@ LOGGED_METRICS: tuple[str, ...] = (
 
 def save_model(model: BaseAlgorithm, path: str | Path, config: SwarmConfig,
                hparams: HyperParams, extra: dict[str, Any] | None = None) -> Path:
-    """Save ``model`` at ``path`` (.zip) with its sidecars; returns the .zip path."""
+    """Save ``model`` at ``path`` (.zip) with its sidecars; returns the .zip path. The
+    metadata also records the training env's reward weights as they are now
+    (``reward_weights``: ProgressWeightCallback adapts the progress one, and a resumed run
+    restores it)."""
     zip_path, _, norm_path = sidecar_paths(path)
     zip_path.parent.mkdir(parents=True, exist_ok=True)
     model.save(zip_path)
@@ -54,6 +57,10 @@ def save_model(model: BaseAlgorithm, path: str | Path, config: SwarmConfig,
         norm.save(str(norm_path))
     elif norm_path.exists():  # an earlier run's statistics, which do not belong to this model
         norm_path.unlink()
+    env = model.get_env()
+    weights = getattr(env, "reward_weights", None) if env is not None else None
+    if isinstance(weights, dict):
+        extra = {"reward_weights": weights, **(extra or {})}
     write_metadata(zip_path, config, hparams, model.num_timesteps, extra)
     return zip_path
 

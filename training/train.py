@@ -20,7 +20,9 @@ live-slot buffer, and writes to ``out_dir``:
 Resume: ``--resume PATH`` (a checkpoint ``.zip`` or a run directory) loads the
 model (and VecNormalize statistics) and trains until ``total_timesteps`` in
 all; the swarms restart fresh episodes seeded with ``seed + timesteps done``,
-so a resumed run is reproducible but not bit-identical to an uninterrupted one.
+so a resumed run is reproducible but not bit-identical to an uninterrupted one. With an
+easterly target, the progress weight resumes where the checkpoint's run had adapted it
+(its metadata's ``reward_weights``).
 
 Throughput: the agent-samples per second of the whole loop (collection and
 updates) are printed at the end. ``--compare-supersuit`` instead measures ours
@@ -200,6 +202,19 @@ def load_for_resume(path: str | Path, config: SwarmConfig, hparams: HyperParams)
     return algorithm_class(hparams).load(zip_path, env=env, device="cpu")
 
 
+def restore_progress_weight(env: Any, path: str | Path) -> float | None:
+    """Set the progress weight ProgressWeightCallback had reached when the checkpoint at
+    ``path`` was saved (its metadata's ``reward_weights``); returns it, or None (and leaves
+    the weight alone) for a checkpoint that did not record it."""
+    from .run_files import read_metadata, sidecar_paths
+
+    weights = read_metadata(sidecar_paths(path)[0]).get("reward_weights")
+    if not isinstance(weights, dict) or "progress" not in weights:
+        return None
+    env.set_reward_weight("progress", float(weights["progress"]))
+    return float(weights["progress"])
+
+
 # -- training ----------------------------------------------------------------------------------
 def check_train_inputs(total_timesteps: Any, seed: Any, checkpoint_every: Any,
                        resume: str | Path | None) -> None:
@@ -247,6 +262,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
         model = load_for_resume(resume, config, hparams)
         env = model.get_env()
         env.seed(seed + model.num_timesteps)
+        if hparams.easterly_target is not None:  # the adapted weight, where it had got to
+            restore_progress_weight(env, resume)
         remaining = total_timesteps - model.num_timesteps
         if remaining <= 0:
             raise ValueError(f"total_timesteps={total_timesteps} is invalid: the resumed model "
