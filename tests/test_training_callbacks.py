@@ -101,3 +101,18 @@ def test_a_resumed_run_starts_from_the_adapted_progress_weight(tmp_path):
     del meta["reward_weights"]  # a checkpoint written before weights were recorded
     (tmp_path / "ckpt.json").write_text(json.dumps(meta))
     assert restore_progress_weight(fresh, path) is None
+
+
+def test_resume_seeds_never_meet_validation_or_test_seeds():
+    """seed + timesteps (the old rule) gave 1001 for seed 1 resumed at 1000 timesteps, one
+    of swarm compare's test seeds; resume_seed keeps apart from them and from run seeds."""
+    from training.callbacks import EVAL_SEEDS
+    from training.compare import DEFAULT_SEEDS
+    from training.train import RESUME_SEED_BASE, resume_seed
+
+    reserved = set(EVAL_SEEDS) | set(DEFAULT_SEEDS)
+    seeds = {resume_seed(seed, steps) + k for seed in range(50) for steps in
+             [*range(0, 3000, 7), 999_998, 4_000_000, 36_000_000] for k in range(8)}
+    assert not seeds & reserved
+    assert min(seeds) >= RESUME_SEED_BASE and max(seeds) < 2 * RESUME_SEED_BASE + 8
+    assert resume_seed(1, 1000) != resume_seed(1, 2000) != resume_seed(2, 2000)

@@ -19,8 +19,9 @@ live-slot buffer, and writes to ``out_dir``:
 
 Resume: ``--resume PATH`` (a checkpoint ``.zip`` or a run directory) loads the
 model (and VecNormalize statistics) and trains until ``total_timesteps`` in
-all; the swarms restart fresh episodes seeded with ``seed + timesteps done``,
-so a resumed run is reproducible but not bit-identical to an uninterrupted one. With an
+all; the swarms restart fresh episodes seeded with ``resume_seed(seed, timesteps done)``
+(apart from every validation and test seed), so a resumed run is reproducible but not
+bit-identical to an uninterrupted one. With an
 easterly target, the progress weight resumes where the checkpoint's run had adapted it
 (its metadata's ``reward_weights``).
 
@@ -202,6 +203,18 @@ def load_for_resume(path: str | Path, config: SwarmConfig, hparams: HyperParams)
     return algorithm_class(hparams).load(zip_path, env=env, device="cpu")
 
 
+RESUME_SEED_BASE = 10**9
+"""Resumed runs seed their swarms from [RESUME_SEED_BASE, 2 RESUME_SEED_BASE)."""
+
+
+def resume_seed(seed: int, timesteps: int) -> int:
+    """The seed a resumed run's swarms restart from (swarm k: this + k): it depends on the
+    run's seed and the timesteps done, and lies in [10**9, 2 * 10**9), apart from the run
+    seeds people pass, the validation seeds (``callbacks.EVAL_SEEDS``) and ``swarm
+    compare``'s test seeds (``seed + timesteps``, the rule before, could meet those)."""
+    return RESUME_SEED_BASE + (seed * 1_000_003 + timesteps) % RESUME_SEED_BASE
+
+
 def restore_progress_weight(env: Any, path: str | Path) -> float | None:
     """Set the progress weight ProgressWeightCallback had reached when the checkpoint at
     ``path`` was saved (its metadata's ``reward_weights``); returns it, or None (and leaves
@@ -261,7 +274,7 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     if resume is not None:
         model = load_for_resume(resume, config, hparams)
         env = model.get_env()
-        env.seed(seed + model.num_timesteps)
+        env.seed(resume_seed(seed, model.num_timesteps))
         if hparams.easterly_target is not None:  # the adapted weight, where it had got to
             restore_progress_weight(env, resume)
         remaining = total_timesteps - model.num_timesteps
