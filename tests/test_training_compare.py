@@ -70,3 +70,23 @@ def test_bad_policy_specs():
         register_policy("a:b", make_north)
     with pytest.raises(ValueError, match="seeds"):
         compare(CONFIG, ["east"], seeds=[])
+
+
+def make_east(config: SwarmConfig) -> ConstantPolicy:
+    return ConstantPolicy(1, name="east")
+
+
+def test_clashing_policy_names_are_told_apart(tmp_path, monkeypatch):
+    """Two specs with the same display name (here two modules' make_north; two runs in
+    folders of the same name likewise) are shown by their whole specs, so neither the
+    table nor the JSON merges them; the same spec twice is refused."""
+    (tmp_path / "other_policies.py").write_text(
+        "from tests.test_training_compare import make_east as make_north\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    specs = ["tests.test_training_compare:make_north", "other_policies:make_north"]
+    runs = compare(CONFIG, specs, seeds=[0])
+    assert [r.policy for r in runs] == specs
+    assert runs[0].finals[0].easterly == 0 < runs[1].finals[0].easterly
+    assert set(to_json({"imperfect": runs}, [0])["presets"]["imperfect"]) == set(specs)
+    with pytest.raises(ValueError, match="'east' is given twice"):
+        compare(CONFIG, ["east", "paper", "east"], seeds=[0])

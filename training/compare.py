@@ -51,8 +51,21 @@ def compare(config: SwarmConfig, policies: Sequence[str], seeds: Sequence[int],
     """Run every policy spec on ``config`` for every seed; one PolicyRuns per policy."""
     if len(policies) == 0:
         raise ValueError("policies is empty: allowed one or more policy specs")
-    factories = [policy_factory(spec, deterministic) for spec in policies]
+    factories = _distinct_names(policies, [policy_factory(s, deterministic) for s in policies])
     return [run_policy(name, factory, config, seeds, record_every) for name, factory in factories]
+
+
+def _distinct_names(specs: Sequence[str], factories: list[tuple[str, Any]]
+                    ) -> list[tuple[str, Any]]:
+    """Policies whose display names clash (two runs in folders of the same name, two
+    modules' functions of the same name) are shown by their whole spec instead; the same
+    spec twice is refused (the table and the JSON are keyed by name)."""
+    repeated = sorted({s for s in specs if list(specs).count(s) > 1})
+    if repeated:
+        raise ValueError(f"policies: {repeated[0]!r} is given twice: allowed each once")
+    names = [name for name, _ in factories]
+    return [(spec if names.count(name) > 1 else name, factory)
+            for spec, (name, factory) in zip(specs, factories)]
 
 
 def format_table(preset: str, runs: Sequence[PolicyRuns]) -> str:
