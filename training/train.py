@@ -21,9 +21,8 @@ Resume: ``--resume PATH`` (a checkpoint ``.zip`` or a run directory) loads the
 model (and VecNormalize statistics) and trains until ``total_timesteps`` in
 all; the swarms restart fresh episodes seeded with ``resume_seed(seed, timesteps done)``
 (apart from every validation and test seed), so a resumed run is reproducible but not
-bit-identical to an uninterrupted one. With an
-easterly target, the progress weight resumes where the checkpoint's run had adapted it
-(its metadata's ``reward_weights``).
+bit-identical to an uninterrupted one. With an easterly target, the progress weight
+resumes where the checkpoint's run had adapted it (its metadata's ``reward_weights``).
 
 Throughput: the agent-samples per second of the whole loop (collection and
 updates) are printed at the end. ``--compare-supersuit`` instead measures ours
