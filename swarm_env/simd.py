@@ -32,8 +32,9 @@ def _target_has_avx512() -> bool:
     return bool(llvm.get_host_cpu_features().get("avx512f", False))
 
 
-VECTOR_STEPS = _target_has_avx512()
-"""Use these intrinsics in the kernel (they pay off where the compress is native)."""
+VECTOR_STEPS = _target_has_avx512() and not config.DISABLE_JIT
+"""Use these intrinsics in the kernel (they pay off where the compress is native; they
+cannot run as plain Python, under NUMBA_DISABLE_JIT=1)."""
 
 _I1 = ir.IntType(1)
 _I8 = ir.IntType(8)

@@ -154,3 +154,23 @@ def test_vector_steps_compile_for_a_cpu_without_avx512(tmp_path) -> None:
     done = subprocess.run([sys.executable, "-c", script], env=env, cwd=root,
                           capture_output=True, text=True, timeout=600, check=False)
     assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
+
+
+def test_without_the_jit_the_vector_steps_are_off(tmp_path) -> None:
+    """NUMBA_DISABLE_JIT=1 (debugging the kernels as Python): intrinsics cannot run as
+    Python, so VECTOR_STEPS is off and a step still works."""
+    script = (
+        "import numpy as np, warnings\n"
+        "warnings.simplefilter('ignore')\n"
+        "from swarm_env import Swarm, SwarmConfig, simd\n"
+        "assert not simd.VECTOR_STEPS\n"
+        "swarm = Swarm(SwarmConfig.preset('death+imperfect', n_agents=30, kind='uniform'))\n"
+        "swarm.reset(seed=0)\n"
+        "obs = swarm.step(np.ones(30, np.int64))[0]\n"
+        "assert obs[:, 0::4][:, :5].any()\n"
+        "print('ok')\n")
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    done = subprocess.run([sys.executable, "-c", script], env=env, cwd=root,
+                          capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
