@@ -118,6 +118,7 @@ _INT_TYPES: frozenset[type] = frozenset(
 _ALLOWED = (f"an int in 0..{N_ACTIONS - 1} (Python int, numpy integer scalar or 0-d "
             "integer array)")
 _COORD_LIMIT = float(2**30)
+"""The core's coordinates stay below this in magnitude (kernels.py)."""
 
 
 def _mask_table() -> tuple[np.ndarray, ...]:
@@ -140,7 +141,6 @@ def _shared_masks(mask: np.ndarray) -> list[np.ndarray]:
     (cheaper than M fresh arrays)."""
     codes = np.packbits(mask[:, 1:], axis=1, bitorder="little")[:, 0]
     return [_MASKS[c] for c in codes.tolist()]
-"""The core's coordinates stay below this in magnitude (kernels.py)."""
 
 
 def _build_config(config: SwarmConfig | str | None, overrides: Mapping[str, Any]) -> SwarmConfig:
@@ -438,9 +438,6 @@ class SwarmParallelEnv(ParallelEnv):
         state = self.__dict__.copy()
         state["_viewer"] = None  # a window does not travel
         return state
-
-
-
 
 
 def _flag_dicts(keys: list[str], terminated: np.ndarray,
