@@ -25,6 +25,7 @@ neighbour detectors until its activation step), *dead* (gone).
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -284,7 +285,8 @@ class Swarm:
                        else grid_moves.resolve_moves_on_grid)
             resolve(self._x, self._y, acts, acted, starts, xs, ys, ids, np.int64(shifts[0]),
                     np.int64(shifts[1]), min_cx, min_cy, width, height, MOVES, self._arena_w,
-                    self._arena_h, move_key, new_x, new_y, moved, blocked)
+                    self._arena_h, move_key, self._nearest, self._nearest_r2, new_x, new_y,
+                    moved, blocked)
         else:  # ... or as a hash table
             keys, values, bits = self._occupancy
             kernels.resolve_moves(self._x, self._y, acts, acted, keys, values, bits, MOVES,
@@ -368,7 +370,8 @@ class Swarm:
         neighbour within the spacing band's upper edge (-1 if none), taken from the
         neighbour detector's pass when it can give it. Also keeps the cells occupied
         now, which are the next step's start-of-step cells (``_move_grid`` or
-        ``_occupancy``).
+        ``_occupancy``), and ``nearest`` (``_nearest``, within ``_nearest_r2``) for the
+        next step's moves.
         """
         n = self.n_agents
         w = self.config.rewards
@@ -383,6 +386,8 @@ class Swarm:
             sensor.observe(ctx, state, obs[:, cols])
         nearest = (ctx.nearest_sq if ctx.nearest_sq is not None
                    else self.nearest_neighbour_sq(observer))
+        self._nearest = nearest
+        self._nearest_r2 = np.int64(math.floor(ctx.nearest_radius ** 2))
         mask = np.empty((n, N_ACTIONS), dtype=bool)
         kernels.action_mask(self._active, ctx.adjacent(), mask)
         # The next step's start-of-step cells: the sensors' dense grid when it holds every

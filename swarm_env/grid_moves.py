@@ -10,6 +10,12 @@ decided on its own, from the grid cells around its target: any rival for that
 target stands within one cell of it. Agents near in space are near in the
 grid's arrays, so a million-agent step reads memory almost in order, where the
 hash tables' slots are scattered over tens of megabytes.
+
+An agent whose nearest occupant is known to stand more than two cells away (squared
+distance > 8, from the previous observation's nearest-neighbour pass) can neither find
+its target occupied nor meet a rival for it, so only the arena's walls are checked for
+it: the grid is read only around the few agents that have a neighbour that close (where
+the branches of the full check are unpredictable, they cost more than the check's reads).
 """
 
 from __future__ import annotations
@@ -27,60 +33,67 @@ def _cell_range(lo, hi, shift, origin, size):
 
 
 def _resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, shift_x, shift_y,
-                           min_cx, min_cy, width, height, moves, arena_w, arena_h, key, new_x,
-                           new_y, moved, blocked):
+                           min_cx, min_cy, width, height, moves, arena_w, arena_h, key,
+                           nearest, nearest_r2, new_x, new_y, moved, blocked):
     """Write new_x, new_y (N,) int64 and moved, blocked (N,) bool for one step.
 
     ``starts, xs, ys, ids``: ``cell_grid.build_dense_grid`` over the active agents at
     the start of the step, which must be every agent that occupies a cell;
     cells are 2**shift_x inches wide and 2**shift_y tall. arena_w < 0: unbounded.
+    ``nearest``: (N,) int64, each active agent's squared distance to its nearest other
+    occupant with squared distance <= ``nearest_r2``, -1 if none (``Swarm``'s nearest
+    neighbour pass over the same positions); agents farther than two cells from every
+    other (nearest > 8, or -1 with nearest_r2 >= 8) skip the grid. All -1 with
+    nearest_r2 < 8: nothing known (every agent checks the grid).
     """
+    alone_if_none = nearest_r2 >= 8
     for i in prange(x.shape[0]):
-        new_x[i] = x[i]
-        new_y[i] = y[i]
-        moved[i] = False
-        blocked[i] = False
         a = actions[i]
-        if not active[i] or a == 0:
-            continue
         tx = x[i] + moves[a, 0]
         ty = y[i] + moves[a, 1]
-        if arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h):
-            blocked[i] = True
-            continue
-        mine = np.uint64(0)  # agent_priority(key, i), computed when a rival shows up
-        rivals = False
-        free = True
-        wins = True
-        row_lo, row_hi = _cell_range(ty - 1, ty + 1, shift_y, min_cy, height)
-        col_lo, col_hi = _cell_range(tx - 1, tx + 1, shift_x, min_cx, width)
-        for row in range(row_lo, row_hi + 1):
-            for t in range(starts[row * width + col_lo], starts[row * width + col_hi + 1]):
-                ox = xs[t] - tx
-                oy = ys[t] - ty
-                if ox < -1 or ox > 1 or oy < -1 or oy > 1:
-                    continue
-                if ox == 0 and oy == 0:  # someone stands in the target cell
-                    free = False
-                    break
-                j = ids[t]
-                b = actions[j]
-                if j == i or b == 0 or xs[t] + moves[b, 0] != tx or ys[t] + moves[b, 1] != ty:
-                    continue
-                if not rivals:
-                    mine = agent_priority(key, i)
-                    rivals = True
-                theirs = agent_priority(key, j)
-                if theirs < mine or (theirs == mine and j < i):
-                    wins = False
-            if not free:
-                break
-        if free and wins:
-            new_x[i] = tx
-            new_y[i] = ty
-            moved[i] = True
-        else:
-            blocked[i] = True
+        wants = active[i] and a != 0
+        inside = arena_w < 0 or (tx >= 0 and ty >= 0 and tx < arena_w and ty < arena_h)
+        d2 = nearest[i]
+        alone = d2 > 8 or (d2 < 0 and alone_if_none)
+        go = wants and inside
+        if go and not alone:
+            go = _free_and_won(i, tx, ty, actions, starts, xs, ys, ids, shift_x, shift_y,
+                               min_cx, min_cy, width, height, moves, key)
+        new_x[i] = tx if go else x[i]
+        new_y[i] = ty if go else y[i]
+        moved[i] = go
+        blocked[i] = wants and not go
+
+
+@njit(cache=True, inline="always")
+def _free_and_won(i, tx, ty, actions, starts, xs, ys, ids, shift_x, shift_y, min_cx, min_cy,
+                  width, height, moves, key):
+    """Whether agent i's target (tx, ty), inside the arena, was free at the start of the step
+    and i wins it against every rival (``agent_priority``, then lower index)."""
+    mine = np.uint64(0)  # agent_priority(key, i), computed when a rival shows up
+    rivals = False
+    wins = True
+    row_lo, row_hi = _cell_range(ty - 1, ty + 1, shift_y, min_cy, height)
+    col_lo, col_hi = _cell_range(tx - 1, tx + 1, shift_x, min_cx, width)
+    for row in range(row_lo, row_hi + 1):
+        for t in range(starts[row * width + col_lo], starts[row * width + col_hi + 1]):
+            ox = xs[t] - tx
+            oy = ys[t] - ty
+            if ox < -1 or ox > 1 or oy < -1 or oy > 1:
+                continue
+            if ox == 0 and oy == 0:  # someone stands in the target cell
+                return False
+            j = ids[t]
+            b = actions[j]
+            if j == i or b == 0 or xs[t] + moves[b, 0] != tx or ys[t] + moves[b, 1] != ty:
+                continue
+            if not rivals:
+                mine = agent_priority(key, i)
+                rivals = True
+            theirs = agent_priority(key, j)
+            if theirs < mine or (theirs == mine and j < i):
+                wins = False
+    return wins
 
 
 resolve_moves_on_grid = njit(cache=True)(_resolve_moves_on_grid)

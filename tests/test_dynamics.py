@@ -60,17 +60,41 @@ def test_resolve_moves_matches_reference(layout, data, key: int, walled: bool) -
     assert_matches_reference(x, y, actions, active, present, arena, key)
 
 
+def brute_nearest_sq(x: np.ndarray, y: np.ndarray, r2: int) -> np.ndarray:
+    """(N,) int64: squared distance to the nearest other agent with d2 <= r2, -1 if none."""
+    d2 = (x[:, None] - x[None, :]) ** 2 + (y[:, None] - y[None, :]) ** 2
+    d2[np.arange(len(x)), np.arange(len(x))] = r2 + 1
+    best = d2.min(axis=1)
+    return np.where(best <= r2, best, -1).astype(np.int64)
+
+
 @FAST
 @given(cells(min_agents=1, max_agents=80, max_side=12), st.data(), st.integers(0, MAX_U64),
-       st.booleans(), st.sampled_from([(0, 0), (1, 0), (0, 2), (2, 1), (4, 7), (6, 6)]))
+       st.booleans(), st.sampled_from([(0, 0), (1, 0), (0, 2), (2, 1), (4, 7), (6, 6)]),
+       st.sampled_from([-1, 0, 2, 7, 8, 9, 40]))
 def test_moves_on_the_dense_grid_match_the_hash_tables(layout, data, key: int, walled: bool,
-                                                        shifts: tuple[int, int]) -> None:
+                                                        shifts: tuple[int, int],
+                                                        nearest_r2: int) -> None:
     """grid_moves (the core's path when no dormant agent occupies a cell) == resolve_moves,
-    whatever the cell shape, in crowds where many agents contest the same cells."""
+    whatever the cell shape, in crowds where many agents contest the same cells, and
+    whatever is known of the nearest neighbours (nearest_r2 -1: nothing; < 8: agents with
+    no neighbour that close must still check the grid; >= 8: they skip it)."""
     x, y, arena, actions = walled_layout(layout, walled, data)
+    active = np.ones(len(x), bool)
+    want = kernel_moves(x, y, actions, active, active, arena, key)
+    got = grid_moves_of(x, y, actions, arena, key, shifts, nearest_r2)
+    for name, g, w in zip(("new_x", "new_y", "moved", "blocked"), got, want):
+        assert g.tolist() == w.tolist(), name
+
+
+def grid_moves_of(x: np.ndarray, y: np.ndarray, actions: np.ndarray,
+                  arena: tuple[int, int] | None, key: int, shifts: tuple[int, int],
+                  nearest_r2: int) -> list[np.ndarray]:
+    """grid_moves.resolve_moves_on_grid for all agents active, on a dense grid of these
+    cell shifts, told the true nearest neighbours within nearest_r2 (-1: nothing)."""
     n = len(x)
     active = np.ones(n, bool)
-    want = kernel_moves(x, y, actions, active, active, arena, key)
+    nearest = brute_nearest_sq(x, y, max(nearest_r2, 0))
     sx, sy = np.int64(shifts[0]), np.int64(shifts[1])
     min_cx, min_cy, max_cx, max_cy, _ = cell_grid.bounding_cells(x, y, active, sx, sy)
     width, height = max_cx - min_cx + 1, max_cy - min_cy + 1
@@ -80,9 +104,27 @@ def test_moves_on_the_dense_grid_match_the_hash_tables(layout, data, key: int, w
     aw, ah = (np.int64(arena[0]), np.int64(arena[1])) if arena else (np.int64(-1), np.int64(-1))
     grid_moves.resolve_moves_on_grid(x, y, actions.astype(np.int64), active, starts, xs, ys,
                                      ids, sx, sy, min_cx, min_cy, width, height, MOVES, aw, ah,
-                                     np.uint64(key), *got)
-    for name, g, w in zip(("new_x", "new_y", "moved", "blocked"), got, want):
-        assert g.tolist() == w.tolist(), name
+                                     np.uint64(key), nearest, np.int64(nearest_r2), *got)
+    return got
+
+
+@pytest.mark.parametrize("nearest_r2", [-1, 4, 8, 40])
+def test_grid_moves_of_two_agents_two_cells_apart(nearest_r2: int) -> None:
+    """Every pair of agents within two cells of each other (squared distance <= 8: each
+    could take or contest the other's target) and every pair of actions: the grid's moves,
+    which skip the grid for agents with no neighbour that close, == the hash tables'."""
+    offsets = [(dx, dy) for dx in range(-2, 3) for dy in range(-2, 3) if (dx, dy) != (0, 0)]
+    for dx, dy in offsets:
+        x = np.array([5, 5 + dx], np.int64)
+        y = np.array([5, 5 + dy], np.int64)
+        for a in range(9):
+            for b in range(9):
+                actions = np.array([a, b])
+                want = kernel_moves(x, y, actions, np.ones(2, bool), np.ones(2, bool), None,
+                                    12345)
+                got = grid_moves_of(x, y, actions, None, 12345, (4, 4), nearest_r2)
+                for name, g, w in zip(("new_x", "new_y", "moved", "blocked"), got, want):
+                    assert g.tolist() == w.tolist(), (name, dx, dy, a, b)
 
 
 @FAST
