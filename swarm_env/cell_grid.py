@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import splitmix64, wrap_pi, write_sector
-from .simd import LANES, keep_detected_block, keep_in_range_block, sector_minima
+from .simd import LANES, scan_run_detected, scan_run_in_range, sector_minima
 
 DELTA_Q = 1e-9
 """Candidates within this of a sector edge, in pseudo-angle units (at most ~2e-9 rad),
@@ -256,17 +256,13 @@ def _unpack_offset(packed):
 
 
 @njit(cache=True, inline="always")
-def _keep_detected(n, keys, offsets, ikey, imperfect, thresholds, vector, draws):
+def _keep_detected(n, keys, offsets, ikey, imperfect, thresholds, draws):
     """Compact the candidates in range and (under imperfect sensing) detected to the front
-    of keys and offsets and return how many (``vector`` True: in blocks of 8 with ``simd``;
-    None: scalar, with the detection draws first in a loop the compiler vectorises, into
-    ``draws``)."""
+    of keys and offsets and return how many (the scalar path: the detection draws first,
+    in a loop the compiler vectorises, into ``draws``; ``simd.scan_run_detected`` does
+    this in the scan)."""
     kept = np.int64(0)
     if not imperfect:
-        if vector is not None:
-            for start in range(0, n, LANES):
-                kept = keep_in_range_block(keys, offsets, start, n, kept)
-            return kept
         for m in range(n):
             k = keys[m]
             keys[kept] = k
@@ -274,10 +270,6 @@ def _keep_detected(n, keys, offsets, ikey, imperfect, thresholds, vector, draws)
             kept += np.int64(k != NONE)
         return kept
     t_max = np.int64(thresholds.shape[0] - 1)  # the table covers the range (MAX_RANGE)
-    if vector is not None:
-        for start in range(0, n, LANES):
-            kept = keep_detected_block(keys, offsets, ikey, thresholds, start, n, kept, t_max)
-        return kept
     for m in range(n):
         draws[m] = np.int64(splitmix64(ikey ^ np.uint64(keys[m] & LOW32)) >> _S11)
     for m in range(n):
@@ -361,7 +353,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     arrays, branch-free so that the compiler vectorises it (each chunk of observers
     first gathers its own state, in a loop of independent loads); the candidates in
     range and (under imperfect sensing: the counter-based draw against the threshold
-    table) detected are then compacted, and only they get a pseudo-angle; phase 2 takes
+    table) detected are then compacted (with ``vector``: in the same pass as the scan,
+    ``simd.scan_run_detected``), and only they get a pseudo-angle; phase 2 takes
     per sector the least packed key (nearest, ties to the lower index) among the
     candidates strictly inside the sector's pseudo-angle interval (two min-reductions:
     sure-inside and maybe-inside), and settles the few within ``DELTA_Q`` of an edge
@@ -381,8 +374,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     the cell of move k + 1 (``moves``) occupied by a member or outside the arena
     (arena_w < 0: none). ``order``: the observers, in any order (``observer_order``
     picks one that reads memory in order). Rows of other agents are left as they are.
-    ``vector``: True to compact the candidates and take the sector minima with the 8-lane
-    steps of ``simd`` (where ``simd.VECTOR_STEPS``), None for the scalar loops (a kernel
+    ``vector``: True to scan and compact the candidates and take the sector minima with the
+    8-lane steps of ``simd`` (where ``simd.VECTOR_STEPS``), None for the scalar loops (a kernel
     compiled for None has no vector steps); the same results either way. Needs max_range
     < MAX_RANGE.
     """
@@ -431,6 +424,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
         keys = np.empty(capacity, np.int64)
         deltas = np.empty(capacity, np.int64)
         draws = np.empty(capacity if vector is None and imperfect else 0, np.int64)
+        acc = np.empty(2 * LANES, np.int64)  # the fused scan's running lanes: nearest, adjacency
         for u in range(count):
             i = order[first + u]
             e = u * stride
@@ -443,6 +437,9 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
             nn_best = NONE
             adjacent_bits = np.int64(0)
             n = np.int64(0)
+            if vector is not None:
+                acc[:LANES] = NONE
+                acc[LANES:] = 0
             row_lo = max(((yi - reach) >> shift_y) - min_cy, np.int64(0))
             row_hi = min(((yi + reach) >> shift_y) - min_cy, height - 1)
             for row in range(row_lo, row_hi + 1):
@@ -457,11 +454,25 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     continue
                 a = starts[row * width + col_lo]
                 b = starts[row * width + col_hi + 1]
+                if vector is not None:  # scan, draw and compact in one pass
+                    if imperfect:
+                        n = scan_run_detected(xs, ys, ids, a, b - a, xi, yi, r2_cells,
+                                              nn_r2_cells, ikey, thresholds, keys, deltas, n,
+                                              acc)
+                    else:
+                        n = scan_run_in_range(xs, ys, ids, a, b - a, xi, yi, r2_cells,
+                                              nn_r2_cells, ikey, thresholds, keys, deltas, n,
+                                              acc)
+                    continue
                 c = a + ((b - a + RUN_PAD - 1) // RUN_PAD) * RUN_PAD  # whole blocks (RUN_PAD)
                 nn_best, adjacent_bits = _scan_run(
                     xs[a:c], ys[a:c], ids[a:c], xi, yi, r2_cells, nn_r2_cells, nn_best,
                     adjacent_bits, keys[n:n + c - a], deltas[n:n + c - a])
                 n += b - a  # the block's tail is overwritten by the next run, or left out
+            if vector is not None:
+                for k in range(LANES):
+                    nn_best = min(nn_best, acc[k])
+                    adjacent_bits |= acc[LANES + k]
             nn_out[i] = nn_best >> 32 if nn_best != NONE else np.int64(-1)
             if want_adjacent:
                 for d in range(8):
@@ -469,7 +480,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     ty = yi + moves[d + 1, 1]
                     wall = arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h)
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
-            n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, vector, draws)
+            if vector is None:
+                n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, draws)
             _pseudo_angles(n, deltas, hc, hs, q)  # the kept only (never the observer itself)
             lanes = vector is not None and imperfect  # few candidates kept: one loop
             if lanes:

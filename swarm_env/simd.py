@@ -4,7 +4,9 @@ LLVM's loop vectoriser leaves two steps of :mod:`swarm_env.cell_grid` scalar: th
 compaction of the candidates in range and detected (the detection draw, a gather from
 the threshold table and a compress, which it will not emit on AMD Zen CPUs) and the
 per-sector minima over the few candidates kept (too short a loop). These intrinsics
-write those steps as LLVM vector IR over 8 lanes. The IR is target independent except for the
+write those steps as LLVM vector IR over 8 lanes; the first is fused with the scan of
+a run of candidates that feeds it (so the candidates out of range or not detected are
+never written to memory). The IR is target independent except for the
 compress, which takes the AVX-512 register form where the CPU numba compiles for
 has AVX-512 (the memory form is microcoded and slow on Zen 4) and LLVM's generic
 ``masked.compressstore`` elsewhere; ``VECTOR_STEPS`` says whether the kernel
@@ -45,6 +47,10 @@ _V_I64 = ir.VectorType(_I64, LANES)
 _V_F64 = ir.VectorType(_F64, LANES)
 _V_I1 = ir.VectorType(_I1, LANES)
 _NONE = 0x7FFFFFFFFFFFFFFF
+_ADJACENT_DIRECTION = 0x1_2300_4765
+"""``cell_grid.ADJACENT_DIRECTION`` (this module cannot import cell_grid; a test checks)."""
+_OFFSET_BIAS = 1 << 20
+"""``cell_grid.OFFSET_BIAS``."""
 
 
 def _declare(builder: ir.IRBuilder, name: str, ret: ir.Type, args: list[ir.Type]):
@@ -84,27 +90,6 @@ def _compress_store(builder: ir.IRBuilder, value: ir.Value, base: ir.Value, inde
         builder.call(store, [value, pointer, keep])
 
 
-def _in_range_lanes(builder: ir.IRBuilder, keys_p: ir.Value, start: ir.Value, n: ir.Value
-                    ) -> tuple[ir.Value, ir.Value]:
-    """(keys[start:start + 8], mask of the lanes < n whose key is not NONE)."""
-    key = _load(builder, keys_p, start, _V_I64)
-    lane = builder.add(_splat(builder, start, _V_I64), ir.Constant(_V_I64, list(range(LANES))))
-    live = builder.and_(builder.icmp_signed("<", lane, _splat(builder, n, _V_I64)),
-                        builder.icmp_signed("!=", key, ir.Constant(_V_I64, [_NONE] * LANES)))
-    return key, live
-
-
-def _append(builder: ir.IRBuilder, keys_p: ir.Value, extra_p: ir.Value, start: ir.Value,
-            key: ir.Value, keep: ir.Value, kept: ir.Value) -> ir.Value:
-    """Append the kept lanes' key and extra[start:start + 8] at ``kept``; the new count."""
-    extra = _load(builder, extra_p, start, _V_I64)
-    _compress_store(builder, key, keys_p, kept, keep)
-    _compress_store(builder, extra, extra_p, kept, keep)
-    popcount = _declare(builder, "llvm.ctpop.i8", _I8, [_I8])
-    count = builder.call(popcount, [builder.bitcast(keep, _I8)])
-    return builder.add(kept, builder.zext(count, _I64))
-
-
 def _vector_constant(value: int) -> ir.Constant:
     return ir.Constant(_V_I64, [value] * LANES)
 
@@ -117,59 +102,6 @@ def _splitmix64(builder: ir.IRBuilder, z: ir.Value) -> ir.Value:
     z = builder.mul(builder.xor(z, builder.lshr(z, _vector_constant(27))),
                     _vector_constant(0x94D049BB133111EB - 2**64))
     return builder.xor(z, builder.lshr(z, _vector_constant(31)))
-
-
-@intrinsic
-def keep_detected_block(typingctx, keys, extra, ikey, thresholds, start, n, kept, t_max):
-    """Compact candidates start .. start + 7 (those < n): keep the ones in range (key not
-    NONE) and detected, appending their key and ``extra`` at index ``kept``; returns the
-    new ``kept``. Detected: (splitmix64(ikey ^ j) >> 11) < thresholds[min(d2, t_max)] for
-    key = d2 << 32 | j, ``pair_uniform``'s draw.
-
-    Reads and writes 8 slots from start and from kept: the arrays need 8 slots past n.
-    kept <= start, so no unread candidate is overwritten.
-    """
-    sig = types.int64(keys, extra, types.uint64, thresholds, types.int64, types.int64,
-                      types.int64, types.int64)
-
-    def codegen(context, builder, signature, args):
-        ikey_v, _, start_v, n_v, kept_v, t_max_v = args[2:]
-        keys_p = _data(context, builder, signature.args[0], args[0])
-        extra_p = _data(context, builder, signature.args[1], args[1])
-        thresholds_p = _data(context, builder, signature.args[3], args[3])
-        key, live = _in_range_lanes(builder, keys_p, start_v, n_v)
-        agent = builder.and_(key, _vector_constant(0xFFFFFFFF))
-        draw = builder.lshr(_splitmix64(builder, builder.xor(_splat(builder, ikey_v, _V_I64),
-                                                             agent)), _vector_constant(11))
-        d2 = builder.ashr(key, _vector_constant(32))
-        cap = _splat(builder, t_max_v, _V_I64)
-        row = builder.select(builder.icmp_signed("<", d2, cap), d2, cap)
-        base = _splat(builder, builder.ptrtoint(thresholds_p, _I64), _V_I64)
-        pointers = builder.inttoptr(builder.add(base, builder.shl(row, _vector_constant(3))),
-                                    ir.VectorType(thresholds_p.type, LANES))
-        name = f"llvm.masked.gather.v8i64.v8{thresholds_p.type.intrinsic_name}"
-        gather = _declare(builder, name, _V_I64, [pointers.type, _I32, _V_I1, _V_I64])
-        threshold = builder.call(gather, [pointers, ir.Constant(_I32, 8), live,
-                                          _vector_constant(0)])
-        keep = builder.and_(live, builder.icmp_signed("<", draw, threshold))
-        return _append(builder, keys_p, extra_p, start_v, key, keep, kept_v)
-
-    return sig, codegen
-
-
-@intrinsic
-def keep_in_range_block(typingctx, keys, extra, start, n, kept):
-    """``keep_detected_block`` under perfect sensing: keep every candidate in range."""
-    sig = types.int64(keys, extra, types.int64, types.int64, types.int64)
-
-    def codegen(context, builder, signature, args):
-        start_v, n_v, kept_v = args[2:]
-        keys_p = _data(context, builder, signature.args[0], args[0])
-        extra_p = _data(context, builder, signature.args[1], args[1])
-        key, live = _in_range_lanes(builder, keys_p, start_v, n_v)
-        return _append(builder, keys_p, extra_p, start_v, key, live, kept_v)
-
-    return sig, codegen
 
 
 @intrinsic
@@ -222,5 +154,118 @@ def sector_minima(typingctx, q, keys, n, bounds, seam_q, best, wide):
         builder.store(builder.load(wide_slot), builder.bitcast(wide_p, _V_I64.as_pointer()),
                       align=8)
         return context.get_dummy_value()
+
+    return sig, codegen
+
+
+def _scan_run_codegen(context, builder, signature, args, detect: bool) -> ir.Value:
+    """Codegen of ``scan_run_detected`` (detect) and ``scan_run_in_range``."""
+    xs_p, ys_p, ids_p = (_data(context, builder, signature.args[k], args[k]) for k in range(3))
+    first, length, xi, yi, r2, nn_r2, ikey = args[3:10]
+    thresholds_p = _data(context, builder, signature.args[10], args[10])
+    keys_p = _data(context, builder, signature.args[11], args[11])
+    offsets_p = _data(context, builder, signature.args[12], args[12])
+    kept_in = args[13]
+    acc_p = _data(context, builder, signature.args[14], args[14])
+    xi_v, yi_v, r2_v, nn_r2_v, length_v, ikey_v = (
+        _splat(builder, v, _V_I64) for v in (xi, yi, r2, nn_r2, length, ikey))
+    iota = ir.Constant(_V_I64, list(range(LANES)))
+    none = _vector_constant(_NONE)
+    zero = _vector_constant(0)
+    nn_slot = cgutils.alloca_once_value(builder, _load(builder, acc_p, ir.Constant(_I64, 0),
+                                                       _V_I64))
+    adj_slot = cgutils.alloca_once_value(builder, _load(builder, acc_p,
+                                                        ir.Constant(_I64, LANES), _V_I64))
+    kept_slot = cgutils.alloca_once_value(builder, kept_in)
+    smin = _declare(builder, "llvm.smin.v8i64", _V_I64, [_V_I64, _V_I64])
+    popcount = _declare(builder, "llvm.ctpop.i8", _I8, [_I8])
+    blocks = builder.ashr(builder.add(length, ir.Constant(_I64, LANES - 1)),
+                          ir.Constant(_I64, 3))
+    with cgutils.for_range(builder, blocks) as loop:
+        skip = builder.shl(loop.index, ir.Constant(_I64, 3))
+        start = builder.add(first, skip)
+        x = _load(builder, xs_p, start, _V_I64)
+        y = _load(builder, ys_p, start, _V_I64)
+        agent = _load(builder, ids_p, start, _V_I64)
+        dx = builder.sub(x, xi_v)
+        dy = builder.sub(y, yi_v)
+        d2 = builder.add(builder.mul(dx, dx), builder.mul(dy, dy))
+        packed = builder.or_(builder.shl(d2, _vector_constant(32)), agent)
+        other = builder.icmp_signed("!=", d2, zero)
+        valid = builder.and_(builder.icmp_signed("<=", d2, r2_v), other)
+        near = builder.and_(valid, builder.icmp_signed("<=", d2, nn_r2_v))
+        builder.store(builder.call(smin, [builder.load(nn_slot),
+                                          builder.select(near, packed, none)]), nn_slot)
+        code = builder.and_(builder.shl(builder.add(builder.add(dx, builder.mul(
+            dy, _vector_constant(3))), _vector_constant(4)), _vector_constant(2)),
+            _vector_constant(63))
+        direction = builder.and_(builder.lshr(_vector_constant(_ADJACENT_DIRECTION), code),
+                                 _vector_constant(15))
+        adjacent = builder.and_(builder.icmp_signed("<=", d2, _vector_constant(2)), other)
+        bit = builder.select(adjacent, builder.shl(_vector_constant(1), direction), zero)
+        builder.store(builder.or_(builder.load(adj_slot), bit), adj_slot)
+        in_run = builder.icmp_signed("<", builder.add(_splat(builder, skip, _V_I64), iota),
+                                     length_v)
+        keep = builder.and_(valid, in_run)
+        if detect:
+            draw = builder.lshr(_splitmix64(builder, builder.xor(ikey_v, agent)),
+                                _vector_constant(11))
+            base = _splat(builder, builder.ptrtoint(thresholds_p, _I64), _V_I64)
+            pointers = builder.inttoptr(builder.add(base, builder.shl(d2, _vector_constant(3))),
+                                        ir.VectorType(thresholds_p.type, LANES))
+            name = f"llvm.masked.gather.v8i64.v8{thresholds_p.type.intrinsic_name}"
+            gather = _declare(builder, name, _V_I64, [pointers.type, _I32, _V_I1, _V_I64])
+            threshold = builder.call(gather, [pointers, ir.Constant(_I32, 8), keep, zero])
+            keep = builder.and_(keep, builder.icmp_signed("<", draw, threshold))
+        offset = builder.or_(builder.add(dx, _vector_constant(_OFFSET_BIAS)),
+                             builder.shl(builder.add(dy, _vector_constant(_OFFSET_BIAS)),
+                                         _vector_constant(32)))
+        kept = builder.load(kept_slot)
+        _compress_store(builder, packed, keys_p, kept, keep)
+        _compress_store(builder, offset, offsets_p, kept, keep)
+        count = builder.call(popcount, [builder.bitcast(keep, _I8)])
+        builder.store(builder.add(kept, builder.zext(count, _I64)), kept_slot)
+    builder.store(builder.load(nn_slot), builder.bitcast(acc_p, _V_I64.as_pointer()), align=8)
+    builder.store(builder.load(adj_slot), builder.bitcast(
+        builder.gep(acc_p, [ir.Constant(_I64, LANES)]), _V_I64.as_pointer()), align=8)
+    return builder.load(kept_slot)
+
+
+def _scan_run_signature(xs, ys, ids, thresholds, keys, offsets, acc):
+    i64 = types.int64
+    return i64(xs, ys, ids, i64, i64, i64, i64, i64, i64, types.uint64, thresholds, keys,
+               offsets, i64, acc)
+
+
+@intrinsic
+def scan_run_detected(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, ikey,
+                      thresholds, keys, offsets, kept, acc):
+    """Phase 1 and the compaction in one pass over the run of grid members
+    ``first .. first + length - 1`` (read in whole blocks of 8): append at ``kept`` the packed
+    key (d2 << 32 | id) and packed offset of each member in range (0 < d2 <= r2) and
+    detected ((splitmix64(ikey ^ id) >> 11) < thresholds[d2]); returns the new count.
+
+    ``acc``: (16,) int64 running lanes: [0:8] least packed key with 0 < d2 <= min(r2,
+    nn_r2), [8:16] adjacency bits (``cell_grid._scan_run``), over every lane read (the
+    lanes past the run's end are members out of range or in another run: a min and an or
+    do not mind them). ``keys``, ``offsets``: room for kept + 8 after the last append.
+    """
+    sig = _scan_run_signature(xs, ys, ids, thresholds, keys, offsets, acc)
+
+    def codegen(context, builder, signature, args):
+        return _scan_run_codegen(context, builder, signature, args, detect=True)
+
+    return sig, codegen
+
+
+@intrinsic
+def scan_run_in_range(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, ikey,
+                      thresholds, keys, offsets, kept, acc):
+    """``scan_run_detected`` under perfect sensing: every member in range is kept
+    (``ikey`` and ``thresholds`` unused)."""
+    sig = _scan_run_signature(xs, ys, ids, thresholds, keys, offsets, acc)
+
+    def codegen(context, builder, signature, args):
+        return _scan_run_codegen(context, builder, signature, args, detect=False)
 
     return sig, codegen

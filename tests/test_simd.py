@@ -16,15 +16,46 @@ NONE = int(cell_grid.NONE)
 
 
 @njit
-def _compact_vector(n, keys, extra, ikey, thresholds, imperfect):
+def _scan_scalar(xs, ys, ids, runs, xi, yi, r2, nn_r2, ikey, thresholds, imperfect, keys,
+                 offsets):
+    """The scalar path of the dense kernel over these runs: (kept, nearest key, adjacency)."""
+    n = np.int64(0)
+    nn_best = cell_grid.NONE
+    bits = np.int64(0)
+    for r in range(runs.shape[0]):
+        a, b = runs[r, 0], runs[r, 1]
+        c = a + ((b - a + cell_grid.RUN_PAD - 1) // cell_grid.RUN_PAD) * cell_grid.RUN_PAD
+        nn_best, bits = cell_grid._scan_run(xs[a:c], ys[a:c], ids[a:c], xi, yi, r2, nn_r2,
+                                            nn_best, bits, keys[n:n + c - a],
+                                            offsets[n:n + c - a])
+        n += b - a
+    kept = cell_grid._keep_detected(n, keys, offsets, ikey, imperfect, thresholds,
+                                    np.empty(keys.shape[0], np.int64))
+    return kept, nn_best, bits
+
+
+@njit
+def _scan_vector(xs, ys, ids, runs, xi, yi, r2, nn_r2, ikey, thresholds, imperfect, keys,
+                 offsets):
+    """The same with ``simd.scan_run_detected`` / ``scan_run_in_range``."""
+    acc = np.empty(2 * simd.LANES, np.int64)
+    acc[:simd.LANES] = cell_grid.NONE
+    acc[simd.LANES:] = 0
     kept = np.int64(0)
-    t_max = np.int64(thresholds.shape[0] - 1)
-    for start in range(0, n, simd.LANES):
+    for r in range(runs.shape[0]):
+        a, b = runs[r, 0], runs[r, 1]
         if imperfect:
-            kept = simd.keep_detected_block(keys, extra, ikey, thresholds, start, n, kept, t_max)
+            kept = simd.scan_run_detected(xs, ys, ids, a, b - a, xi, yi, r2, nn_r2, ikey,
+                                          thresholds, keys, offsets, kept, acc)
         else:
-            kept = simd.keep_in_range_block(keys, extra, start, n, kept)
-    return kept
+            kept = simd.scan_run_in_range(xs, ys, ids, a, b - a, xi, yi, r2, nn_r2, ikey,
+                                          thresholds, keys, offsets, kept, acc)
+    nn_best = cell_grid.NONE
+    bits = np.int64(0)
+    for k in range(simd.LANES):
+        nn_best = min(nn_best, acc[k])
+        bits |= acc[simd.LANES + k]
+    return kept, nn_best, bits
 
 
 @njit
@@ -41,30 +72,53 @@ def _candidates(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarra
     return q, keys.astype(np.int64), extra
 
 
+def test_constants_shared_with_cell_grid() -> None:
+    assert simd._ADJACENT_DIRECTION == int(cell_grid.ADJACENT_DIRECTION)
+    assert simd._OFFSET_BIAS == int(cell_grid.OFFSET_BIAS)
+    assert simd._NONE == NONE
+
+
 @pytest.mark.parametrize(("imperfect", "mean_range"), [(True, 40.0), (True, 1e6), (False, 40.0)])
-def test_vector_compaction_equals_the_scalar_loop(imperfect: bool, mean_range: float) -> None:
-    """Any count (not a multiple of 8 too); detection draws as ``pair_uniform``'s (a mean
-    range of 1e6 detects nearly all); perfect sensing keeps every candidate in range."""
+def test_fused_scan_equals_the_scalar_scan_and_compaction(imperfect: bool,
+                                                          mean_range: float) -> None:
+    """Runs of any length (0, not a multiple of 8, ending at the sentinels), members in
+    range, out of it, adjacent and at the observer's own cell: the same kept keys and
+    offsets in the same order, nearest key and adjacency bits; detection draws as
+    ``pair_uniform``'s (a mean range of 1e6 detects nearly all)."""
     rng = np.random.default_rng(int(mean_range))
+    r2, nn_r2 = np.int64(10000), np.int64(1296)
     thresholds = cell_grid.detection_thresholds(10001, mean_range)
-    kept_any = 0
-    for n in [*range(20), 61, 64, 97]:
-        _, keys, extra = _candidates(rng, n)
+    kept_any = unseen_any = 0
+    for trial in range(200):
+        m = int(rng.integers(0, 120))
+        xi, yi = np.int64(rng.integers(-50, 50)), np.int64(rng.integers(-50, 50))
+        spread = int(rng.choice([3, 60, 150]))  # 3: many adjacent members
+        xs = np.concatenate([xi + rng.integers(-spread, spread + 1, m),
+                             np.full(cell_grid.RUN_PAD, 10**6)]).astype(np.int64)
+        ys = np.concatenate([yi + rng.integers(-spread, spread + 1, m),
+                             np.full(cell_grid.RUN_PAD, 10**6)]).astype(np.int64)
+        ids = np.concatenate([rng.permutation(m), np.full(cell_grid.RUN_PAD, -1)]).astype(
+            np.int64)
+        cuts = np.sort(rng.integers(0, m + 1, 2 * int(rng.integers(0, 4))))
+        runs = cuts.reshape(-1, 2).astype(np.int64)  # disjoint, in order, maybe empty
         ikey = np.uint64(rng.integers(0, 2**63))
-        ka, ea = keys.copy(), extra.copy()
-        kb, eb = keys.copy(), extra.copy()
-        a = cell_grid._keep_detected(n, ka, ea, ikey, imperfect, thresholds, None,
-                                     np.empty(n + 8, np.int64))
-        b = _compact_vector(n, kb, eb, ikey, thresholds, imperfect)
-        assert a == b, n
-        np.testing.assert_array_equal(ka[:a], kb[:b])
-        np.testing.assert_array_equal(ea[:a], eb[:b])
-        in_range = int((keys[:n] != NONE).sum())
-        assert a == in_range if not imperfect else a <= in_range
-        if imperfect and mean_range == 40.0 and n >= 61:
-            assert a < in_range, "at d2 up to 10,000 and a mean range of 40, some go unseen"
-        kept_any += a
+        got = []
+        for scan in (_scan_scalar, _scan_vector):
+            keys = np.full(m + cell_grid.RUN_PAD, -5, np.int64)
+            offsets = np.full(m + cell_grid.RUN_PAD, -5, np.int64)
+            kept, nn_best, bits = scan(xs, ys, ids, runs, xi, yi, r2, nn_r2, ikey,
+                                       thresholds, imperfect, keys, offsets)
+            got.append((kept, nn_best, bits, keys[:kept].tolist(), offsets[:kept].tolist()))
+        assert got[0] == got[1], trial
+        in_range = sum(int(((xs[a:b] - xi) ** 2 + (ys[a:b] - yi) ** 2 <= r2).sum()
+                           - ((xs[a:b] == xi) & (ys[a:b] == yi)).sum()) for a, b in runs)
+        kept = got[0][0]
+        assert kept == in_range if not imperfect else kept <= in_range
+        kept_any += kept
+        unseen_any += in_range - kept
     assert kept_any > 0
+    if imperfect and mean_range == 40.0:
+        assert unseen_any > 0, "at d2 up to 10,000 and a mean range of 40, some go unseen"
 
 
 def test_sector_minima_equal_the_per_sector_loops() -> None:
@@ -146,7 +200,7 @@ def test_vector_steps_compile_for_a_cpu_without_avx512(tmp_path) -> None:
         "from swarm_env import simd\n"
         "assert not simd.VECTOR_STEPS\n"
         "import tests.test_simd as t\n"
-        "t.test_vector_compaction_equals_the_scalar_loop(True, 40.0)\n"
+        "t.test_fused_scan_equals_the_scalar_scan_and_compaction(True, 40.0)\n"
         "t.test_sector_minima_equal_the_per_sector_loops()\n"
         "print('ok')\n")
     env = dict(os.environ, NUMBA_CPU_NAME="haswell", NUMBA_CACHE_DIR=str(tmp_path))
