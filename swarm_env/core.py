@@ -149,7 +149,7 @@ class Swarm:
     def done(self) -> bool:
         """True once the time limit is reached or nobody is left to act or wake."""
         self._require_reset()
-        return self._t >= self.config.max_steps or not (self._active.any() or self._dormant.any())
+        return self._t >= self.config.max_steps or self._n_active + self._n_dormant == 0
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, seed: int | None = None,
@@ -203,6 +203,8 @@ class Swarm:
         self._dormant = activation > 0
         self._present = np.ones(n, dtype=bool)
         self._active = ~self._dormant
+        self._n_dormant = int(np.count_nonzero(self._dormant))
+        self._n_active = n - self._n_dormant
         self._start_x = self._x.copy()
         self._start_y = self._y.copy()
         self._x_motion = np.zeros(n, dtype=np.int64)
@@ -251,10 +253,11 @@ class Swarm:
             raise ValueError(f"actions has shape {array.shape}: allowed ({self.n_agents},)")
         if array.dtype.kind not in "iu":
             raise ValueError(f"actions has dtype {array.dtype}: allowed integers 0..{N_ACTIONS - 1}")
-        if len(array) and (array.min() < 0 or array.max() >= N_ACTIONS):
-            i = int(np.flatnonzero((array < 0) | (array >= N_ACTIONS))[0])
-            raise ValueError(f"actions[{i}]={int(array[i])} is invalid: allowed 0..{N_ACTIONS - 1}")
-        return array.astype(np.int64, copy=False)
+        acts = array.astype(np.int64, copy=False)  # uint64 beyond int64 turn negative
+        i = kernels.first_outside(acts, np.int64(N_ACTIONS))
+        if i >= 0:
+            raise ValueError(f"actions[{i}]={array[i]} is invalid: allowed 0..{N_ACTIONS - 1}")
+        return acts
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
@@ -304,17 +307,21 @@ class Swarm:
         t = self._t
         died = np.empty(self.n_agents, dtype=bool)
         woke = np.empty(self.n_agents, dtype=bool)
-        n_died, _ = kernels.age_and_wake(t, acted, self._activation, self._lifetime,
-                                         self._active, self._present, self._dormant, self._x,
-                                         self._y, self._start_x, self._start_y, died, woke)
+        n_died, n_woke = kernels.age_and_wake(t, acted, self._activation, self._lifetime,
+                                              self._active, self._present, self._dormant,
+                                              self._x, self._y, self._start_x, self._start_y,
+                                              died, woke)
         self._deaths += n_died
+        self._n_active += n_woke - n_died
+        self._n_dormant -= n_woke
         new_cells = 0
         if cfg.track_coverage:
             new_cells = self._swept.add(self._x, self._y, self._active & (moved | woke))
         observers = self._active | died if n_died else self._active
         obs, self._action_mask, nearest = self._observe(observers, self._next_key())
         rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest)
-        truncated = self._active & (t >= cfg.max_steps)
+        truncated = (self._active.copy() if t >= cfg.max_steps
+                     else np.zeros(self.n_agents, dtype=bool))
         info = {
             "alive": self._active.copy(), "dormant": self._dormant.copy(), "died": died.copy(),
             "moved": moved, "blocked": blocked, "action_mask": self._action_mask.copy(),
@@ -331,9 +338,9 @@ class Swarm:
                  for name in ("progress", "spacing", "blocked", "coverage")}
         rewards = np.empty(n, dtype=np.float32)
         lo, hi = w.spacing_target - w.spacing_tolerance, w.spacing_target + w.spacing_tolerance
-        n_acted = int(np.count_nonzero(acted))
+        share = new_cells / max(int(np.count_nonzero(acted)), 1) if new_cells else 0.0
         kernels.reward_terms(acted, dx, blocked, nearest, float(lo * lo), float(hi * hi),
-                             new_cells / max(n_acted, 1), self._reward_weights,
+                             share, self._reward_weights,
                              terms["progress"], terms["spacing"], terms["blocked"],
                              terms["coverage"], rewards)
         return rewards, terms
@@ -379,7 +386,8 @@ class Swarm:
                              observer=observer, visible=self._active, key=key,
                              grid_cell=self._grid_cell, present=self._present,
                              arena=(int(self._arena_w), int(self._arena_h)),
-                             nearest_radius=float(w.spacing_target + w.spacing_tolerance))
+                             nearest_radius=float(w.spacing_target + w.spacing_tolerance),
+                             occupants_visible=self._n_dormant == 0)
         obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         for sensor, state, cols in zip(self.sensors, self._sensor_states,
                                        self.obs_slices.values()):

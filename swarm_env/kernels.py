@@ -304,6 +304,15 @@ def reward_terms(acted, dx, blocked, nearest, band_lo2, band_hi2, coverage_share
 
 
 @njit(cache=True)
+def first_outside(values, limit):
+    """The first index i with values[i] outside 0..limit - 1, or -1 if none. (N,) int64."""
+    for i in range(values.shape[0]):
+        if values[i] < 0 or values[i] >= limit:
+            return i
+    return -1
+
+
+@njit(cache=True)
 def action_mask(active, adjacent, out):
     """out (N, 9) bool: stay (action 0) always allowed; move k + 1 where the agent is active
     and adjacent[i, k] (that cell occupied or outside the arena) is False."""

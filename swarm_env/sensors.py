@@ -79,9 +79,11 @@ class SensingContext:
     nearest_sq: np.ndarray | None = None
     """(N,) int64: squared distance to the nearest visible agent within ``nearest_radius``
     (any direction; -1 if none), for observers; None until a sensor fills it."""
+    occupants_visible: bool | None = None
+    """Whether the visible agents are all that occupy cells (``visible_are_all_occupants``),
+    if the caller knows; None: computed from ``present`` when first asked."""
     _grid: tuple[np.ndarray, np.ndarray, int] | None = field(default=None, repr=False)
     _dense: dict[tuple[int, int], tuple | None] = field(default_factory=dict, repr=False)
-    _all_occupants: bool | None = field(default=None, repr=False)
 
     def occupancy_table(self) -> tuple[np.ndarray, np.ndarray, np.int64]:
         """``occupancy``, built from ``present`` on first use."""
@@ -120,10 +122,10 @@ class SensingContext:
     def visible_are_all_occupants(self) -> bool:
         """Whether the visible agents are all that occupy cells (no dormant ones), so a
         pass over the visible agents can tell the adjacent cells too (computed once)."""
-        if self._all_occupants is None:
-            self._all_occupants = (self.present is not None
-                                   and not (self.present & ~self.visible).any())
-        return self._all_occupants
+        if self.occupants_visible is None:
+            self.occupants_visible = (self.present is not None
+                                      and not (self.present & ~self.visible).any())
+        return self.occupants_visible
 
     def grid(self) -> tuple[np.ndarray, np.ndarray, int]:
         """(starts, items, bits) of the spatial grid over the visible agents (built once)."""

@@ -168,6 +168,24 @@ def test_dormant_activation() -> None:
     assert swarm.metrics().easterly == pytest.approx(2 / 4)
 
 
+def test_done_follows_deaths_and_wakings() -> None:
+    """``done`` (kept from counts of active and dormant agents) equals its definition over
+    the arrays at every step: staggered wakings, short lifetimes, everyone dead at the end."""
+    cfg = SwarmConfig(n_agents=40, max_steps=400).replace(enabled=True, mean_lifetime=6.0)
+    swarm = Swarm(cfg)
+    swarm.reset(seed=3, options={"activation_step": np.arange(40) % 7 * 4})
+    rng = np.random.default_rng(0)
+    steps = 0
+    while True:
+        expected = swarm.t >= cfg.max_steps or not (swarm.alive.any() or swarm.dormant.any())
+        assert swarm.done == expected, swarm.t
+        if expected:
+            break
+        swarm.step(rng.integers(0, 9, 40))
+        steps += 1
+    assert swarm.t < cfg.max_steps and not swarm.alive.any() and steps > 24
+
+
 def test_activation_step_scalar_and_all_dormant() -> None:
     swarm = Swarm(SwarmConfig(n_agents=3, max_steps=5))
     obs = swarm.reset(seed=0, options={"activation_step": 2})
