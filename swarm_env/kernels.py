@@ -59,12 +59,11 @@ def pack_cell(x: np.int64, y: np.int64) -> np.int64:
 
 @njit(cache=True, inline="always")
 def wrap_pi(angle):
-    """An angle in [-3 pi, 3 pi) wrapped into [-pi, pi) (radians)."""
-    if angle < -math.pi:
-        return angle + TWO_PI
-    if angle >= math.pi:
-        return angle - TWO_PI
-    return angle
+    """An angle in [-3 pi, 3 pi) wrapped into [-pi, pi) (radians). Two selects, no branches
+    (the kernels call it where a branch would be hard to predict); the first one's sum is
+    exact there (Sterbenz), so the second never undoes it."""
+    angle = angle + TWO_PI if angle < -math.pi else angle
+    return angle - TWO_PI if angle >= math.pi else angle
 
 
 @njit(cache=True, inline="always")

@@ -6,8 +6,10 @@ import math
 
 import numpy as np
 import pytest
+import reference as ref
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numba import njit
 
 from swarm_env import (
     NeighbourDetector,
@@ -16,6 +18,7 @@ from swarm_env import (
     Swarm,
     SwarmConfig,
     cell_grid,
+    kernels,
 )
 
 
@@ -260,3 +263,16 @@ def test_observer_order_follows_ids_only_when_they_follow_space() -> None:
         assert in_id_order == (not shuffled)
         if shuffled:
             np.testing.assert_array_equal(order, ids[obs[ids]])
+
+
+def test_wrap_pi_equals_the_documented_wrap() -> None:
+    """``kernels.wrap_pi`` (two selects) == reference.wrap_once (the branches) over
+    [-3 pi, 3 pi), the edges and their neighbouring floats included."""
+    wrap = njit(lambda a: kernels.wrap_pi(a))
+    edges = [-3 * math.pi, -2 * math.pi, -math.pi, 0.0, math.pi, 2 * math.pi]
+    angles = [np.nextafter(e, d) for e in edges for d in (-np.inf, np.inf)] + edges
+    angles += list(np.random.default_rng(0).uniform(-3 * math.pi, 3 * math.pi, 2000))
+    for a in angles:
+        if -3 * math.pi <= a < 3 * math.pi:
+            got, want = wrap(float(a)), ref.wrap_once(float(a))
+            assert got == want and -math.pi <= got < math.pi, a
