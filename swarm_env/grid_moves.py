@@ -47,22 +47,24 @@ def _resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, shift_x, 
     nearest_r2 < 8: nothing known (every agent checks the grid).
     """
     alone_if_none = nearest_r2 >= 8
+    unbounded = arena_w < 0
     for i in prange(x.shape[0]):
         a = actions[i]
         tx = x[i] + moves[a, 0]
         ty = y[i] + moves[a, 1]
-        wants = active[i] and a != 0
-        inside = arena_w < 0 or (tx >= 0 and ty >= 0 and tx < arena_w and ty < arena_h)
+        # & and |, not `and` and `or`: no branches on the agents' data but the rare one
+        wants = active[i] & (a != 0)
+        inside = unbounded | ((tx >= 0) & (ty >= 0) & (tx < arena_w) & (ty < arena_h))
         d2 = nearest[i]
-        alone = d2 > 8 or (d2 < 0 and alone_if_none)
-        go = wants and inside
+        alone = (d2 > 8) | ((d2 < 0) & alone_if_none)
+        go = wants & inside
         if go and not alone:
             go = _free_and_won(i, tx, ty, actions, starts, xs, ys, ids, shift_x, shift_y,
                                min_cx, min_cy, width, height, moves, key)
         new_x[i] = tx if go else x[i]
         new_y[i] = ty if go else y[i]
         moved[i] = go
-        blocked[i] = wants and not go
+        blocked[i] = wants & (not go)
 
 
 @njit(cache=True, inline="always")

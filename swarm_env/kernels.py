@@ -248,8 +248,7 @@ def commit_moves(x, y, new_x, new_y, moved, actions, heading, x_motion, y_motion
         dx[i] = step_x
         x_motion[i] += abs(step_x)
         y_motion[i] += abs(new_y[i] - y[i])
-        if moved[i]:
-            heading[i] = actions[i] - 1
+        heading[i] = actions[i] - 1 if moved[i] else heading[i]  # a select, not a branch
 
 
 @njit(cache=True)
@@ -262,13 +261,13 @@ def age_and_wake(t, acted, activation, lifetime, active, present, dormant, x, y,
     n_died = 0
     n_woke = 0
     for i in range(acted.shape[0]):
-        dies = acted[i] and (t - activation[i]) >= lifetime[i]
+        dies = acted[i] & ((t - activation[i]) >= lifetime[i])  # &: no branch per agent
         died[i] = dies
         if dies:
             active[i] = False
             present[i] = False
             n_died += 1
-        wakes = dormant[i] and activation[i] <= t
+        wakes = dormant[i] & (activation[i] <= t)
         woke[i] = wakes
         if wakes:
             dormant[i] = False
@@ -292,8 +291,8 @@ def reward_terms(acted, dx, blocked, nearest, band_lo2, band_hi2, coverage_share
     for i in range(acted.shape[0]):
         a = acted[i]
         p = np.float32(dx[i]) if a else zero
-        sp = one if a and nearest[i] >= band_lo2 and nearest[i] <= band_hi2 else zero
-        b = one if a and blocked[i] else zero
+        sp = one if a & (nearest[i] >= band_lo2) & (nearest[i] <= band_hi2) else zero
+        b = one if a & blocked[i] else zero
         c = share if a else zero
         progress[i] = p
         spacing[i] = sp
@@ -305,9 +304,13 @@ def reward_terms(acted, dx, blocked, nearest, band_lo2, band_hi2, coverage_share
 @njit(cache=True)
 def first_outside(values, limit):
     """The first index i with values[i] outside 0..limit - 1, or -1 if none. (N,) int64."""
-    for i in range(values.shape[0]):
-        if values[i] < 0 or values[i] >= limit:
-            return i
+    outside = False
+    for i in range(values.shape[0]):  # no early exit: the compiler vectorises this loop
+        outside |= (values[i] < 0) | (values[i] >= limit)
+    if outside:
+        for i in range(values.shape[0]):
+            if values[i] < 0 or values[i] >= limit:
+                return i
     return -1
 
 
