@@ -191,19 +191,22 @@ def _scan_run_codegen(context, builder, signature, args, detect: bool) -> ir.Val
         dy = builder.sub(y, yi_v)
         d2 = builder.add(builder.mul(dx, dx), builder.mul(dy, dy))
         packed = builder.or_(builder.shl(d2, _vector_constant(32)), agent)
-        other = builder.icmp_signed("!=", d2, zero)
-        valid = builder.and_(builder.icmp_signed("<=", d2, r2_v), other)
+        below = builder.sub(d2, _vector_constant(1))  # 0 < d2 <= r: d2 - 1 < r unsigned
+        valid = builder.icmp_unsigned("<", below, r2_v)
         near = builder.and_(valid, builder.icmp_signed("<=", d2, nn_r2_v))
         builder.store(builder.call(smin, [builder.load(nn_slot),
                                           builder.select(near, packed, none)]), nn_slot)
-        code = builder.and_(builder.shl(builder.add(builder.add(dx, builder.mul(
-            dy, _vector_constant(3))), _vector_constant(4)), _vector_constant(2)),
-            _vector_constant(63))
-        direction = builder.and_(builder.lshr(_vector_constant(_ADJACENT_DIRECTION), code),
-                                 _vector_constant(15))
-        adjacent = builder.and_(builder.icmp_signed("<=", d2, _vector_constant(2)), other)
-        bit = builder.select(adjacent, builder.shl(_vector_constant(1), direction), zero)
-        builder.store(builder.or_(builder.load(adj_slot), bit), adj_slot)
+        adjacent = builder.icmp_unsigned("<", below, _vector_constant(2))
+        any_adjacent = builder.icmp_unsigned("!=", builder.bitcast(adjacent, _I8),
+                                             ir.Constant(_I8, 0))
+        with builder.if_then(any_adjacent, likely=False):  # rare: neighbours 1 cell away
+            code = builder.and_(builder.shl(builder.add(builder.add(dx, builder.mul(
+                dy, _vector_constant(3))), _vector_constant(4)), _vector_constant(2)),
+                _vector_constant(63))
+            direction = builder.and_(builder.lshr(_vector_constant(_ADJACENT_DIRECTION), code),
+                                     _vector_constant(15))
+            bit = builder.select(adjacent, builder.shl(_vector_constant(1), direction), zero)
+            builder.store(builder.or_(builder.load(adj_slot), bit), adj_slot)
         in_run = builder.icmp_signed("<", builder.add(_splat(builder, skip, _V_I64), iota),
                                      length_v)
         keep = builder.and_(valid, in_run)
