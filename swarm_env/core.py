@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from . import grid_moves, kernels
+from . import grid_moves, kernels, simd
 from .config import SwarmConfig
 from .coverage import SweptArea, covered_area
 from .directions import EAST, MOVES, N_ACTIONS
@@ -397,7 +397,12 @@ class Swarm:
         self._nearest = nearest
         self._nearest_r2 = np.int64(math.floor(ctx.nearest_radius ** 2))
         mask = np.empty((n, N_ACTIONS), dtype=bool)
-        kernels.action_mask(self._active, ctx.adjacent(), mask)
+        adjacent = ctx.adjacent()
+        if (simd.ROW_COPIES and adjacent.dtype == np.bool_ and adjacent.flags.c_contiguous
+                and adjacent.shape == (n, 8)):
+            simd.mask_rows(self._active, adjacent, mask)  # one store a row
+        else:
+            kernels.action_mask(self._active, adjacent, mask)
         # The next step's start-of-step cells: the sensors' dense grid when it holds every
         # agent that occupies a cell, else the occupancy table.
         grid = ctx.built_dense_grid()

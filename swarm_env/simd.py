@@ -6,7 +6,9 @@ the threshold table and a compress, which it will not emit on AMD Zen CPUs) and 
 per-sector minima over the few candidates kept (too short a loop). These intrinsics
 write those steps as LLVM vector IR over 8 lanes; the first is fused with the scan of
 a run of candidates that feeds it (so the candidates out of range or not detected are
-never written to memory). The IR is target independent except for the
+never written to memory). The module also has the row copies that fill the object
+detector's and the heading sensor's columns and the action mask (one vector store a row,
+on any CPU; ``ROW_COPIES``). The IR is target independent except for the
 compress, which takes the AVX-512 register form where the CPU numba compiles for
 has AVX-512 (the memory form is microcoded and slow on Zen 4) and LLVM's generic
 ``masked.compressstore`` elsewhere; ``VECTOR_STEPS`` says whether the kernel
@@ -17,7 +19,7 @@ from __future__ import annotations
 
 import llvmlite.binding as llvm
 from llvmlite import ir
-from numba import types
+from numba import njit, types
 from numba.core import cgutils, config
 from numba.extending import intrinsic
 
@@ -37,6 +39,8 @@ def _target_has_avx512() -> bool:
 VECTOR_STEPS = _target_has_avx512() and not config.DISABLE_JIT
 """Use these intrinsics in the kernel (they pay off where the compress is native; they
 cannot run as plain Python, under NUMBA_DISABLE_JIT=1)."""
+ROW_COPIES = not config.DISABLE_JIT
+"""Whether the row copies below can run (any CPU; not as plain Python)."""
 
 _I1 = ir.IntType(1)
 _I8 = ir.IntType(8)
@@ -272,3 +276,104 @@ def scan_run_in_range(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, 
         return _scan_run_codegen(context, builder, signature, args, detect=False)
 
     return sig, codegen
+
+
+# -- row copies of the observation's small sensors ----------------------------------------
+# Numba's loops over (N, 8) rows with a per-row condition stay scalar (the compiler cannot
+# rule out that source and destination overlap); these write each row with one vector store.
+
+def _arrays(context, builder, signature, args):
+    return [context.make_array(t)(context, builder, v) for t, v in zip(signature.args, args)]
+
+
+def _row_pointer(builder: ir.IRBuilder, array, row: ir.Value, vector_type: ir.Type) -> ir.Value:
+    """Pointer to row ``row`` of a 2-D array (its own row stride, in bytes) as vector_type*."""
+    stride = builder.extract_value(array.strides, 0)
+    address = builder.add(builder.ptrtoint(array.data, _I64), builder.mul(row, stride))
+    return builder.inttoptr(address, vector_type.as_pointer())
+
+
+@intrinsic
+def _bool_rows_as_float32(typingctx, out, source, observer):
+    sig = types.void(out, source, observer)
+
+    def codegen(context, builder, signature, args):
+        out_a, source_a, observer_a = _arrays(context, builder, signature, args)
+        n = builder.extract_value(out_a.shape, 0)
+        row_bytes = ir.VectorType(_I8, 8)
+        row_floats = ir.VectorType(ir.FloatType(), 8)
+        with cgutils.for_range(builder, n) as loop:
+            i = loop.index
+            flag = builder.load(builder.gep(observer_a.data, [i]))
+            with builder.if_then(builder.icmp_unsigned("!=", flag, ir.Constant(flag.type, 0))):
+                bits = builder.load(_row_pointer(builder, source_a, i, row_bytes), align=1)
+                builder.store(builder.uitofp(bits, row_floats),
+                              _row_pointer(builder, out_a, i, row_floats), align=4)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _table_pairs(typingctx, out, table, index, observer):
+    sig = types.void(out, table, index, observer)
+
+    def codegen(context, builder, signature, args):
+        out_a, table_a, index_a, observer_a = _arrays(context, builder, signature, args)
+        n = builder.extract_value(out_a.shape, 0)
+        pair = ir.VectorType(ir.FloatType(), 2)
+        with cgutils.for_range(builder, n) as loop:
+            i = loop.index
+            flag = builder.load(builder.gep(observer_a.data, [i]))
+            with builder.if_then(builder.icmp_unsigned("!=", flag, ir.Constant(flag.type, 0))):
+                k = builder.load(builder.gep(index_a.data, [i]))
+                value = builder.load(_row_pointer(builder, table_a, k, pair), align=4)
+                builder.store(value, _row_pointer(builder, out_a, i, pair), align=4)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _mask_rows(typingctx, active, adjacent, out):
+    sig = types.void(active, adjacent, out)
+
+    def codegen(context, builder, signature, args):
+        active_a, adjacent_a, out_a = _arrays(context, builder, signature, args)
+        n = builder.extract_value(out_a.shape, 0)
+        ones = ir.Constant(_I64, 0x0101010101010101)
+        with cgutils.for_range(builder, n) as loop:
+            i = loop.index
+            flag = builder.load(builder.gep(active_a.data, [i]))
+            row = builder.load(_row_pointer(builder, adjacent_a, i, _I64), align=1)
+            free = builder.and_(builder.not_(row), ones)
+            live = builder.icmp_unsigned("!=", flag, ir.Constant(flag.type, 0))
+            first = _row_pointer(builder, out_a, i, _I8)
+            builder.store(ir.Constant(_I8, 1), first)
+            moves = builder.bitcast(builder.gep(first, [ir.Constant(_I64, 1)]), _I64.as_pointer())
+            builder.store(builder.select(live, free, ir.Constant(_I64, 0)), moves, align=1)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def bool_rows_as_float32(out, source, observer):
+    """out[i] = source[i] (0.0 / 1.0) for the observers i, one vector store a row; other
+    rows untouched. out (N, 8) float32 with contiguous rows (any row stride), source (N, 8)
+    bool C-contiguous, observer (N,) bool."""
+    _bool_rows_as_float32(out, source, observer)
+
+
+@njit(cache=True)
+def table_pairs(out, table, index, observer):
+    """out[i] = table[index[i]] for the observers i; other rows untouched. out (N, 2) float32
+    with contiguous rows, table (K, 2) float32 C-contiguous, index (N,) int64 in 0..K-1."""
+    _table_pairs(out, table, index, observer)
+
+
+@njit(cache=True)
+def mask_rows(active, adjacent, out):
+    """``kernels.action_mask`` a row at a time: out[i] = [True, active[i] and not
+    adjacent[i, k] for k in 0..7]. out (N, 9), adjacent (N, 8) bool C-contiguous."""
+    _mask_rows(active, adjacent, out)

@@ -152,6 +152,34 @@ def test_sector_minima_equal_the_per_sector_loops() -> None:
         assert (best[n_sectors:] == NONE).all() and (wide[n_sectors:] == NONE).all()
 
 
+def test_row_copies_equal_the_scalar_kernels() -> None:
+    """The object detector's, the heading sensor's and the action mask's row copies: into
+    views of a wider observation (rows 30 floats apart), some rows not observers (left as
+    they were), against kernels.copy_observer_rows / copy_table_rows / action_mask."""
+    from swarm_env import kernels
+    from swarm_env.sensors import HEADING_CS_F32
+
+    rng = np.random.default_rng(4)
+    for n in (0, 1, 7, 300):
+        adjacent = rng.random((n, 8)) < 0.3
+        observer = rng.random(n) < 0.7
+        active = rng.random(n) < 0.8
+        heading = rng.integers(0, 8, n).astype(np.int64)
+        base = rng.uniform(-5, 5, (n, 30)).astype(np.float32)  # rows left alone keep this
+        want, got = base.copy(), base.copy()
+        kernels.copy_observer_rows(want[:, 20:28], adjacent, observer)
+        simd.bool_rows_as_float32(got[:, 20:28], adjacent, observer)
+        kernels.copy_table_rows(want[:, 28:30], HEADING_CS_F32, heading, observer)
+        simd.table_pairs(got[:, 28:30], HEADING_CS_F32, heading, observer)
+        np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+        mask_want, mask_got = np.empty((n, 9), bool), np.empty((n, 9), bool)
+        kernels.action_mask(active, adjacent, mask_want)
+        simd.mask_rows(active, adjacent, mask_got)
+        np.testing.assert_array_equal(mask_got, mask_want)
+        if n == 300:
+            assert (got[~observer] == base[~observer]).all() and observer.sum() < n
+
+
 def _observe(vector_steps: bool, sensing: SensingConfig, x, y, heading, key: int):
     n = len(x)
     det = NeighbourDetector(sensing, kernel="dense")
@@ -202,6 +230,7 @@ def test_vector_steps_compile_for_a_cpu_without_avx512(tmp_path) -> None:
         "import tests.test_simd as t\n"
         "t.test_fused_scan_equals_the_scalar_scan_and_compaction(True, 40.0)\n"
         "t.test_sector_minima_equal_the_per_sector_loops()\n"
+        "t.test_row_copies_equal_the_scalar_kernels()\n"
         "print('ok')\n")
     env = dict(os.environ, NUMBA_CPU_NAME="haswell", NUMBA_CACHE_DIR=str(tmp_path))
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -212,12 +241,12 @@ def test_vector_steps_compile_for_a_cpu_without_avx512(tmp_path) -> None:
 
 def test_without_the_jit_the_vector_steps_are_off(tmp_path) -> None:
     """NUMBA_DISABLE_JIT=1 (debugging the kernels as Python): intrinsics cannot run as
-    Python, so VECTOR_STEPS is off and a step still works."""
+    Python, so VECTOR_STEPS and ROW_COPIES are off and a step still works."""
     script = (
         "import numpy as np, warnings\n"
         "warnings.simplefilter('ignore')\n"
         "from swarm_env import Swarm, SwarmConfig, simd\n"
-        "assert not simd.VECTOR_STEPS\n"
+        "assert not simd.VECTOR_STEPS and not simd.ROW_COPIES\n"
         "swarm = Swarm(SwarmConfig.preset('death+imperfect', n_agents=30, kind='uniform'))\n"
         "swarm.reset(seed=0)\n"
         "obs = swarm.step(np.ones(30, np.int64))[0]\n"
