@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import splitmix64, wrap_pi, write_sector
-from .simd import LANES, scan_run_detected, scan_run_in_range, sector_minima
+from .simd import LANES, pseudo_angles_in_span, scan_run_detected, scan_run_in_range, sector_minima
 
 DELTA_Q = 1e-9
 """Candidates within this of a sector edge, in pseudo-angle units (at most ~2e-9 rad),
@@ -354,7 +354,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     first gathers its own state, in a loop of independent loads); the candidates in
     range and (under imperfect sensing: the counter-based draw against the threshold
     table) detected are then compacted (with ``vector``: in the same pass as the scan,
-    ``simd.scan_run_detected``), and only they get a pseudo-angle; phase 2 takes
+    ``simd.scan_run_detected``), and only they get a pseudo-angle (with ``vector`` under
+    imperfect sensing, those outside every sector's reach are then dropped); phase 2 takes
     per sector the least packed key (nearest, ties to the lower index) among the
     candidates strictly inside the sector's pseudo-angle interval (two min-reductions:
     sure-inside and maybe-inside), and settles the few within ``DELTA_Q`` of an edge
@@ -482,9 +483,11 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
             if vector is None:
                 n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, draws)
-            _pseudo_angles(n, deltas, hc, hs, q)  # the kept only (never the observer itself)
             lanes = vector is not None and imperfect  # few candidates kept: one loop
             if lanes:
+                span_lo = np.inf  # where any sector may reach: the candidates elsewhere
+                span_hi = -np.inf  # (behind the observer) are dropped before the minima
+                seam = False
                 for s in range(n_sectors):
                     lo_in, hi_in, lo_out, hi_out, touches = _sector_bounds(own_edges[e, s, 0],
                                                                            own_edges[e, s, 1])
@@ -493,7 +496,16 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     bounds[2, s] = lo_out
                     bounds[3, s] = hi_out
                     bounds[4, s] = 1.0 if touches else 0.0
+                    span_lo = min(span_lo, lo_out)
+                    span_hi = max(span_hi, hi_out)
+                    seam |= touches
+                if seam:  # some sector reaches straight behind: keep every candidate
+                    span_lo = -np.inf
+                    span_hi = np.inf
+                n = pseudo_angles_in_span(deltas, keys, n, hc, hs, span_lo, span_hi, q)
                 sector_minima(q, keys, n, bounds, EDGE_Q, best_of, wide_of)
+            else:
+                _pseudo_angles(n, deltas, hc, hs, q)  # the kept only (never the observer itself)
             for s in range(n_sectors):
                 offset = own_offsets[u, s]
                 if lanes and wide_of[s] >= best_of[s]:

@@ -278,6 +278,63 @@ def scan_run_in_range(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, 
     return sig, codegen
 
 
+@intrinsic
+def pseudo_angles_in_span(typingctx, offsets, keys, n, hc, hs, span_lo, span_hi, q):
+    """Pseudo-angles of the n candidates (packed offsets turned by the heading, cos hc,
+    sin hs: ``cell_grid._pseudo_angles``), keeping, compacted in order, only those with
+    span_lo <= q < span_hi: their q and key go to the front of q and keys; returns how
+    many. Blocks of 8 (the arrays need room for 8 past n)."""
+    sig = types.int64(offsets, keys, types.int64, types.float64, types.float64,
+                      types.float64, types.float64, q)
+
+    def codegen(context, builder, signature, args):
+        offsets_v, keys_v, n_v, hc_v, hs_v, lo_v, hi_v, q_v = args
+        offsets_p = _data(context, builder, signature.args[0], offsets_v)
+        keys_p = _data(context, builder, signature.args[1], keys_v)
+        q_p = _data(context, builder, signature.args[7], q_v)
+        hc_s, hs_s, lo_s, hi_s = (_splat(builder, v, _V_F64) for v in (hc_v, hs_v, lo_v, hi_v))
+        n_s = _splat(builder, n_v, _V_I64)
+        iota = ir.Constant(_V_I64, list(range(LANES)))
+        zero = ir.Constant(_V_F64, [0.0] * LANES)
+        two = ir.Constant(_V_F64, [2.0] * LANES)
+        four = ir.Constant(_V_F64, [4.0] * LANES)
+        fabs = _declare(builder, "llvm.fabs.v8f64", _V_F64, [_V_F64])
+        copysign = _declare(builder, "llvm.copysign.v8f64", _V_F64, [_V_F64, _V_F64])
+        popcount = _declare(builder, "llvm.ctpop.i8", _I8, [_I8])
+        kept_slot = cgutils.alloca_once_value(builder, ir.Constant(_I64, 0))
+        blocks = builder.ashr(builder.add(n_v, ir.Constant(_I64, LANES - 1)),
+                              ir.Constant(_I64, 3))
+        with cgutils.for_range(builder, blocks) as loop:
+            start = builder.shl(loop.index, ir.Constant(_I64, 3))
+            packed = _load(builder, offsets_p, start, _V_I64)
+            dx = builder.sub(builder.and_(packed, _vector_constant(0xFFFFFFFF)),
+                             _vector_constant(_OFFSET_BIAS))
+            dy = builder.sub(builder.ashr(packed, _vector_constant(32)),
+                             _vector_constant(_OFFSET_BIAS))
+            fdx = builder.sitofp(dx, _V_F64)
+            fdy = builder.sitofp(dy, _V_F64)
+            x = builder.fadd(builder.fmul(fdx, hc_s), builder.fmul(fdy, hs_s))
+            y = builder.fsub(builder.fmul(fdy, hc_s), builder.fmul(fdx, hs_s))
+            p = builder.fdiv(y, builder.fadd(builder.call(fabs, [x]), builder.call(fabs, [y])))
+            left = builder.fsub(builder.call(copysign, [two, y]), p)
+            qv = builder.select(builder.fcmp_ordered(">=", x, zero), p, left)
+            qv = builder.select(builder.fcmp_ordered(">=", qv, two), builder.fsub(qv, four), qv)
+            lane = builder.add(_splat(builder, start, _V_I64), iota)
+            keep = builder.and_(builder.icmp_signed("<", lane, n_s),
+                                builder.and_(builder.fcmp_ordered(">=", qv, lo_s),
+                                             builder.fcmp_ordered("<", qv, hi_s)))
+            key = _load(builder, keys_p, start, _V_I64)
+            kept = builder.load(kept_slot)
+            _compress_store(builder, key, keys_p, kept, keep)
+            _compress_store(builder, builder.bitcast(qv, _V_I64),
+                            builder.bitcast(q_p, _I64.as_pointer()), kept, keep)
+            count = builder.call(popcount, [builder.bitcast(keep, _I8)])
+            builder.store(builder.add(kept, builder.zext(count, _I64)), kept_slot)
+        return builder.load(kept_slot)
+
+    return sig, codegen
+
+
 # -- row copies of the observation's small sensors ----------------------------------------
 # Numba's loops over (N, 8) rows with a per-row condition stay scalar (the compiler cannot
 # rule out that source and destination overlap); these write each row with one vector store.

@@ -59,6 +59,11 @@ def _scan_vector(xs, ys, ids, runs, xi, yi, r2, nn_r2, ikey, thresholds, imperfe
 
 
 @njit
+def _in_span(offsets, keys, n, hc, hs, lo, hi, q):
+    return simd.pseudo_angles_in_span(offsets, keys, n, hc, hs, lo, hi, q)
+
+
+@njit
 def _minima(q, keys, n, bounds, best, wide):
     simd.sector_minima(q, keys, n, bounds, cell_grid.EDGE_Q, best, wide)
 
@@ -119,6 +124,33 @@ def test_fused_scan_equals_the_scalar_scan_and_compaction(imperfect: bool,
     assert kept_any > 0
     if imperfect and mean_range == 40.0:
         assert unseen_any > 0, "at d2 up to 10,000 and a mean range of 40, some go unseen"
+
+
+def test_pseudo_angles_in_span_equal_the_scalar_loop_then_a_filter() -> None:
+    """The same pseudo-angles as ``cell_grid._pseudo_angles`` (bit for bit), keeping in
+    order the candidates with span_lo <= q < span_hi, with their keys; any count."""
+    rng = np.random.default_rng(9)
+    for trial in range(300):
+        n = int(rng.integers(0, 40))
+        dx = rng.integers(-100, 101, n + 8)
+        dy = rng.integers(-100, 101, n + 8)
+        offsets = ((dx + cell_grid.OFFSET_BIAS) | ((dy + cell_grid.OFFSET_BIAS) << 32)).astype(
+            np.int64)
+        keys = rng.integers(0, 2**40, n + 8).astype(np.int64)
+        angle = rng.uniform(-np.pi, np.pi)
+        hc, hs = np.cos(angle), np.sin(angle)
+        lo, hi = np.sort(rng.uniform(-2.5, 2.5, 2))
+        if trial % 10 == 0:
+            lo, hi = -np.inf, np.inf
+        want_q = np.empty(n + 8)
+        cell_grid._pseudo_angles(n, offsets, hc, hs, want_q)
+        inside = (want_q[:n] >= lo) & (want_q[:n] < hi)
+        q = np.full(n + 8, np.nan)
+        got_keys = keys.copy()
+        kept = _in_span(offsets, got_keys, n, hc, hs, lo, hi, q)
+        assert kept == int(inside.sum()), trial
+        np.testing.assert_array_equal(q[:kept].view(np.int64), want_q[:n][inside].view(np.int64))
+        np.testing.assert_array_equal(got_keys[:kept], keys[:n][inside])
 
 
 def test_sector_minima_equal_the_per_sector_loops() -> None:
@@ -197,14 +229,17 @@ def _observe(vector_steps: bool, sensing: SensingConfig, x, y, heading, key: int
 @pytest.mark.parametrize("layout", ["random", "lattice"])
 def test_kernel_with_and_without_vector_steps_gives_the_same_bits(layout: str) -> None:
     """On a lattice with 90-degree sectors many candidates lie exactly on an edge (the
-    exact rule settles them), on random layouts few do; offsets 0 and 2 degrees."""
+    exact rule settles them; also on the edges of a 180-degree span, beyond which the
+    vector path drops candidates), on random layouts few do; offsets 0 and 2 degrees."""
     rng = np.random.default_rng(1)
     if layout == "lattice":
         side = 30
         x = (np.arange(side * side) % side * 7).astype(np.int64)
         y = (np.arange(side * side) // side * 7).astype(np.int64)
         configs = [{"n_sectors": 4, "sector_width_deg": 90.0, "max_offset_deg": 0.0},
-                   {"n_sectors": 8, "sector_width_deg": 45.0, "max_offset_deg": 0.0}]
+                   {"n_sectors": 8, "sector_width_deg": 45.0, "max_offset_deg": 0.0},
+                   # 180 degrees: the span's own edges (+/-90) on the lattice too
+                   {"n_sectors": 4, "sector_width_deg": 45.0, "max_offset_deg": 0.0}]
     else:
         flat = rng.choice(1500 * 1500, size=2500, replace=False)
         x, y = (flat % 1500).astype(np.int64), (flat // 1500).astype(np.int64)
@@ -231,6 +266,7 @@ def test_vector_steps_compile_for_a_cpu_without_avx512(tmp_path) -> None:
         "t.test_fused_scan_equals_the_scalar_scan_and_compaction(True, 40.0)\n"
         "t.test_sector_minima_equal_the_per_sector_loops()\n"
         "t.test_row_copies_equal_the_scalar_kernels()\n"
+        "t.test_pseudo_angles_in_span_equal_the_scalar_loop_then_a_filter()\n"
         "print('ok')\n")
     env = dict(os.environ, NUMBA_CPU_NAME="haswell", NUMBA_CACHE_DIR=str(tmp_path))
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
