@@ -67,20 +67,20 @@ def bounding_cells(x, y, member, shift_x, shift_y):
     """(min_cx, min_cy, max_cx, max_cy, count) of the members' cells, 2**shift_x inches
     wide and 2**shift_y tall; count 0: none."""
     count = 0
-    min_cx = min_cy = max_cx = max_cy = np.int64(0)
-    for i in range(x.shape[0]):
-        if member[i]:
-            cx = x[i] >> shift_x
-            cy = y[i] >> shift_y
-            if count == 0:
-                min_cx = max_cx = cx
-                min_cy = max_cy = cy
-            else:
-                min_cx = min(min_cx, cx)
-                max_cx = max(max_cx, cx)
-                min_cy = min(min_cy, cy)
-                max_cy = max(max_cy, cy)
-            count += 1
+    top = np.int64(0x7FFFFFFFFFFFFFFF)
+    min_cx = min_cy = top
+    max_cx = max_cy = -top
+    for i in range(x.shape[0]):  # selects, not branches: the compiler vectorises this loop
+        m = member[i]
+        cx = x[i] >> shift_x
+        cy = y[i] >> shift_y
+        min_cx = min(min_cx, cx if m else top)
+        max_cx = max(max_cx, cx if m else -top)
+        min_cy = min(min_cy, cy if m else top)
+        max_cy = max(max_cy, cy if m else -top)
+        count += np.int64(m)
+    if count == 0:
+        return np.int64(0), np.int64(0), np.int64(0), np.int64(0), np.int64(0)
     return min_cx, min_cy, max_cx, max_cy, count
 
 
@@ -149,20 +149,19 @@ def observer_order(ids, observer, visible, y, band):
     count = 0
     along = 0
     previous = -1
-    for i in range(observer.shape[0]):
-        if observer[i]:
-            if previous >= 0 and abs(y[i] - y[previous]) <= band:
-                along += 1
-            previous = i
-            count += 1
-    order = np.empty(count, np.int64)
+    for i in range(observer.shape[0]):  # & and selects: no branch on the agents' data
+        o = observer[i]
+        along += np.int64(o & (previous >= 0) & (abs(y[i] - y[max(previous, 0)]) <= band))
+        previous = i if o else previous
+        count += np.int64(o)
     k = 0
     if 4 * along >= 3 * (count - 1):
+        order = np.empty(observer.shape[0], np.int64)
         for i in range(observer.shape[0]):
-            if observer[i]:
-                order[k] = i
-                k += 1
-        return order
+            order[k] = i
+            k += np.int64(observer[i])
+        return order[:count]
+    order = np.empty(count, np.int64)
     for t in range(ids.shape[0]):
         if observer[ids[t]]:
             order[k] = ids[t]
