@@ -98,6 +98,12 @@ class Swarm:
         w = self.config.rewards
         self._reward_weights = np.array([w.progress, w.spacing, w.blocked, w.coverage],
                                         dtype=np.float32)
+        lo, hi = w.spacing_target - w.spacing_tolerance, w.spacing_target + w.spacing_tolerance
+        self._spacing_band_sq = (float(lo * lo), float(hi * hi))
+        self._nearest_radius = float(w.spacing_target + w.spacing_tolerance)
+        """The nearest-neighbour pass's radius: the spacing band's upper edge (inches)."""
+        self._nearest_r2 = np.int64(math.floor(self._nearest_radius ** 2))
+        self._arena_ints = (int(self._arena_w), int(self._arena_h))
         self._t = -1
 
     # -- public state -------------------------------------------------------------------------
@@ -332,15 +338,14 @@ class Swarm:
     def _rewards(self, acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray, new_cells: int,
                  nearest: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """(rewards (N,) float32, the named terms (N,) float32) of the agents that acted."""
-        w = self.config.rewards
         n = self.n_agents
         terms = {name: np.empty(n, dtype=np.float32)
                  for name in ("progress", "spacing", "blocked", "coverage")}
         rewards = np.empty(n, dtype=np.float32)
-        lo, hi = w.spacing_target - w.spacing_tolerance, w.spacing_target + w.spacing_tolerance
         share = new_cells / max(int(np.count_nonzero(acted)), 1) if new_cells else 0.0
-        kernels.reward_terms(acted, dx, blocked, nearest, float(lo * lo), float(hi * hi),
-                             share, self._reward_weights,
+        band_lo2, band_hi2 = self._spacing_band_sq
+        kernels.reward_terms(acted, dx, blocked, nearest, band_lo2, band_hi2, share,
+                             self._reward_weights,
                              terms["progress"], terms["spacing"], terms["blocked"],
                              terms["coverage"], rewards)
         return rewards, terms
@@ -381,12 +386,10 @@ class Swarm:
         next step's moves.
         """
         n = self.n_agents
-        w = self.config.rewards
         ctx = SensingContext(x=self._x, y=self._y, heading=self._heading, types=self._types,
                              observer=observer, visible=self._active, key=key,
                              grid_cell=self._grid_cell, present=self._present,
-                             arena=(int(self._arena_w), int(self._arena_h)),
-                             nearest_radius=float(w.spacing_target + w.spacing_tolerance),
+                             arena=self._arena_ints, nearest_radius=self._nearest_radius,
                              occupants_visible=self._n_dormant == 0)
         obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         for sensor, state, cols in zip(self.sensors, self._sensor_states,
@@ -394,8 +397,7 @@ class Swarm:
             sensor.observe(ctx, state, obs[:, cols])
         nearest = (ctx.nearest_sq if ctx.nearest_sq is not None
                    else self.nearest_neighbour_sq(observer))
-        self._nearest = nearest
-        self._nearest_r2 = np.int64(math.floor(ctx.nearest_radius ** 2))
+        self._nearest = nearest  # within _nearest_radius, for the next step's moves
         mask = np.empty((n, N_ACTIONS), dtype=bool)
         adjacent = ctx.adjacent()
         if (simd.ROW_COPIES and adjacent.dtype == np.bool_ and adjacent.flags.c_contiguous

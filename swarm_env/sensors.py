@@ -223,10 +223,12 @@ class NeighbourDetector:
         # Measured at R = 100: 14 % less time than 64 x 64 cells, 8 % less than 16 x 64.
         shift_y = max(0, math.ceil(math.log2(max(sensing.max_range, 1.0))))
         self._dense_shifts = (max(0, shift_y - 3), shift_y)
+        self._shift_args = (np.int64(self._dense_shifts[0]), np.int64(shift_y))
+        self._band = np.int64(1) << np.int64(shift_y)  # observer_order's band: a row of cells
         self._shared_edges = cell_grid.sector_edges(self.sector_lo, self.sector_hi,
                                                     np.zeros((1, self.n_sectors)))
         self._edge_cache: tuple[np.ndarray, np.ndarray] | None = None
-        self._tables: tuple[np.ndarray, np.ndarray, int] | None = None
+        self._tables: tuple[np.ndarray, np.ndarray, np.int64] | None = None
 
     def columns(self) -> tuple[str, ...]:
         return tuple(f"sector{s}_{what}" for s in range(self.n_sectors)
@@ -262,24 +264,24 @@ class NeighbourDetector:
         min_cx, min_cy, width, height, starts, ids, xs, ys = grid
         edges = self._edges(state)
         thresholds, bearings, b_reach = self._dense_tables()
-        want_nearest = ctx.nearest_radius is not None and ctx.nearest_radius <= self.sensing.max_range
-        nearest = np.empty(len(ctx.x), dtype=np.int64)
-        want_adjacent = (ctx.adjacent_occupied is None and self.sensing.max_range >= 2.0
+        max_range = self.sensing.max_range
+        n = len(ctx.x)
+        want_nearest = ctx.nearest_radius is not None and ctx.nearest_radius <= max_range
+        nearest = np.empty(n, dtype=np.int64)
+        want_adjacent = (ctx.adjacent_occupied is None and max_range >= 2.0
                          and ctx.visible_are_all_occupants())
-        adjacent = np.zeros((len(ctx.x) if want_adjacent else 0, 8), dtype=bool)
-        kernel = (cell_grid.sense_dense_parallel if use_parallel(len(ctx.x))
-                  else cell_grid.sense_dense_serial)
+        adjacent = np.zeros((n if want_adjacent else 0, 8), dtype=bool)
+        kernel = cell_grid.sense_dense_parallel if use_parallel(n) else cell_grid.sense_dense_serial
+        shift_x, shift_y = self._shift_args
         order = cell_grid.observer_order(ids[:starts[-1]], ctx.observer, ctx.visible, ctx.y,
-                                         np.int64(1) << np.int64(self._dense_shifts[1]))
-        kernel(ctx.x, ctx.y, ctx.heading, ctx.types, order, starts, ids, xs, ys,
-               np.int64(self._dense_shifts[0]), np.int64(self._dense_shifts[1]), min_cx,
-               min_cy, width, height,
-               float(self.sensing.max_range), HEADING_ANGLES, HEADING_CS, self.sector_lo,
-               self.sector_hi, state, edges, self.sensing.imperfect, thresholds, bearings,
-               np.int64(b_reach),
-               np.uint64(ctx.key), out, float(ctx.nearest_radius if want_nearest else 0.0),
-               nearest, want_adjacent, MOVES, np.int64(ctx.arena[0]), np.int64(ctx.arena[1]),
-               adjacent, True if self.vector_steps else None)
+                                         self._band)
+        kernel(ctx.x, ctx.y, ctx.heading, ctx.types, order, starts, ids, xs, ys, shift_x,
+               shift_y, min_cx, min_cy, width, height, float(max_range), HEADING_ANGLES,
+               HEADING_CS, self.sector_lo, self.sector_hi, state, edges, self.sensing.imperfect,
+               thresholds, bearings, b_reach, np.uint64(ctx.key), out,
+               float(ctx.nearest_radius if want_nearest else 0.0), nearest, want_adjacent,
+               MOVES, np.int64(ctx.arena[0]), np.int64(ctx.arena[1]), adjacent,
+               True if self.vector_steps else None)
         if want_nearest:
             ctx.nearest_sq = nearest
         if want_adjacent:
@@ -303,7 +305,7 @@ class NeighbourDetector:
             self._edge_cache = (offsets, edges)
         return self._edge_cache[1]
 
-    def _dense_tables(self) -> tuple[np.ndarray, np.ndarray, int]:
+    def _dense_tables(self) -> tuple[np.ndarray, np.ndarray, np.int64]:
         """(detection thresholds, atan2 table, its reach) for the dense kernel: built on
         first use, covering every offset within range."""
         if self._tables is None:
@@ -312,7 +314,8 @@ class NeighbourDetector:
                 math.floor(self.sensing.max_range ** 2) + 1,
                 float(self.sensing.mean_detection_range))
                 if self.sensing.imperfect else np.zeros(1, np.int64))
-            self._tables = (thresholds, cell_grid.bearing_table(np.int64(reach)), reach)
+            self._tables = (thresholds, cell_grid.bearing_table(np.int64(reach)),
+                            np.int64(reach))
         return self._tables
 
 
