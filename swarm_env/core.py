@@ -354,8 +354,7 @@ class Swarm:
                              radius: float | None = None) -> np.ndarray:
         """(N,) int64: squared distance to the true nearest active agent within ``radius``
         (default: the spacing band's upper edge), -1 if none or not an observer."""
-        w = self.config.rewards
-        radius = float(w.spacing_target + w.spacing_tolerance) if radius is None else float(radius)
+        radius = self._nearest_radius if radius is None else float(radius)
         observer = self._active if observer is None else observer
         cell = max(1, int(np.ceil(radius)))
         bits = np.int64(kernels.table_bits(int(self._active.sum())))
@@ -400,8 +399,7 @@ class Swarm:
         self._nearest = nearest  # within _nearest_radius, for the next step's moves
         mask = np.empty((n, N_ACTIONS), dtype=bool)
         adjacent = ctx.adjacent()
-        if (simd.ROW_COPIES and adjacent.dtype == np.bool_ and adjacent.flags.c_contiguous
-                and adjacent.shape == (n, 8)):
+        if simd.ROW_COPIES and simd.c_contiguous(adjacent, np.bool_) and adjacent.shape == (n, 8):
             simd.mask_rows(self._active, adjacent, mask)  # one store a row
         else:
             kernels.action_mask(self._active, adjacent, mask)

@@ -338,9 +338,9 @@ class ObjectDetector:
 
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
         adjacent = ctx.adjacent()
-        if (simd.ROW_COPIES and _rows_contiguous(out, np.float32, 8)
-                and _c_contiguous(adjacent, np.bool_) and adjacent.shape == out.shape
-                and _c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
+        if (simd.ROW_COPIES and simd.rows_contiguous(out, np.float32, 8)
+                and simd.c_contiguous(adjacent, np.bool_) and adjacent.shape == out.shape
+                and simd.c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
             simd.bool_rows_as_float32(out, adjacent, ctx.observer)
         else:
             kernels.copy_observer_rows(out, adjacent, ctx.observer)
@@ -361,22 +361,12 @@ class HeadingSensor:
         return None
 
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
-        if (simd.ROW_COPIES and _rows_contiguous(out, np.float32, 2)
-                and _c_contiguous(ctx.heading, np.int64) and len(ctx.heading) == len(out)
-                and _c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
+        if (simd.ROW_COPIES and simd.rows_contiguous(out, np.float32, 2)
+                and simd.c_contiguous(ctx.heading, np.int64) and len(ctx.heading) == len(out)
+                and simd.c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
             simd.table_pairs(out, HEADING_CS_F32, ctx.heading, ctx.observer)
         else:
             kernels.copy_table_rows(out, HEADING_CS_F32, ctx.heading, ctx.observer)
-
-
-def _rows_contiguous(array: np.ndarray, dtype: type, width: int) -> bool:
-    """Whether array is (N, width) of dtype with each row contiguous (``simd``'s row copies)."""
-    return (array.dtype == dtype and array.ndim == 2 and array.shape[1] == width
-            and array.strides[1] == array.itemsize)
-
-
-def _c_contiguous(array: np.ndarray, dtype: type) -> bool:
-    return array.dtype == dtype and array.flags.c_contiguous
 
 
 def default_sensors(sensing: SensingConfig, n_types: int = 1) -> tuple[Sensor, ...]:

@@ -17,7 +17,10 @@ should use them at all (elsewhere the scalar loops run, with the same results).
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import llvmlite.binding as llvm
+import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.core import cgutils, config
@@ -350,6 +353,26 @@ def _row_pointer(builder: ir.IRBuilder, array, row: ir.Value, vector_type: ir.Ty
     return builder.inttoptr(address, vector_type.as_pointer())
 
 
+@contextmanager
+def _observer_rows(builder: ir.IRBuilder, observer, n: ir.Value):
+    """Emit the body once per row i < n with observer[i] set (yields i)."""
+    with cgutils.for_range(builder, n) as loop:
+        flag = builder.load(builder.gep(observer.data, [loop.index]))
+        with builder.if_then(builder.icmp_unsigned("!=", flag, ir.Constant(flag.type, 0))):
+            yield loop.index
+
+
+def rows_contiguous(array: np.ndarray, dtype: type, width: int) -> bool:
+    """Whether array is (N, width) of dtype with each row contiguous (the row copies' out)."""
+    return (array.dtype == dtype and array.ndim == 2 and array.shape[1] == width
+            and array.strides[1] == array.itemsize)
+
+
+def c_contiguous(array: np.ndarray, dtype: type) -> bool:
+    """Whether array is C-contiguous of dtype (the row copies' other arrays)."""
+    return array.dtype == dtype and array.flags.c_contiguous
+
+
 @intrinsic
 def _bool_rows_as_float32(typingctx, out, source, observer):
     sig = types.void(out, source, observer)
@@ -359,13 +382,10 @@ def _bool_rows_as_float32(typingctx, out, source, observer):
         n = builder.extract_value(out_a.shape, 0)
         row_bytes = ir.VectorType(_I8, 8)
         row_floats = ir.VectorType(ir.FloatType(), 8)
-        with cgutils.for_range(builder, n) as loop:
-            i = loop.index
-            flag = builder.load(builder.gep(observer_a.data, [i]))
-            with builder.if_then(builder.icmp_unsigned("!=", flag, ir.Constant(flag.type, 0))):
-                bits = builder.load(_row_pointer(builder, source_a, i, row_bytes), align=1)
-                builder.store(builder.uitofp(bits, row_floats),
-                              _row_pointer(builder, out_a, i, row_floats), align=4)
+        with _observer_rows(builder, observer_a, n) as i:
+            bits = builder.load(_row_pointer(builder, source_a, i, row_bytes), align=1)
+            builder.store(builder.uitofp(bits, row_floats),
+                          _row_pointer(builder, out_a, i, row_floats), align=4)
         return context.get_dummy_value()
 
     return sig, codegen
@@ -379,13 +399,10 @@ def _table_pairs(typingctx, out, table, index, observer):
         out_a, table_a, index_a, observer_a = _arrays(context, builder, signature, args)
         n = builder.extract_value(out_a.shape, 0)
         pair = ir.VectorType(ir.FloatType(), 2)
-        with cgutils.for_range(builder, n) as loop:
-            i = loop.index
-            flag = builder.load(builder.gep(observer_a.data, [i]))
-            with builder.if_then(builder.icmp_unsigned("!=", flag, ir.Constant(flag.type, 0))):
-                k = builder.load(builder.gep(index_a.data, [i]))
-                value = builder.load(_row_pointer(builder, table_a, k, pair), align=4)
-                builder.store(value, _row_pointer(builder, out_a, i, pair), align=4)
+        with _observer_rows(builder, observer_a, n) as i:
+            k = builder.load(builder.gep(index_a.data, [i]))
+            value = builder.load(_row_pointer(builder, table_a, k, pair), align=4)
+            builder.store(value, _row_pointer(builder, out_a, i, pair), align=4)
         return context.get_dummy_value()
 
     return sig, codegen
