@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import splitmix64, wrap_pi, write_sector
+from .layers import cell_blocked
 from .simd import LANES, pseudo_angles_in_span, scan_run_detected, scan_run_in_range, sector_minima
 
 DELTA_Q = 1e-9
@@ -344,7 +345,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                  min_cy,
                  width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
                  offsets, edges, imperfect, thresholds, bearings, b_reach, key, out,
-                 nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, adjacent, vector):
+                 nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, obstacles,
+                 obstacles_x0, obstacles_y0, adjacent, vector):
     """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
 
     Per observer: phase 1 walks the grid rows that cross its sensing disc (each
@@ -371,8 +373,9 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     int64 squared distance to the nearest member within ``nn_radius`` (any
     direction), -1 if none. With ``want_adjacent`` (needs max_range >= 2, and the
     members to be every agent that occupies a cell), ``adjacent``: (N, 8) bool,
-    the cell of move k + 1 (``moves``) occupied by a member or outside the arena
-    (arena_w < 0: none). ``order``: the observers, in any order (``observer_order``
+    the cell of move k + 1 (``moves``) occupied by a member or blocked by the world
+    (``layers.cell_blocked``: arena_w < 0 unbounded; ``obstacles`` (H, W) uint8 over cells
+    obstacles_x0.., obstacles_y0.., (0, 0) for none). ``order``: the observers, in any order (``observer_order``
     picks one that reads memory in order). Rows of other agents are left as they are.
     ``vector``: True to scan and compact the candidates and take the sector minima with the
     8-lane steps of ``simd`` (where ``simd.VECTOR_STEPS``), None for the scalar loops (a kernel
@@ -478,7 +481,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                 for d in range(8):
                     tx = xi + moves[d + 1, 0]
                     ty = yi + moves[d + 1, 1]
-                    wall = arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h)
+                    wall = cell_blocked(tx, ty, arena_w, arena_h, obstacles, obstacles_x0,
+                                        obstacles_y0)
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
             if vector is None:
                 n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, draws)

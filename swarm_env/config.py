@@ -17,26 +17,32 @@ from typing import Any
 
 import numpy as np
 
+from .errors import ConfigError, check, is_int, is_real
+from .layers import LayersConfig
+
 DISPERSIONS: tuple[str, ...] = ("batch", "uniform", "line")
-PRESETS: tuple[str, ...] = ("perfect", "death", "imperfect", "death+imperfect")
+PAPER_RUNS: tuple[str, ...] = ("perfect", "death", "imperfect", "death+imperfect")
+"""The paper's four runs (Table 1)."""
+MISSION_NAMES: tuple[str, ...] = ("obstacles", "retask", "perimeter", "mapping")
+"""The missions beside them (SPEC.md, "Beyond the paper"); defined in ``missions``."""
+PRESETS: tuple[str, ...] = PAPER_RUNS + MISSION_NAMES
+"""Every name ``SwarmConfig.preset`` accepts."""
+SENSOR_NAMES: tuple[str, ...] = ("neighbours", "objects", "heading", "chemical", "command",
+                                 "own_type")
+"""Sensor components a config may list (``sensors.SENSORS``), in any order."""
+PAPER_SENSORS: tuple[str, ...] = ("neighbours", "objects", "heading")
+"""The paper's agent: neighbour detector, object detector, compass."""
+METRIC_NAMES: tuple[str, ...] = ("cohesion", "command_efficiency", "on_contour",
+                                 "contour_coverage", "mapped_fraction")
+"""Mission metrics a config may ask ``Swarm.metrics()`` for (``metrics``)."""
+COMPASS: dict[str, float] = {"E": 0.0, "NE": 45.0, "N": 90.0, "NW": 135.0, "W": 180.0,
+                             "SW": 225.0, "S": 270.0, "SE": 315.0}
+"""Command directions by name, degrees counter-clockwise from east."""
 
 
-class ConfigError(ValueError):
-    """A configuration value out of range; the message names the field."""
-
-
-def _check(ok: bool, name: str, value: Any, allowed: str) -> None:
-    if not ok:
-        raise ConfigError(f"{name}={value!r} is invalid: allowed {allowed}")
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-
-
-def _is_real(value: Any) -> bool:
-    return (isinstance(value, (int, float, np.integer, np.floating))
-            and not isinstance(value, (bool, np.bool_)) and math.isfinite(value))
+_check = check
+_is_int = is_int
+_is_real = is_real
 
 
 @dataclass(frozen=True)
@@ -58,6 +64,10 @@ class SensingConfig:
     """Offsets are drawn uniformly in [-max_offset_deg, +max_offset_deg] per sensor (>= 0)."""
     mean_detection_range: float = 40.0
     """Each candidate at distance d is detected with probability exp(-d / this) (> 0)."""
+    chemical_imperfect: bool = False
+    """True: the chemical sensor reads c (1 + e), e ~ Normal(0, chemical_noise), each step."""
+    chemical_noise: float = 0.1
+    """Standard deviation of the chemical sensor's relative error (>= 0)."""
 
     def __post_init__(self) -> None:
         _check(_is_real(self.max_range) and self.max_range > 0, "max_range", self.max_range,
@@ -73,6 +83,10 @@ class SensingConfig:
                "max_offset_deg", self.max_offset_deg, "a number in 0..45 (degrees)")
         _check(_is_real(self.mean_detection_range) and self.mean_detection_range > 0,
                "mean_detection_range", self.mean_detection_range, "a finite number > 0 (inches)")
+        _check(isinstance(self.chemical_imperfect, bool), "chemical_imperfect",
+               self.chemical_imperfect, "True or False")
+        _check(_is_real(self.chemical_noise) and 0 <= self.chemical_noise <= 100,
+               "chemical_noise", self.chemical_noise, "a number in 0..100")
 
 
 @dataclass(frozen=True)
@@ -164,7 +178,76 @@ class RewardConfig:
                "coverage_radius", self.coverage_radius, "a number in (0, 1000] (inches)")
 
 
-_PARTS: tuple[str, ...] = ("sensing", "death", "dispersion", "rewards")
+def _direction_degrees(value: Any) -> float | None:
+    """A command direction in degrees from a compass name or a number, None if neither."""
+    if isinstance(value, str):
+        return COMPASS.get(value.upper())
+    return float(value) if _is_real(value) else None
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """What the swarm is asked beyond the paper's run: operator commands and mission metrics.
+
+    ``commands``: ((start_step, direction), ...), the first at step 0, steps increasing;
+    a direction is a compass name (``"E"``, ``"NE"``, ... ``"SE"``) or degrees
+    counter-clockwise from east. The command sensor reports the one in force.
+    ``metrics``: names from ``METRIC_NAMES`` that ``Swarm.metrics()`` computes.
+    """
+
+    commands: tuple[tuple[int, str | float], ...] = ()
+    metrics: tuple[str, ...] = ()
+    contour_level: float = 0.28
+    """The perimeter: the contour c = contour_level around the first plume."""
+    contour_band: float = 15.0
+    """On-contour tolerance and the reach of a contour point's coverage, inches (> 0)."""
+    cohesion_link: float = 60.0
+    """Agents within this distance are linked (cohesion's groups), inches (> 0)."""
+    mapping_box: tuple[int, int, int, int] = (-500, -500, 3500, 1900)
+    """(x0, y0, x1, y1): the cells whose contamination the mapping mission counts."""
+
+    def __post_init__(self) -> None:
+        commands = self.commands
+        ok = isinstance(commands, tuple) and all(
+            isinstance(c, tuple) and len(c) == 2 and _is_int(c[0]) and c[0] >= 0
+            for c in commands)
+        _check(ok, "commands", commands, "a tuple of (start_step, direction) pairs, "
+               "start_step an int >= 0")
+        for start, direction in commands:
+            _check(_direction_degrees(direction) is not None, "commands", commands,
+                   f"directions that are one of {list(COMPASS)} or a finite number of degrees "
+                   f"(got {direction!r} at step {start})")
+        starts = [c[0] for c in commands]
+        _check(not starts or (starts[0] == 0 and all(a < b for a, b in zip(starts, starts[1:]))),
+               "commands", commands, "start steps beginning at 0 and strictly increasing")
+        _check(isinstance(self.metrics, tuple) and all(m in METRIC_NAMES for m in self.metrics)
+               and len(set(self.metrics)) == len(self.metrics), "metrics", self.metrics,
+               f"a tuple of distinct names from {METRIC_NAMES}")
+        _check("command_efficiency" not in self.metrics or bool(commands), "metrics",
+               self.metrics, "'command_efficiency' only with commands")
+        _check(_is_real(self.contour_level) and self.contour_level > 0, "contour_level",
+               self.contour_level, "a finite number > 0")
+        _check(_is_real(self.contour_band) and 0 < self.contour_band <= 1e6, "contour_band",
+               self.contour_band, "a number in (0, 1e6] (inches)")
+        _check(_is_real(self.cohesion_link) and 0 < self.cohesion_link <= 1e4, "cohesion_link",
+               self.cohesion_link, "a number in (0, 1e4] (inches)")
+        box = self.mapping_box
+        _check(isinstance(box, tuple) and len(box) == 4 and all(_is_int(v) and abs(v) < 2**29
+                                                                for v in box)
+               and box[0] <= box[2] and box[1] <= box[3]
+               and (box[2] - box[0] + 1) * (box[3] - box[1] + 1) <= 2**27,
+               "mapping_box", box, "(x0, y0, x1, y1) ints, x0 <= x1, y0 <= y1, |v| < 2**29, at "
+               "most 2**27 cells")
+
+    def command_angles(self) -> tuple[np.ndarray, np.ndarray]:
+        """(start steps (K,) int64, directions (K,) float64 radians) of the commands."""
+        starts = np.array([c[0] for c in self.commands], dtype=np.int64)
+        angles = np.radians(np.array([_direction_degrees(c[1]) for c in self.commands],
+                                     dtype=np.float64))
+        return starts, angles
+
+
+_PARTS: tuple[str, ...] = ("sensing", "death", "dispersion", "rewards", "layers", "task")
 
 
 @dataclass(frozen=True)
@@ -181,10 +264,14 @@ class SwarmConfig:
     """None: the unbounded plane. (width, height): cells 0..width-1 x 0..height-1, walled."""
     track_coverage: bool = True
     """Keep the swept-area bitmap (needed for the coverage metrics and reward)."""
+    sensors: tuple[str, ...] = PAPER_SENSORS
+    """The agents' sensor components, in observation order (names from ``SENSOR_NAMES``)."""
     sensing: SensingConfig = field(default_factory=SensingConfig)
     death: DeathConfig = field(default_factory=DeathConfig)
     dispersion: DispersionConfig = field(default_factory=DispersionConfig)
     rewards: RewardConfig = field(default_factory=RewardConfig)
+    layers: LayersConfig = field(default_factory=LayersConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
 
     def __post_init__(self) -> None:
         _check(_is_int(self.n_agents) and 1 <= self.n_agents <= 50_000_000, "n_agents",
@@ -198,9 +285,29 @@ class SwarmConfig:
                "arena", self.arena, "None or a tuple (width, height) of ints in 1..2**30")
         _check(isinstance(self.track_coverage, bool), "track_coverage", self.track_coverage,
                "True or False")
-        for part, cls in zip(_PARTS, (SensingConfig, DeathConfig, DispersionConfig, RewardConfig)):
+        for part, cls in zip(_PARTS, _PART_TYPES):
             _check(isinstance(getattr(self, part), cls), part, getattr(self, part),
                    f"a {cls.__name__}")
+        _check(isinstance(self.sensors, tuple) and all(n in SENSOR_NAMES for n in self.sensors)
+               and len(set(self.sensors)) == len(self.sensors), "sensors", self.sensors,
+               f"a tuple of distinct names from {SENSOR_NAMES}")
+        _check("command" not in self.sensors or bool(self.task.commands), "sensors",
+               self.sensors, "'command' only with task.commands set")
+        _check("chemical" not in self.sensors or self.layers.has_contamination, "sensors",
+               self.sensors, "'chemical' only with plumes or a plume_field in layers")
+        metrics = self.task.metrics
+        _check(not ({"on_contour", "contour_coverage"} & set(metrics))
+               or len(self.layers.plumes) == 1, "metrics", metrics,
+               "'on_contour' and 'contour_coverage' only with exactly one plume in layers.plumes")
+        _check("mapped_fraction" not in metrics or (self.layers.has_contamination
+                                                    and self.track_coverage),
+               "metrics", metrics, "'mapped_fraction' only with a contamination field and "
+               "track_coverage=True")
+        if self.layers.plumes and {"on_contour", "contour_coverage"} & set(metrics):
+            plume = self.layers.plumes[0]
+            _check(self.task.contour_level < plume.amplitude, "contour_level",
+                   self.task.contour_level, f"a level below the plume's amplitude "
+                   f"{plume.amplitude} (else there is no contour)")
         if self.arena is not None:
             width, height = self.arena
             _check(self.n_agents <= width * height, "n_agents", self.n_agents,
@@ -215,8 +322,7 @@ class SwarmConfig:
         top: dict[str, Any] = {}
         parts: dict[str, dict[str, Any]] = {p: {} for p in _PARTS}
         for name, value in overrides.items():
-            if name in ("arena", "origin") and isinstance(value, list):
-                value = tuple(value)  # lists, as read from JSON or a command line
+            value = _tuples(value)  # lists, as read from JSON or a command line
             if name in _field_names(SwarmConfig):
                 top[name] = value
                 continue
@@ -235,20 +341,30 @@ class SwarmConfig:
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> SwarmConfig:
-        """One of the paper's four runs (``PRESETS``), with optional overrides.
+        """One of the paper's four runs or a mission (``PRESETS``), with optional overrides.
 
-        All four: 350 agents, batch drop in a 400 x 400 square, 500 steps.
+        The paper's four: 350 agents, batch drop in a 400 x 400 square, 500 steps.
         ``"death"`` turns on exponential lifetimes (mean 1000 steps),
         ``"imperfect"`` turns on offset and detection errors, and
-        ``"death+imperfect"`` both.
+        ``"death+imperfect"`` both. The missions (``"obstacles"``, ``"retask"``,
+        ``"perimeter"``, ``"mapping"``) are described in :mod:`swarm_env.missions`.
         """
-        if name not in PRESETS:
-            raise ConfigError(f"preset={name!r} is invalid: allowed one of {PRESETS}")
-        base = cls(
-            sensing=SensingConfig(imperfect="imperfect" in name),
-            death=DeathConfig(enabled="death" in name),
-        )
-        return base.replace(**overrides) if overrides else base
+        from .missions import mission  # the missions build configs: imported late
+
+        return mission(name).config(**overrides)
+
+
+_PART_TYPES: tuple[type, ...] = (SensingConfig, DeathConfig, DispersionConfig, RewardConfig,
+                                 LayersConfig, TaskConfig)
+
+
+def _tuples(value: Any) -> Any:
+    """Lists (as JSON and command lines give them) as tuples, nested ones too."""
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    if isinstance(value, tuple):
+        return tuple(_tuples(v) for v in value)
+    return value
 
 
 def _field_names(cls: type) -> tuple[str, ...]:
@@ -258,7 +374,7 @@ def _field_names(cls: type) -> tuple[str, ...]:
 def flat_field_names() -> dict[str, str]:
     """Map each overridable field name to the part that owns it ('' for top level)."""
     names = {n: "" for n in _field_names(SwarmConfig) if n not in _PARTS}
-    for part, cls in zip(_PARTS, (SensingConfig, DeathConfig, DispersionConfig, RewardConfig)):
+    for part, cls in zip(_PARTS, _PART_TYPES):
         for n in _field_names(cls):
             names.setdefault(n, part)
     return names

@@ -6,16 +6,21 @@
 ``numpy.random.Generator`` seeded at reset; the same seed gives the same
 rollout, to the bit, whatever the number of threads.
 
-Order of one step (SPEC.md):
-1. every active agent's action is resolved against the occupancy at the start
-   of the step (blocked / contested / moved), headings follow successful moves;
-2. the clock advances; agents whose lifetime has run out die (``terminated``)
+Order of one step (SPEC.md), one method a stage:
+1. ``_move``: every active agent's action is resolved against the occupancy at the
+   start of the step and the world's own rule for a cell (``layers.cell_blocked``:
+   walls, obstacles): blocked / contested / moved; then the terrain's draws (a move into
+   a cell of cost c succeeds with probability 1 / c); headings follow successful moves;
+2. ``_age``: the clock advances; agents whose lifetime has run out die (``terminated``)
    and vanish; dormant agents whose activation step has come become active;
-3. the observations of the agents alive now and of those that just died (their
+3. ``_observe``, ``_rewards``: the observations of the agents alive now and of those that just died (their
    last observation; rows of agents dead before this step, or still dormant,
    are zero), then the rewards of the agents that acted, on the world as it is
    now (the spacing term comes from the neighbour detector's own pass);
 4. at ``max_steps`` every agent still alive is ``truncated``.
+
+Everything a step reads and carries to the next is one value, :class:`SwarmState`
+(``Swarm.snapshot()`` / ``Swarm.restore(state)``).
 
 Agent status: *active* (alive and acting), *dormant* (present, occupying its
 cell and seen by object detectors, but not acting, not ageing and not seen by
@@ -31,14 +36,21 @@ from typing import Any
 
 import numpy as np
 
-from . import grid_moves, kernels, simd
+from . import grid_moves, kernels, mission_metrics, simd
 from .config import SwarmConfig
 from .coverage import SweptArea, covered_area
 from .directions import EAST, MOVES, N_ACTIONS
-from .dispersions import PositionsError, initial_positions, validate_positions
+from .dispersions import (
+    PositionsError,
+    check_not_blocked,
+    initial_positions,
+    validate_positions,
+)
+from .layers import World, build_world
 from .metrics import SwarmMetrics, in_tolerance, motion_columns
 from .parallel import use_parallel
 from .sensors import SensingContext, Sensor, default_sensors
+from .state import SwarmState
 
 _RAW_IS_UINT64 = (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64)
 """Bit generators whose raw output is the 64-bit draw ``Generator.integers`` takes for the
@@ -59,8 +71,8 @@ class Swarm:
     config:
         The world; ``SwarmConfig()`` (the paper's perfect run) by default.
     sensors:
-        The agents' sensor components, in observation order; by default
-        ``default_sensors(config.sensing, config.n_types)``.
+        The agents' sensor components, in observation order; by default those the
+        config's ``sensors`` names (``sensors.default_sensors(config)``).
     """
 
     def __init__(self, config: SwarmConfig | None = None,
@@ -69,8 +81,7 @@ class Swarm:
         if not isinstance(self.config, SwarmConfig):
             raise TypeError(f"config must be a SwarmConfig, got {type(self.config).__name__}")
         self.sensors: tuple[Sensor, ...] = tuple(
-            sensors if sensors is not None
-            else default_sensors(self.config.sensing, self.config.n_types))
+            sensors if sensors is not None else default_sensors(self.config))
         for sensor in self.sensors:
             if not isinstance(sensor, Sensor):
                 raise TypeError(f"sensor {sensor!r} does not implement the Sensor protocol")
@@ -90,11 +101,7 @@ class Swarm:
         self.obs_high = np.concatenate(highs).astype(np.float32) if highs else np.zeros(0, np.float32)
         self.obs_columns: tuple[str, ...] = tuple(c for s in self.sensors for c in s.columns())
         arena = self.config.arena
-        self._arena_w, self._arena_h = (np.int64(arena[0]), np.int64(arena[1])) if arena else (
-            np.int64(-1), np.int64(-1))
         self._grid_cell = max(1, int(np.ceil(self.config.sensing.max_range)))
-        self._rng: np.random.Generator | None = None
-        self._swept = SweptArea(self.config.rewards.coverage_radius, self.config.arena)
         w = self.config.rewards
         self._reward_weights = np.array([w.progress, w.spacing, w.blocked, w.coverage],
                                         dtype=np.float32)
@@ -103,18 +110,34 @@ class Swarm:
         self._nearest_radius = float(w.spacing_target + w.spacing_tolerance)
         """The nearest-neighbour pass's radius: the spacing band's upper edge (inches)."""
         self._nearest_r2 = np.int64(math.floor(self._nearest_radius ** 2))
-        self._arena_ints = (int(self._arena_w), int(self._arena_h))
-        self._t = -1
+        self._arena_ints = (int(arena[0]), int(arena[1])) if arena else (-1, -1)
+        self._command_starts, self._command_angles = self.config.task.command_angles()
+        self._tracks_command = "command_efficiency" in self.config.task.metrics
+        self._pending_rng: np.random.Generator | None = None
+        """The generator before the first reset (``np_random``)."""
+        self._state: SwarmState | None = None
 
     # -- public state -------------------------------------------------------------------------
-    def _require_reset(self) -> None:
-        if self._t < 0:
+    def _require_reset(self) -> SwarmState:
+        if self._state is None:
             raise RuntimeError("the swarm has not been reset yet: call reset() first")
+        return self._state
 
     @property
     def t(self) -> int:
         """Steps taken since reset (-1 before the first reset)."""
-        return self._t
+        return -1 if self._state is None else self._state.t
+
+    @property
+    def _rng(self) -> np.random.Generator | None:
+        return self._pending_rng if self._state is None else self._state.rng
+
+    @_rng.setter
+    def _rng(self, rng: np.random.Generator) -> None:
+        if self._state is None:
+            self._pending_rng = rng
+        else:
+            self._state.rng = rng
 
     @property
     def np_random(self) -> np.random.Generator:
@@ -125,46 +148,75 @@ class Swarm:
     @property
     def positions(self) -> np.ndarray:
         """(N, 2) int64 cells (a copy); meaningless for the dead."""
-        self._require_reset()
-        return np.stack([self._x, self._y], axis=1)
+        s = self._require_reset()
+        return np.stack([s.x, s.y], axis=1)
 
     @property
     def headings(self) -> np.ndarray:
         """(N,) int64 heading index 0..7 (a copy)."""
-        self._require_reset()
-        return self._heading.copy()
+        return self._require_reset().heading.copy()
 
     @property
     def alive(self) -> np.ndarray:
         """(N,) bool: alive and active (a copy)."""
-        self._require_reset()
-        return self._active.copy()
+        return self._require_reset().active.copy()
 
     @property
     def dormant(self) -> np.ndarray:
         """(N,) bool: present but not yet active (a copy)."""
-        self._require_reset()
-        return self._dormant.copy()
+        return self._require_reset().dormant.copy()
 
     @property
     def types(self) -> np.ndarray:
-        self._require_reset()
-        return self._types.copy()
+        return self._require_reset().types.copy()
+
+    @property
+    def world(self) -> World:
+        """This episode's layers (obstacles, terrain, contamination), drawn at reset."""
+        return self._require_reset().world
 
     @property
     def done(self) -> bool:
         """True once the time limit is reached or nobody is left to act or wake."""
-        self._require_reset()
-        return self._t >= self.config.max_steps or self._n_active + self._n_dormant == 0
+        s = self._require_reset()
+        return s.t >= self.config.max_steps or s.n_active + s.n_dormant == 0
+
+    def blocked(self, cells: Any) -> np.ndarray:
+        """(K, 2) int cells -> (K,) bool: True where the world itself (the arena's walls,
+        obstacles) forbids the cell; robots are not counted."""
+        return self._require_reset().world.blocked(cells)
+
+    def command(self, t: int | None = None) -> tuple[float, float] | None:
+        """The operator's command in force at step ``t`` (default: now) as (cos, sin), world
+        frame; None when the config has no commands."""
+        if not len(self._command_starts):
+            return None
+        t = self.t if t is None else t
+        k = int(np.searchsorted(self._command_starts, max(t, 0), side="right")) - 1
+        angle = self._command_angles[k]
+        return (math.cos(angle), math.sin(angle))
+
+    def snapshot(self) -> SwarmState:
+        """The whole state now, as a value (a deep copy): ``restore`` continues from it."""
+        return self._require_reset().copy()
+
+    def restore(self, state: SwarmState) -> None:
+        """Continue from a ``snapshot`` of a swarm of the same config (a copy is taken)."""
+        if not isinstance(state, SwarmState) or state.x.shape != (self.n_agents,):
+            raise ValueError(f"state is invalid: allowed a SwarmState of {self.n_agents} agents "
+                             f"(Swarm.snapshot() of a swarm with this config)")
+        self._state = state.copy()
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, seed: int | None = None,
               options: Mapping[str, Any] | None = None) -> np.ndarray:
         """Start an episode; returns obs (N, obs_dim) float32.
 
-        ``options``: ``"positions"`` (N, 2) distinct integer cells;
+        ``options``: ``"positions"`` (N, 2) distinct integer cells, none on an obstacle;
         ``"activation_step"`` an int or (N,) ints >= 0 (agents stay dormant until
         that step); ``"types"`` (N,) ints in 0..n_types-1. Any other key is an error.
+        Draws, in order: the layers (obstacles, terrain, plumes), the positions, the
+        lifetimes, the sensors' states.
         """
         if options is not None and not isinstance(options, Mapping):
             raise ValueError(f"options={options!r:.80} is invalid: allowed None or a mapping with "
@@ -186,7 +238,10 @@ class Swarm:
         # The new generator replaces the old one only once the options are known to be good.
         rng = (np.random.default_rng(int(seed)) if seed is not None
                else copy.deepcopy(self.np_random))  # a failed reset leaves it untouched
-        positions = given_pos if given_pos is not None else initial_positions(rng, cfg)
+        world = build_world(cfg.layers, cfg.arena, rng)
+        if given_pos is not None:
+            check_not_blocked(given_pos, world, "options['positions']")
+        positions = given_pos if given_pos is not None else initial_positions(rng, cfg, world)
         conflict = kernels.first_occupant_conflict(
             positions[:, 0].copy(), positions[:, 1].copy(), np.ones(n, bool),
             np.int64(kernels.table_bits(n)))
@@ -196,30 +251,25 @@ class Swarm:
         swept = SweptArea(cfg.rewards.coverage_radius, cfg.arena)
         if cfg.track_coverage:  # may raise for a swarm spread too far: before any change
             swept.add(positions[:, 0].copy(), positions[:, 1].copy(), activation == 0)
-        self._rng = rng
         lifetime = (rng.exponential(cfg.death.mean_lifetime, size=n) if cfg.death.enabled
                     else np.full(n, np.inf))
-        self._sensor_states = [s.init_state(rng, n) for s in self.sensors]
-        self._x = np.ascontiguousarray(positions[:, 0], dtype=np.int64)
-        self._y = np.ascontiguousarray(positions[:, 1], dtype=np.int64)
-        self._heading = np.full(n, EAST, dtype=np.int64)
-        self._types = types
-        self._lifetime = lifetime
-        self._activation = activation
-        self._dormant = activation > 0
-        self._present = np.ones(n, dtype=bool)
-        self._active = ~self._dormant
-        self._n_dormant = int(np.count_nonzero(self._dormant))
-        self._n_active = n - self._n_dormant
-        self._start_x = self._x.copy()
-        self._start_y = self._y.copy()
-        self._x_motion = np.zeros(n, dtype=np.int64)
-        self._y_motion = np.zeros(n, dtype=np.int64)
-        self._blocked_total = 0
-        self._deaths = 0
-        self._t = 0
-        self._swept = swept
-        obs, self._action_mask, _ = self._observe(self._active, self._next_key())
+        sensor_states = [s.init_state(rng, n) for s in self.sensors]
+        x = np.ascontiguousarray(positions[:, 0], dtype=np.int64)
+        y = np.ascontiguousarray(positions[:, 1], dtype=np.int64)
+        dormant = activation > 0
+        n_dormant = int(np.count_nonzero(dormant))
+        tracked = n if self._tracks_command else 0
+        self._state = SwarmState(
+            t=0, rng=rng, world=world, x=x, y=y, heading=np.full(n, EAST, dtype=np.int64),
+            types=types, lifetime=lifetime, activation=activation, active=~dormant,
+            dormant=dormant, present=np.ones(n, dtype=bool), n_active=n - n_dormant,
+            n_dormant=n_dormant, start_x=x.copy(), start_y=y.copy(),
+            x_motion=np.zeros(n, dtype=np.int64), y_motion=np.zeros(n, dtype=np.int64),
+            along_command=np.zeros(tracked), path_length=np.zeros(tracked), blocked_total=0,
+            deaths=0, sensor_states=sensor_states, swept=swept,
+            action_mask=np.zeros((n, N_ACTIONS), dtype=bool), nearest=np.full(n, -1, np.int64),
+            move_grid=None, occupancy=None)
+        obs, _ = self._observe(self._state.active, self._next_key())
         return obs
 
     def _parse_activation(self, value: Any) -> np.ndarray:
@@ -275,65 +325,96 @@ class Swarm:
         ``action_mask`` (N, 9) bool for the next step, ``reward_terms`` (dict of
         (N,) float32), ``t``.
         """
-        if self._t < 0:
+        if self._state is None:
             raise RuntimeError("step() called before reset()")
         if self.done:
-            raise RuntimeError(f"the episode is over (t={self._t}, max_steps="
+            raise RuntimeError(f"the episode is over (t={self._state.t}, max_steps="
                                f"{self.config.max_steps}): call reset()")
         acts = self.validate_actions(actions)
+        s = self._state
         cfg = self.config
-        acted = self._active.copy()
-        new_x = np.empty_like(self._x)
-        new_y = np.empty_like(self._y)
+        acted = s.active.copy()
+        new_x, new_y, moved, blocked = self._move(s, acts, acted)
+        if cfg.track_coverage:  # may refuse a swarm spread too far: before anything changes
+            waking = s.dormant & (s.activation <= s.t + 1)
+            s.swept.check(new_x, new_y, s.present & (moved | waking))
+        if self._tracks_command:
+            self._track_command(s, new_x, new_y, moved)
+        dx = np.empty_like(s.x)
+        kernels.commit_moves(s.x, s.y, new_x, new_y, moved, acts, s.heading, s.x_motion,
+                             s.y_motion, dx)
+        s.x, s.y = new_x, new_y
+        s.blocked_total += int(np.count_nonzero(blocked))
+        died, woke, n_died = self._age(s, acted)
+        new_cells = 0
+        if cfg.track_coverage:
+            new_cells = s.swept.add(s.x, s.y, s.active & (moved | woke))
+        observers = s.active | died if n_died else s.active
+        obs, nearest = self._observe(observers, self._next_key())
+        rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest)
+        truncated = (s.active.copy() if s.t >= cfg.max_steps
+                     else np.zeros(self.n_agents, dtype=bool))
+        info = {
+            "alive": s.active.copy(), "dormant": s.dormant.copy(), "died": died.copy(),
+            "moved": moved, "blocked": blocked, "action_mask": s.action_mask.copy(),
+            "reward_terms": terms, "t": s.t,
+        }
+        return obs, rewards, died, truncated, info
+
+    def _move(self, s: SwarmState, acts: np.ndarray, acted: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Stage 1: (new_x, new_y (N,) int64, moved, blocked (N,) bool) of the simultaneous
+        moves against the start-of-step occupancy and ``layers.cell_blocked``, then terrain."""
+        new_x = np.empty_like(s.x)
+        new_y = np.empty_like(s.y)
         moved = np.empty(self.n_agents, dtype=bool)
         blocked = np.empty(self.n_agents, dtype=bool)
         move_key = self._next_key()
-        if self._move_grid is not None:  # the cells at the start of this step, as a grid
-            shifts, (min_cx, min_cy, width, height, starts, ids, xs, ys) = self._move_grid
+        world_args = s.world.blocked_args
+        if s.move_grid is not None:  # the cells at the start of this step, as a grid
+            shifts, (min_cx, min_cy, width, height, starts, ids, xs, ys) = s.move_grid
             resolve = (grid_moves.resolve_moves_on_grid_parallel if use_parallel(self.n_agents)
                        else grid_moves.resolve_moves_on_grid)
-            resolve(self._x, self._y, acts, acted, starts, xs, ys, ids, np.int64(shifts[0]),
-                    np.int64(shifts[1]), min_cx, min_cy, width, height, MOVES, self._arena_w,
-                    self._arena_h, move_key, self._nearest, self._nearest_r2, new_x, new_y,
-                    moved, blocked)
+            resolve(s.x, s.y, acts, acted, starts, xs, ys, ids, np.int64(shifts[0]),
+                    np.int64(shifts[1]), min_cx, min_cy, width, height, MOVES, *world_args,
+                    move_key, s.nearest, self._nearest_r2, new_x, new_y, moved, blocked)
         else:  # ... or as a hash table
-            keys, values, bits = self._occupancy
-            kernels.resolve_moves(self._x, self._y, acts, acted, keys, values, bits, MOVES,
-                                  self._arena_w, self._arena_h, move_key, new_x, new_y, moved,
-                                  blocked)
-        if cfg.track_coverage:  # may refuse a swarm spread too far: before anything changes
-            waking = self._dormant & (self._activation <= self._t + 1)
-            self._swept.check(new_x, new_y, self._present & (moved | waking))
-        dx = np.empty_like(self._x)
-        kernels.commit_moves(self._x, self._y, new_x, new_y, moved, acts, self._heading,
-                             self._x_motion, self._y_motion, dx)
-        self._x, self._y = new_x, new_y
-        self._blocked_total += int(np.count_nonzero(blocked))
-        self._t += 1
-        t = self._t
+            keys, values, bits = s.occupancy
+            kernels.resolve_moves(s.x, s.y, acts, acted, keys, values, bits, MOVES, *world_args,
+                                  move_key, new_x, new_y, moved, blocked)
+        if s.world.has_terrain:  # its own key: the paper's runs draw exactly as before
+            world = s.world
+            kernels.fail_terrain_moves(s.x, s.y, new_x, new_y, moved, blocked, world.terrain,
+                                       np.int64(world.terrain_origin[0]),
+                                       np.int64(world.terrain_origin[1]), self._next_key())
+        return new_x, new_y, moved, blocked
+
+    def _track_command(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray,
+                       moved: np.ndarray) -> None:
+        """The command-efficiency bookkeeping of this step's moves (before they commit)."""
+        cos_a, sin_a = self.command(s.t)
+        dx = (new_x - s.x).astype(np.float64)
+        dy = (new_y - s.y).astype(np.float64)
+        s.along_command += dx * cos_a + dy * sin_a
+        s.path_length += np.where(moved, np.where((dx != 0) & (dy != 0), math.sqrt(2.0), 1.0),
+                                  0.0)
+
+    def _age(self, s: SwarmState, acted: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """Stage 2: the clock advances, lifetimes run out, dormant agents wake.
+        Returns (died, woke (N,) bool, number died)."""
+        s.t += 1
         died = np.empty(self.n_agents, dtype=bool)
         woke = np.empty(self.n_agents, dtype=bool)
-        n_died, n_woke = kernels.age_and_wake(t, acted, self._activation, self._lifetime,
-                                              self._active, self._present, self._dormant,
-                                              self._x, self._y, self._start_x, self._start_y,
-                                              died, woke)
-        self._deaths += n_died
-        self._n_active += n_woke - n_died
-        self._n_dormant -= n_woke
-        new_cells = 0
-        if cfg.track_coverage:
-            new_cells = self._swept.add(self._x, self._y, self._active & (moved | woke))
-        observers = self._active | died if n_died else self._active
-        obs, self._action_mask, nearest = self._observe(observers, self._next_key())
-        rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest)
-        truncated = (self._active.copy() if t >= cfg.max_steps
-                     else np.zeros(self.n_agents, dtype=bool))
-        info = {
-            "alive": self._active.copy(), "dormant": self._dormant.copy(), "died": died.copy(),
-            "moved": moved, "blocked": blocked, "action_mask": self._action_mask.copy(),
-            "reward_terms": terms, "t": t,
-        }
-        return obs, rewards, died, truncated, info
+        n_died, n_woke = kernels.age_and_wake(s.t, acted, s.activation, s.lifetime, s.active,
+                                              s.present, s.dormant, s.x, s.y, s.start_x,
+                                              s.start_y, died, woke)
+        s.deaths += n_died
+        s.n_active += n_woke - n_died
+        s.n_dormant -= n_woke
+        if self._tracks_command and n_woke:
+            s.along_command[woke] = 0.0
+            s.path_length[woke] = 0.0
+        return died, woke, n_died
 
     def _rewards(self, acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray, new_cells: int,
                  nearest: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -354,92 +435,126 @@ class Swarm:
                              radius: float | None = None) -> np.ndarray:
         """(N,) int64: squared distance to the true nearest active agent within ``radius``
         (default: the spacing band's upper edge), -1 if none or not an observer."""
+        s = self._require_reset()
         radius = self._nearest_radius if radius is None else float(radius)
-        observer = self._active if observer is None else observer
+        observer = s.active if observer is None else observer
         cell = max(1, int(np.ceil(radius)))
-        bits = np.int64(kernels.table_bits(int(self._active.sum())))
-        starts, items = kernels.build_grid(self._x, self._y, self._active, np.int64(cell), bits)
+        bits = np.int64(kernels.table_bits(int(s.active.sum())))
+        starts, items = kernels.build_grid(s.x, s.y, s.active, np.int64(cell), bits)
         out = np.empty(self.n_agents, dtype=np.int64)
         kernel = (kernels.nearest_distance_sq if use_parallel(self.n_agents)
                   else kernels.nearest_distance_sq_serial)
-        kernel(self._x, self._y, observer, starts, items, np.int64(cell), bits, radius, out)
+        kernel(s.x, s.y, observer, starts, items, np.int64(cell), bits, radius, out)
         return out
 
     def spacing_ok(self, observer: np.ndarray | None = None) -> np.ndarray:
         """(N,) bool: true nearest neighbour within spacing_target +/- spacing_tolerance."""
         w = self.config.rewards
-        observer = self._active if observer is None else observer
+        observer = self._require_reset().active if observer is None else observer
         return in_tolerance(self.nearest_neighbour_sq(observer), w.spacing_target,
                             w.spacing_tolerance) & observer
 
     # -- observation ------------------------------------------------------------------------
-    def _observe(self, observer: np.ndarray, key: np.uint64
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(obs (N, obs_dim), action mask (N, 9), nearest (N,) int64) of the world now.
+    def _observe(self, observer: np.ndarray, key: np.uint64) -> tuple[np.ndarray, np.ndarray]:
+        """Stage 3: (obs (N, obs_dim), nearest (N,) int64) of the world now.
 
         ``nearest`` is each observer's squared distance to its true nearest active
         neighbour within the spacing band's upper edge (-1 if none), taken from the
-        neighbour detector's pass when it can give it. Also keeps the cells occupied
-        now, which are the next step's start-of-step cells (``_move_grid`` or
-        ``_occupancy``), and ``nearest`` (``_nearest``, within ``_nearest_r2``) for the
-        next step's moves.
+        neighbour detector's pass when it can give it. Also sets the state's action mask
+        and its derived fields: the cells occupied now, which are the next step's
+        start-of-step cells (``move_grid`` or ``occupancy``), and ``nearest``.
         """
+        s = self._state
         n = self.n_agents
-        ctx = SensingContext(x=self._x, y=self._y, heading=self._heading, types=self._types,
-                             observer=observer, visible=self._active, key=key,
-                             grid_cell=self._grid_cell, present=self._present,
+        ctx = SensingContext(x=s.x, y=s.y, heading=s.heading, types=s.types,
+                             observer=observer, visible=s.active, key=key,
+                             grid_cell=self._grid_cell, present=s.present,
                              arena=self._arena_ints, nearest_radius=self._nearest_radius,
-                             occupants_visible=self._n_dormant == 0)
+                             occupants_visible=s.n_dormant == 0, world=s.world,
+                             command=self.command(s.t))
         obs = np.zeros((n, self.obs_dim), dtype=np.float32)
-        for sensor, state, cols in zip(self.sensors, self._sensor_states,
-                                       self.obs_slices.values()):
+        for sensor, state, cols in zip(self.sensors, s.sensor_states, self.obs_slices.values()):
             sensor.observe(ctx, state, obs[:, cols])
         nearest = (ctx.nearest_sq if ctx.nearest_sq is not None
                    else self.nearest_neighbour_sq(observer))
-        self._nearest = nearest  # within _nearest_radius, for the next step's moves
+        s.nearest = nearest  # within _nearest_radius, for the next step's moves
         mask = np.empty((n, N_ACTIONS), dtype=bool)
         adjacent = ctx.adjacent()
         if simd.ROW_COPIES and simd.c_contiguous(adjacent, np.bool_) and adjacent.shape == (n, 8):
-            simd.mask_rows(self._active, adjacent, mask)  # one store a row
+            simd.mask_rows(s.active, adjacent, mask)  # one store a row
         else:
-            kernels.action_mask(self._active, adjacent, mask)
+            kernels.action_mask(s.active, adjacent, mask)
+        s.action_mask = mask
         # The next step's start-of-step cells: the sensors' dense grid when it holds every
         # agent that occupies a cell, else the occupancy table.
         grid = ctx.built_dense_grid()
-        self._move_grid = grid if grid is not None and ctx.visible_are_all_occupants() else None
-        self._occupancy = ctx.occupancy_table() if self._move_grid is None else None
-        return obs, mask, nearest
+        s.move_grid = grid if grid is not None and ctx.visible_are_all_occupants() else None
+        s.occupancy = ctx.occupancy_table() if s.move_grid is None else None
+        return obs, nearest
 
     @property
     def action_mask(self) -> np.ndarray:
         """(N, 9) bool: moves into free cells (stay always allowed) for the next step."""
-        self._require_reset()
-        return self._action_mask.copy()
+        return self._require_reset().action_mask.copy()
 
     # -- true state and metrics -------------------------------------------------------------
     def state(self) -> np.ndarray:
         """(N, 6) float32 true state, columns ``STATE_COLUMNS``; dead rows are zero."""
-        self._require_reset()
-        life_left = np.where(np.isfinite(self._lifetime),
-                             self._lifetime - np.maximum(self._t - self._activation, 0), -1.0)
-        out = np.stack([self._x, self._y, self._heading, self._active, self._dormant,
-                        life_left], axis=1).astype(np.float32)
-        out[~self._present] = 0.0
+        s = self._require_reset()
+        life_left = np.where(np.isfinite(s.lifetime),
+                             s.lifetime - np.maximum(s.t - s.activation, 0), -1.0)
+        out = np.stack([s.x, s.y, s.heading, s.active, s.dormant, life_left],
+                       axis=1).astype(np.float32)
+        out[~s.present] = 0.0
         return out
 
     def metrics(self) -> SwarmMetrics:
-        """The episode so far, over the agents active now (SPEC.md, Table 1 and spacing)."""
-        self._require_reset()
-        live = self._active
-        cols = motion_columns(self._x[live] - self._start_x[live],
-                              self._y[live] - self._start_y[live],
-                              self._x_motion[live], self._y_motion[live])
+        """The episode so far, over the agents active now (SPEC.md, Table 1 and spacing),
+        and the mission metrics the config's ``task.metrics`` names."""
+        s = self._require_reset()
+        live = s.active
+        cols = motion_columns(s.x[live] - s.start_x[live], s.y[live] - s.start_y[live],
+                              s.x_motion[live], s.y_motion[live])
         n_live = int(live.sum())
         spacing = float(self.spacing_ok().sum()) / n_live if n_live else 0.0
-        disc = self._swept.disc
+        disc = s.swept.disc
         return SwarmMetrics(
-            step=self._t, alive=n_live, deaths=self._deaths, spacing_in_tolerance=spacing,
-            covered_area=covered_area(self._x, self._y, live, disc, self.config.arena)
+            step=s.t, alive=n_live, deaths=s.deaths, spacing_in_tolerance=spacing,
+            covered_area=covered_area(s.x, s.y, live, disc, self.config.arena)
             if self.config.track_coverage
             else 0,
-            swept_area=self._swept.total, blocked_moves=self._blocked_total, **cols)
+            swept_area=s.swept.total, blocked_moves=s.blocked_total, **cols,
+            **self._mission_metrics(s))
+
+    def _mission_metrics(self, s: SwarmState) -> dict[str, float]:
+        """The metrics of ``config.task.metrics`` (``mission_metrics``), by name."""
+        task = self.config.task
+        live = s.active
+        x, y = s.x[live], s.y[live]
+        out: dict[str, float] = {}
+        for name in task.metrics:
+            if name == "cohesion":
+                out[name] = mission_metrics.cohesion(x, y, task.cohesion_link)
+            elif name == "command_efficiency":
+                out[name] = mission_metrics.command_efficiency(s.along_command[live],
+                                                               s.path_length[live])
+            elif name in ("on_contour", "contour_coverage"):
+                px, py, sigma, amplitude = s.world.plumes[0]
+                radius = mission_metrics.contour_radius(sigma, amplitude, task.contour_level)
+                fn = (mission_metrics.on_contour if name == "on_contour"
+                      else mission_metrics.contour_coverage)
+                out[name] = fn(x, y, (px, py), radius, task.contour_band)
+            elif name == "mapped_fraction":
+                out[name] = mission_metrics.mapped_fraction(*self._mapping_cells(s))
+        return out
+
+    def _mapping_cells(self, s: SwarmState) -> tuple[np.ndarray, np.ndarray]:
+        """(contaminated, swept) (H, W) bool over the mapping box; the contaminated cells are
+        computed once per episode (they never change)."""
+        x0, y0, x1, y1 = self.config.task.mapping_box
+        cached = getattr(s.world, "_contaminated_box", None)
+        if cached is None:
+            gy, gx = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+            cached = s.world.contaminated(gx, gy)
+            s.world._contaminated_box = cached  # type: ignore[attr-defined]
+        return cached, s.swept.swept(x0, y0, x1, y1)

@@ -77,6 +77,18 @@ class SweptArea:
         self.total = 0
         """Cells swept so far (square inches)."""
 
+    def swept(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        """(y1 - y0 + 1, x1 - x0 + 1) bool: which cells of the box x0..x1, y0..y1 (inclusive)
+        were swept so far (row = y - y0)."""
+        out = np.zeros((y1 - y0 + 1, x1 - x0 + 1), dtype=bool)
+        bx0, by0, bx1, by1 = self._box
+        lo_x, lo_y = max(x0, bx0), max(y0, by0)
+        hi_x, hi_y = min(x1 + 1, bx1), min(y1 + 1, by1)
+        if self._bitmap.size and lo_x < hi_x and lo_y < hi_y:
+            out[lo_y - y0:hi_y - y0, lo_x - x0:hi_x - x0] = (
+                self._bitmap[lo_y - by0:hi_y - by0, lo_x - bx0:hi_x - bx0] != 0)
+        return out
+
     def check(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> None:
         """Raise ``CoverageError`` if adding these agents would need too big a bitmap."""
         if member.any():

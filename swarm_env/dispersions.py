@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from .config import DispersionConfig, SwarmConfig
+from .layers import World
 
 
 class PositionsError(ValueError):
@@ -21,36 +22,88 @@ class PositionsError(ValueError):
 
 
 def _distinct_cells_in_square(rng: np.random.Generator, n: int, side: int,
-                              origin: tuple[int, int]) -> np.ndarray:
-    flat = np.sort(rng.choice(side * side, size=n, replace=False).astype(np.int64))
+                              origin: tuple[int, int], world: World | None = None,
+                              name: str = "side") -> np.ndarray:
+    """n distinct cells uniform in the square, row-major order; with a world whose
+    obstacles reach into the square, uniform over its free cells (PositionsError naming
+    ``name`` when fewer than n are free)."""
+    free = _free_cells(side, origin, world)
+    if free is None:  # no obstacle in the square: the paper's draw
+        flat = np.sort(rng.choice(side * side, size=n, replace=False).astype(np.int64))
+    else:
+        if len(free) < n:
+            raise PositionsError(f"{name}={side} is too small: the square at {origin} has "
+                                 f"{len(free)} cells free of obstacles, {n} agents need {n}")
+        flat = np.sort(free[rng.choice(len(free), size=n, replace=False)])
     return np.stack([flat % side + origin[0], flat // side + origin[1]], axis=1)
 
 
-def batch_drop(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
-    """The paper's batch drop: distinct cells uniform in a ``side`` x ``side`` square."""
-    return _distinct_cells_in_square(rng, n, cfg.side, cfg.origin)
+def _free_cells(side: int, origin: tuple[int, int], world: World | None) -> np.ndarray | None:
+    """Row-major indices (int64) of the square's cells that are not obstacles, or None when
+    the world has no obstacle inside the square."""
+    if world is None or not world.has_obstacles:
+        return None
+    h, w = world.obstacles.shape
+    ox, oy = world.obstacles_origin
+    if ox >= origin[0] + side or oy >= origin[1] + side or ox + w <= origin[0] \
+            or oy + h <= origin[1]:
+        return None
+    blocked = np.zeros((side, side), dtype=bool)
+    x0, y0 = max(ox, origin[0]), max(oy, origin[1])
+    x1, y1 = min(ox + w, origin[0] + side), min(oy + h, origin[1] + side)
+    blocked[y0 - origin[1]:y1 - origin[1], x0 - origin[0]:x1 - origin[0]] = \
+        world.obstacles[y0 - oy:y1 - oy, x0 - ox:x1 - ox] != 0
+    if not blocked.any():
+        return None
+    return np.flatnonzero(~blocked.ravel()).astype(np.int64)
 
 
-def uniform_spread(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
+def batch_drop(rng: np.random.Generator, n: int, cfg: DispersionConfig,
+               world: World | None = None) -> np.ndarray:
+    """The paper's batch drop: distinct cells uniform in a ``side`` x ``side`` square
+    (its cells free of obstacles)."""
+    return _distinct_cells_in_square(rng, n, cfg.side, cfg.origin, world, "side")
+
+
+def uniform_spread(rng: np.random.Generator, n: int, cfg: DispersionConfig,
+                   world: World | None = None) -> np.ndarray:
     """Distinct cells uniform over a larger square (one agent per uniform_spacing**2 by default)."""
     side = cfg.spread_side or max(1, math.ceil(cfg.uniform_spacing * math.sqrt(n)))
-    return _distinct_cells_in_square(rng, n, side, cfg.origin)
+    return _distinct_cells_in_square(rng, n, side, cfg.origin, world, "spread_side")
 
 
-def line(rng: np.random.Generator, n: int, cfg: DispersionConfig) -> np.ndarray:
+def line(rng: np.random.Generator, n: int, cfg: DispersionConfig,
+         world: World | None = None) -> np.ndarray:
     """A north-south line of agents ``line_spacing`` apart (no randomness)."""
     del rng
     ys = np.arange(n, dtype=np.int64) * cfg.line_spacing + cfg.origin[1]
-    return np.stack([np.full(n, cfg.origin[0], dtype=np.int64), ys], axis=1)
+    positions = np.stack([np.full(n, cfg.origin[0], dtype=np.int64), ys], axis=1)
+    if world is not None:
+        check_not_blocked(positions, world, "dispersion (line)")
+    return positions
+
+
+def check_not_blocked(positions: np.ndarray, world: World, field: str) -> None:
+    """PositionsError naming ``field`` and the first agent on an obstacle cell."""
+    if not world.has_obstacles:
+        return
+    on = world.blocked(positions)
+    if on.any():
+        i = int(np.flatnonzero(on)[0])
+        raise PositionsError(f"{field}: agent {i} at {tuple(int(v) for v in positions[i])} "
+                             f"stands on an obstacle cell ({int(on.sum())} agents do)")
 
 
 DISPERSION_FUNCTIONS = {"batch": batch_drop, "uniform": uniform_spread, "line": line}
 
 
-def initial_positions(rng: np.random.Generator, config: SwarmConfig) -> np.ndarray:
-    """Positions (N, 2) int64 from the configured dispersion (checked first, before any draw)."""
+def initial_positions(rng: np.random.Generator, config: SwarmConfig,
+                      world: World | None = None) -> np.ndarray:
+    """Positions (N, 2) int64 from the configured dispersion (checked first, before any
+    draw), never on an obstacle of ``world``."""
     check_dispersion(config)
-    return DISPERSION_FUNCTIONS[config.dispersion.kind](rng, config.n_agents, config.dispersion)
+    return DISPERSION_FUNCTIONS[config.dispersion.kind](rng, config.n_agents, config.dispersion,
+                                                        world)
 
 
 def check_dispersion(config: SwarmConfig) -> None:

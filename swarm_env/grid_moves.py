@@ -3,8 +3,8 @@
 The same rule as :func:`swarm_env.kernels.resolve_moves` (SPEC.md,
 "Simultaneous moves"), for the common case where the dense grid of
 :mod:`swarm_env.cell_grid` holds every agent that occupies a cell (no dormant
-ones): a move into a cell occupied at the start of the step, or outside the
-arena, is blocked; among the agents moving into the same free cell, the one of
+ones): a move into a cell occupied at the start of the step, or one the world
+forbids (outside the arena, an obstacle: ``layers.cell_blocked``), is blocked; among the agents moving into the same free cell, the one of
 lowest ``agent_priority(key, i)`` (then lowest index) gets it. Every agent is
 decided on its own, from the grid cells around its target: any rival for that
 target stands within one cell of it. Agents near in space are near in the
@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import agent_priority
+from .layers import cell_blocked
 
 
 @njit(cache=True, inline="always")
@@ -33,13 +34,16 @@ def _cell_range(lo, hi, shift, origin, size):
 
 
 def _resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, shift_x, shift_y,
-                           min_cx, min_cy, width, height, moves, arena_w, arena_h, key,
-                           nearest, nearest_r2, new_x, new_y, moved, blocked):
+                           min_cx, min_cy, width, height, moves, arena_w, arena_h, obstacles,
+                           obstacles_x0, obstacles_y0, key, nearest, nearest_r2, new_x, new_y,
+                           moved, blocked):
     """Write new_x, new_y (N,) int64 and moved, blocked (N,) bool for one step.
 
     ``starts, xs, ys, ids``: ``cell_grid.build_dense_grid`` over the active agents at
     the start of the step, which must be every agent that occupies a cell;
-    cells are 2**shift_x inches wide and 2**shift_y tall. arena_w < 0: unbounded.
+    cells are 2**shift_x inches wide and 2**shift_y tall. The world's own rule for a
+    cell (``layers.cell_blocked``: arena_w < 0 unbounded; ``obstacles`` (H, W) uint8 over
+    cells obstacles_x0.., obstacles_y0.., (0, 0) for none) is asked for every target.
     ``nearest``: (N,) int64, each active agent's squared distance to its nearest other
     occupant with squared distance <= ``nearest_r2``, -1 if none (``Swarm``'s nearest
     neighbour pass over the same positions); agents farther than two cells from every
@@ -47,14 +51,14 @@ def _resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, shift_x, 
     nearest_r2 < 8: nothing known (every agent checks the grid).
     """
     alone_if_none = nearest_r2 >= 8
-    unbounded = arena_w < 0
     for i in prange(x.shape[0]):
         a = actions[i]
         tx = x[i] + moves[a, 0]
         ty = y[i] + moves[a, 1]
         # & and |, not `and` and `or`: no branches on the agents' data but the rare one
         wants = active[i] & (a != 0)
-        inside = unbounded | ((tx >= 0) & (ty >= 0) & (tx < arena_w) & (ty < arena_h))
+        inside = not cell_blocked(tx, ty, arena_w, arena_h, obstacles, obstacles_x0,
+                                  obstacles_y0)
         d2 = nearest[i]
         alone = (d2 > 8) | ((d2 < 0) & alone_if_none)
         go = wants & inside

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .layers import cell_blocked, segment_hits
+
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
@@ -152,10 +154,13 @@ def first_occupant_conflict(x, y, occupant, bits):
     return -1
 
 
-def _adjacent_occupancy(x, y, active, keys, values, bits, moves, arena_w, arena_h, out):
-    """out[i, k] = cell (x, y) + moves[k + 1] is occupied or outside the arena, for active i.
+def _adjacent_occupancy(x, y, active, keys, values, bits, moves, arena_w, arena_h, obstacles,
+                        obstacles_x0, obstacles_y0, out):
+    """out[i, k] = cell (x, y) + moves[k + 1] is occupied or blocked by the world
+    (``layers.cell_blocked``: the arena's walls, obstacles), for active i.
 
-    ``out``: (N, 8) bool, rows of inactive agents left False. arena_w < 0: unbounded.
+    ``out``: (N, 8) bool, rows of inactive agents left False. arena_w < 0: unbounded;
+    ``obstacles`` (H, W) uint8 over cells obstacles_x0.., obstacles_y0.. ((0, 0): none).
     """
     for i in prange(x.shape[0]):
         if not active[i]:
@@ -163,7 +168,7 @@ def _adjacent_occupancy(x, y, active, keys, values, bits, moves, arena_w, arena_
         for k in range(8):
             tx = x[i] + moves[k + 1, 0]
             ty = y[i] + moves[k + 1, 1]
-            if arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h):
+            if cell_blocked(tx, ty, arena_w, arena_h, obstacles, obstacles_x0, obstacles_y0):
                 out[i, k] = True
             else:
                 out[i, k] = lookup(keys, values, bits, pack_cell(tx, ty)) >= 0
@@ -175,12 +180,12 @@ adjacent_occupancy = njit(cache=True, parallel=True)(_adjacent_occupancy)
 
 # -- simultaneous moves -------------------------------------------------------------------
 @njit(cache=True)
-def resolve_moves(x, y, actions, active, keys, values, bits, moves, arena_w, arena_h, key,
-                  new_x, new_y, moved, blocked):
+def resolve_moves(x, y, actions, active, keys, values, bits, moves, arena_w, arena_h,
+                  obstacles, obstacles_x0, obstacles_y0, key, new_x, new_y, moved, blocked):
     """Apply one step of simultaneous moves (SPEC.md, "Simultaneous moves").
 
-    A move into a cell occupied at the start of the step, or outside the arena,
-    is blocked. Among several agents moving into the same free cell, the one of
+    A move into a cell occupied at the start of the step, or that the world forbids
+    (``layers.cell_blocked``: outside the arena, an obstacle), is blocked. Among several agents moving into the same free cell, the one of
     lowest ``agent_priority(key, i)`` gets it; the others are blocked. Writes
     new_x, new_y (N,) int64 and moved, blocked (N,) bool.
     """
@@ -205,7 +210,7 @@ def resolve_moves(x, y, actions, active, keys, values, bits, moves, arena_w, are
             continue
         tx = x[i] + moves[actions[i], 0]
         ty = y[i] + moves[actions[i], 1]
-        if arena_w >= 0 and (tx < 0 or ty < 0 or tx >= arena_w or ty >= arena_h):
+        if cell_blocked(tx, ty, arena_w, arena_h, obstacles, obstacles_x0, obstacles_y0):
             blocked[i] = True
             continue
         k = pack_cell(tx, ty)
@@ -237,6 +242,40 @@ def resolve_moves(x, y, actions, active, keys, values, bits, moves, arena_w, are
             moved[i] = True
         else:
             blocked[i] = True
+
+
+@njit(cache=True)
+def fail_terrain_moves(x, y, new_x, new_y, moved, blocked, success, success_x0, success_y0,
+                       key):
+    """Terrain (SPEC.md, "Layers"): a move into a cell whose success probability
+    ``success`` (H, W) float32 over cells success_x0.., success_y0.. is p < 1 fails when
+    ``pair_uniform(key, i, 0) >= p``: the agent stays, and counts as blocked. Cells outside
+    the grid have p = 1. Changes new_x, new_y, moved, blocked (N,) in place."""
+    h = success.shape[0]
+    w = success.shape[1]
+    for i in range(x.shape[0]):
+        if not moved[i]:
+            continue
+        ox = new_x[i] - success_x0
+        oy = new_y[i] - success_y0
+        if ox < 0 or oy < 0 or ox >= w or oy >= h:
+            continue
+        p = success[oy, ox]
+        if p < 1.0 and pair_uniform(key, i, 0) >= p:
+            new_x[i] = x[i]
+            new_y[i] = y[i]
+            moved[i] = False
+            blocked[i] = True
+
+
+@njit(cache=True)
+def standard_normals(key, rows, salt, out):
+    """out[k] ~ Normal(0, 1) for agent rows[k], from ``pair_uniform(key, rows[k], salt)``
+    and ``(..., salt - 1)`` (Box-Muller): counter-based, so independent of threads."""
+    for k in range(rows.shape[0]):
+        u1 = pair_uniform(key, rows[k], salt)
+        u2 = pair_uniform(key, rows[k], salt - 1)
+        out[k] = math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(TWO_PI * u2)
 
 
 @njit(cache=True)
@@ -376,7 +415,7 @@ def build_grid(x, y, member, cell, bits):
 
 def _sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits, max_range,
                      heading_angles, sector_lo, sector_hi, offsets, imperfect, mean_range,
-                     key, out):
+                     key, occluders, occluders_x0, occluders_y0, out):
     """The 5-sector neighbour detector for every observer (SPEC.md, "Sensors").
 
     Sector s of agent i covers relative bearings [sector_lo[s] + offsets[i, s],
@@ -387,10 +426,15 @@ def _sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits,
     ``pair_uniform(key, i, j)``. The reported bearing is the true relative
     bearing plus the sector's offset, wrapped into [-pi, pi).
 
+    ``occluders``: (H, W) uint8 obstacle cells over occluders_x0.., occluders_y0.. ((0, 0):
+    no occlusion): a candidate whose segment to the observer passes through one
+    (``layers.segment_hits``) is not detected.
+
     ``out``: (N, 4 * S) float32; per sector: detected (0/1), range (inches),
     bearing (radians), type. Rows of non-observers are left as they are.
     """
     n_sectors = sector_lo.shape[0]
+    occlusion = occluders.shape[0] > 0
     mask = (np.int64(1) << bits) - 1
     r2 = max_range * max_range
     span = np.int64(math.ceil(max_range / cell))
@@ -426,6 +470,9 @@ def _sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits,
                             continue
                         if best_j[s] >= 0 and (d2 > best_d2[s] or (d2 == best_d2[s] and j > best_j[s])):
                             continue
+                        if occlusion and detection == 0 and segment_hits(
+                                xi, yi, x[j], y[j], occluders, occluders_x0, occluders_y0):
+                            detection = -1
                         if imperfect and detection == 0:
                             p = math.exp(-math.sqrt(np.float64(d2)) / mean_range)
                             detection = 1 if pair_uniform(key, i, j) < p else -1

@@ -44,8 +44,23 @@ class SwarmMetrics:
     """Cells covered at any step so far (0 when coverage tracking is off)."""
     blocked_moves: int
     """Moves asked for and refused, all agents, all steps so far."""
+    cohesion: float | None = None
+    """Mission metric (``obstacles``): fraction of alive agents in the largest group of agents
+    linked when within ``cohesion_link`` (60) inches; None unless the config asks for it."""
+    command_efficiency: float | None = None
+    """Mission metric (``retask``): per agent, displacement along the command in force at each
+    step, summed, over the path length; mean over alive agents. None unless asked for."""
+    on_contour: float | None = None
+    """Mission metric (``perimeter``): fraction of alive agents within ``contour_band`` of the
+    contour c = ``contour_level`` of the plume. None unless asked for."""
+    contour_coverage: float | None = None
+    """Mission metric (``perimeter``): fraction of 360 contour points (one a degree) within
+    ``contour_band`` of an alive agent. None unless asked for."""
+    mapped_fraction: float | None = None
+    """Mission metric (``mapping``): contaminated cells of ``mapping_box`` swept by the sensor
+    net so far, over all contaminated cells there. None unless asked for."""
 
-    def as_dict(self) -> dict[str, float | int]:
+    def as_dict(self) -> dict[str, float | int | None]:
         return asdict(self)
 
 

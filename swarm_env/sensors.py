@@ -31,18 +31,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from . import cell_grid, kernels, simd
-from .config import SensingConfig
+from .config import SensingConfig, SwarmConfig
 from .directions import HEADING_ANGLES, MOVES
+from .layers import World
 from .parallel import use_parallel
 
 HEADING_CS = np.ascontiguousarray(np.stack([np.cos(HEADING_ANGLES), np.sin(HEADING_ANGLES)], 1))
 """(8, 2) float64: cos, sin of each heading."""
 HEADING_CS_F32 = HEADING_CS.astype(np.float32)
+
+
+_NO_OBSTACLES = np.zeros((0, 0), dtype=np.uint8)
 
 
 @dataclass
@@ -82,6 +87,10 @@ class SensingContext:
     occupants_visible: bool | None = None
     """Whether the visible agents are all that occupy cells (``visible_are_all_occupants``),
     if the caller knows; None: computed from ``present`` when first asked."""
+    world: World | None = None
+    """The layers (obstacles, terrain, contamination); None: the open plane (``arena`` only)."""
+    command: tuple[float, float] | None = None
+    """The operator's command in force, (cos, sin) world frame; None: no command."""
     _grid: tuple[np.ndarray, np.ndarray, int] | None = field(default=None, repr=False)
     _dense: dict[tuple[int, int], tuple | None] = field(default_factory=dict, repr=False)
 
@@ -115,9 +124,17 @@ class SensingContext:
             kernel = (kernels.adjacent_occupancy if use_parallel(len(self.x))
                       else kernels.adjacent_occupancy_serial)
             kernel(self.x, self.y, self.observer, keys, values, bits, MOVES,
-                   np.int64(self.arena[0]), np.int64(self.arena[1]), out)
+                   *self.blocked_args(), out)
             self.adjacent_occupied = out
         return self.adjacent_occupied
+
+    def blocked_args(self) -> tuple[np.int64, np.int64, np.ndarray, np.int64, np.int64]:
+        """The world's arguments of ``layers.cell_blocked``: (arena_w, arena_h, obstacles,
+        x0, y0)."""
+        if self.world is not None:
+            return self.world.blocked_args
+        return (np.int64(self.arena[0]), np.int64(self.arena[1]), _NO_OBSTACLES, np.int64(0),
+                np.int64(0))
 
     def visible_are_all_occupants(self) -> bool:
         """Whether the visible agents are all that occupy cells (no dormant ones), so a
@@ -254,7 +271,10 @@ class NeighbourDetector:
         one; both give the same bits. Also fills ``ctx.nearest_sq`` when asked for a
         radius within range and the dense kernel runs.
         """
-        grid = ctx.dense_grid(self._dense_shifts) if self._dense_ok else None
+        occluded = ctx.world is not None and ctx.world.occlusion and ctx.world.has_obstacles
+        if occluded and self.kernel == "dense":
+            raise ValueError("kernel='dense' cannot run with occlusion on (use kernel='auto')")
+        grid = ctx.dense_grid(self._dense_shifts) if self._dense_ok and not occluded else None
         if grid is None and self.kernel == "dense":
             raise ValueError("kernel='dense' cannot run here: the visible agents are too "
                              "spread out for a dense grid (use kernel='auto')")
@@ -280,8 +300,7 @@ class NeighbourDetector:
                HEADING_CS, self.sector_lo, self.sector_hi, state, edges, self.sensing.imperfect,
                thresholds, bearings, b_reach, np.uint64(ctx.key), out,
                float(ctx.nearest_radius if want_nearest else 0.0), nearest, want_adjacent,
-               MOVES, np.int64(ctx.arena[0]), np.int64(ctx.arena[1]), adjacent,
-               True if self.vector_steps else None)
+               MOVES, *ctx.blocked_args(), adjacent, True if self.vector_steps else None)
         if want_nearest:
             ctx.nearest_sq = nearest
         if want_adjacent:
@@ -295,7 +314,17 @@ class NeighbourDetector:
             ctx.x, ctx.y, ctx.heading, ctx.types, ctx.observer, starts, items,
             np.int64(ctx.grid_cell), np.int64(bits), float(self.sensing.max_range),
             HEADING_ANGLES, self.sector_lo, self.sector_hi, state, self.sensing.imperfect,
-            float(self.sensing.mean_detection_range), np.uint64(ctx.key), out)
+            float(self.sensing.mean_detection_range), np.uint64(ctx.key), *self._occluders(ctx),
+            out)
+
+    @staticmethod
+    def _occluders(ctx: SensingContext) -> tuple[np.ndarray, np.int64, np.int64]:
+        """The obstacle grid that hides neighbours, with its origin ((0, 0) grid: none)."""
+        world = ctx.world
+        if world is None or not world.occlusion or not world.has_obstacles:
+            return _NO_OBSTACLES, np.int64(0), np.int64(0)
+        return (world.obstacles, np.int64(world.obstacles_origin[0]),
+                np.int64(world.obstacles_origin[1]))
 
     def _edges(self, offsets: np.ndarray) -> np.ndarray:
         """Sector edges as pseudo-angles for these offsets (cached while the same array is used)."""
@@ -320,7 +349,8 @@ class NeighbourDetector:
 
 
 class ObjectDetector:
-    """Whether each of the 8 adjacent cells is occupied (by any agent present, or a wall).
+    """Whether each of the 8 adjacent cells is occupied by any agent present, or blocked by
+    the world (a wall, an obstacle: ``layers.cell_blocked``).
 
     Columns in world directions E, NE, N, NW, W, SW, S, SE; no error.
     """
@@ -369,6 +399,110 @@ class HeadingSensor:
             kernels.copy_table_rows(out, HEADING_CS_F32, ctx.heading, ctx.observer)
 
 
-def default_sensors(sensing: SensingConfig, n_types: int = 1) -> tuple[Sensor, ...]:
-    """The paper's agent: neighbour detector, object detector, heading."""
+class ChemicalSensor:
+    """The contamination at the agent's own cell (SPEC.md, "Chemical sensor").
+
+    Perfect: the exact concentration c. Imperfect (``chemical_imperfect``): c (1 + e),
+    e ~ Normal(0, ``chemical_noise``) drawn each step for each agent (counter-based, from
+    the step's key: independent of threads), clipped at 0. Readings below the
+    contamination threshold (0.05) read 0. One column, ``chemical``, >= 0.
+    """
+
+    width = 1
+
+    def __init__(self, sensing: SensingConfig, threshold: float = 0.05) -> None:
+        self.imperfect = sensing.chemical_imperfect
+        self.noise = float(sensing.chemical_noise)
+        self.threshold = float(threshold)
+
+    def columns(self) -> tuple[str, ...]:
+        return ("chemical",)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(1, dtype=np.float32), np.full(1, np.inf, dtype=np.float32)
+
+    def init_state(self, rng: np.random.Generator, n_agents: int) -> None:
+        return None
+
+    def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
+        if ctx.world is None:
+            raise ValueError("ChemicalSensor needs SensingContext.world (the contamination)")
+        rows = np.flatnonzero(ctx.observer)
+        c = ctx.world.concentration(ctx.x[rows], ctx.y[rows])
+        if self.imperfect and self.noise > 0:
+            e = np.empty(len(rows))
+            kernels.standard_normals(np.uint64(ctx.key), rows, np.int64(CHEMICAL_SALT), e)
+            c = np.maximum(c * (1.0 + self.noise * e), 0.0)
+        out[rows, 0] = np.where(c >= self.threshold, c, 0.0)
+
+
+CHEMICAL_SALT = -1
+"""The ``j`` of ``pair_uniform(key, i, j)`` for the chemical sensor's noise (agent ids are
+never negative, so it never meets the neighbour detector's draws)."""
+
+
+class CommandSensor:
+    """The operator's commanded direction as (cos, sin), world frame, the same for every
+    agent (SPEC.md, "Command sensor"). Columns ``command_cos``, ``command_sin``."""
+
+    width = 2
+
+    def columns(self) -> tuple[str, ...]:
+        return ("command_cos", "command_sin")
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return -np.ones(2, dtype=np.float32), np.ones(2, dtype=np.float32)
+
+    def init_state(self, rng: np.random.Generator, n_agents: int) -> None:
+        return None
+
+    def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
+        if ctx.command is None:
+            raise ValueError("CommandSensor needs SensingContext.command (the config's "
+                             "task.commands)")
+        out[ctx.observer] = np.asarray(ctx.command, dtype=np.float32)
+
+
+class OwnTypeSensor:
+    """The agent's own type (index 0..n_types-1), one column ``own_type``: what a
+    controller with force constants per pair of types needs."""
+
+    width = 1
+
+    def __init__(self, n_types: int = 1) -> None:
+        self.n_types = n_types
+
+    def columns(self) -> tuple[str, ...]:
+        return ("own_type",)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(1, dtype=np.float32), np.full(1, self.n_types - 1, dtype=np.float32)
+
+    def init_state(self, rng: np.random.Generator, n_agents: int) -> None:
+        return None
+
+    def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
+        out[ctx.observer, 0] = ctx.types[ctx.observer]
+
+
+def default_sensors(sensing: SensingConfig | SwarmConfig, n_types: int = 1
+                    ) -> tuple[Sensor, ...]:
+    """The sensor components of a world: for a ``SwarmConfig``, those its ``sensors`` name
+    (``SENSORS``), in that order; for a ``SensingConfig``, the paper's agent (neighbour
+    detector, object detector, heading)."""
+    if isinstance(sensing, SwarmConfig):
+        config = sensing
+        return tuple(SENSORS[name](config) for name in config.sensors)
     return (NeighbourDetector(sensing, n_types), ObjectDetector(), HeadingSensor())
+
+
+SENSORS: dict[str, Callable[[SwarmConfig], Sensor]] = {
+    "neighbours": lambda c: NeighbourDetector(c.sensing, c.n_types),
+    "objects": lambda c: ObjectDetector(),
+    "heading": lambda c: HeadingSensor(),
+    "chemical": lambda c: ChemicalSensor(c.sensing, c.layers.contamination_threshold),
+    "command": lambda c: CommandSensor(),
+    "own_type": lambda c: OwnTypeSensor(c.n_types),
+}
+"""Sensor name (``SwarmConfig.sensors``) -> its component built from the config. A new
+sensor is a class here and one entry (and its name in ``config.SENSOR_NAMES``)."""

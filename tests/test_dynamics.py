@@ -14,6 +14,9 @@ from swarm_env import MOVES, Swarm, SwarmConfig, cell_grid, grid_moves, kernels
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
+NO_OBSTACLES = (np.zeros((0, 0), np.uint8), np.int64(0), np.int64(0))
+"""The obstacle arguments of the move kernels for a world without obstacles."""
+
 def kernel_moves(x: np.ndarray, y: np.ndarray, actions: np.ndarray, active: np.ndarray,
                  present: np.ndarray, arena: tuple[int, int] | None, key: int
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -25,7 +28,7 @@ def kernel_moves(x: np.ndarray, y: np.ndarray, actions: np.ndarray, active: np.n
     moved, blocked = np.empty(n, bool), np.empty(n, bool)
     aw, ah = (np.int64(arena[0]), np.int64(arena[1])) if arena else (np.int64(-1), np.int64(-1))
     kernels.resolve_moves(x, y, actions.astype(np.int64), active, keys, values, bits, MOVES,
-                          aw, ah, np.uint64(key), new_x, new_y, moved, blocked)
+                          aw, ah, *NO_OBSTACLES, np.uint64(key), new_x, new_y, moved, blocked)
     return new_x, new_y, moved, blocked
 
 
@@ -104,7 +107,7 @@ def grid_moves_of(x: np.ndarray, y: np.ndarray, actions: np.ndarray,
     aw, ah = (np.int64(arena[0]), np.int64(arena[1])) if arena else (np.int64(-1), np.int64(-1))
     grid_moves.resolve_moves_on_grid(x, y, actions.astype(np.int64), active, starts, xs, ys,
                                      ids, sx, sy, min_cx, min_cy, width, height, MOVES, aw, ah,
-                                     np.uint64(key), nearest, np.int64(nearest_r2), *got)
+                                     *NO_OBSTACLES, np.uint64(key), nearest, np.int64(nearest_r2), *got)
     return got
 
 
