@@ -16,13 +16,14 @@ from .controller import (
     act_on_dict,
     paper_controller,
 )
-from .forces import ForceField, ForceFunction, net_force
+from .forces import ForceField, ForceFunction, PairForceField, net_force
 from .layout import ObsLayout
 from .rollout import EpisodeResult, run_episode
 
 __all__ = [
     "NO_ACTION", "PAPER_OPTIONS", "Behaviour", "CollisionAvoidance", "DictPolicy",
     "EpisodeResult", "ForceField", "ForceFunction", "GroupFormation", "ObsLayout",
+    "PairForceField",
     "SubsumptionController", "Wandering", "act_on_dict", "net_force", "paper_controller",
     "run_episode",
 ]

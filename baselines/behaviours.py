@@ -13,6 +13,9 @@ over agents; nothing reads the world, only the observation rows.
 - :class:`GroupFormation`: the social potential field F(A); if |F(A)| exceeds
   the critical force, move in the direction of F(A) rounded to the nearest of
   the eight moves; otherwise (the neutral zone) leave the lower layers' action.
+  Two remedies for imperfect sensing are options of it (0: the paper's):
+  ``residual_decay`` (a per-agent moving average of F(A) over steps) and
+  ``angle_gain`` (forces weighted by the neighbour's bearing).
 - :class:`CollisionAvoidance` (highest): if the intended cell is occupied, try
   90 degrees to the right (clockwise), then again, up to a full circle; if all
   are occupied, stay.
@@ -21,14 +24,14 @@ over agents; nothing reads the world, only the observation rows.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numba import njit
 
 from swarm_env.directions import ACTION_NAMES, action_of_angle
 
-from .forces import ForceField, ForceFunction, net_force
+from .forces import ForceField, ForceFunction, PairForceField, _is_real, check_angle_gain, net_force
 from .layout import ObsLayout
 
 NO_ACTION: int = -1
@@ -91,41 +94,105 @@ class Wandering:
         return f"Wandering({'random' if self.random_walk else ACTION_NAMES[self.action]!r})"
 
 
+def check_residual_decay(residual_decay: Any) -> float:
+    """``residual_decay`` lambda as a float; ValueError unless a finite number in [0, 1)."""
+    if not _is_real(residual_decay) or not 0.0 <= residual_decay < 1.0:
+        raise ValueError(f"residual_decay={residual_decay!r} is invalid: allowed a finite number"
+                         f" in [0, 1) (0: the paper's forces, no memory)")
+    return float(residual_decay)
+
+
 class GroupFormation:
     """Reif and Wang's social potential field with the paper's critical force.
 
     ``force``: a ForceFunction (every neighbour type alike; the paper's by
-    default), a ForceField, or a mapping neighbour type -> ForceFunction.
-    ``critical_force``: |F(A)| must exceed it (strictly) to act (>= 0; 5 in the
+    default), a ForceField, a mapping neighbour type -> ForceFunction, or a
+    PairForceField / mapping (own type, neighbour type) -> ForceFunction (the
+    observation must then have an ``own_type`` column).
+    ``critical_force``: |F| must exceed it (strictly) to act (>= 0; 5 in the
     paper); at or below it the agent is in the neutral zone and the lower
     layers decide.
+
+    Remedies (both 0 by default: the paper's behaviour, bit for bit):
+
+    - ``residual_decay`` lambda in [0, 1): the force used at step t is
+      F_used(t) = (1 - lambda) F(t) + lambda F_used(t - 1), F_used = 0 before the
+      first step; the critical-force test and the direction use F_used. The
+      memory is per observation row: the layer is stateful. ``reset(seed)``
+      clears it; the first call after a reset sizes it to that call's N rows,
+      and every later call must pass the same N rows in the same order (the
+      Swarm's full (N, obs_dim) batch, dead agents' rows included), else
+      ValueError. A dict-of-present-agents batch (PettingZoo, where the dead
+      drop out) therefore needs ``residual_decay=0``.
+    - ``angle_gain`` k in [-1, 1]: f(d, theta) = f(d) (1 + k cos theta), theta
+      the neighbour's perceived relative bearing (see :func:`net_force`).
     """
 
     name = "group_formation"
 
-    def __init__(self, force: ForceFunction | ForceField | Mapping[int, ForceFunction]
-                 | None = None, critical_force: float = 5.0) -> None:
+    def __init__(self, force: ForceFunction | ForceField | PairForceField
+                 | Mapping[int, ForceFunction] | Mapping[tuple[int, int], ForceFunction]
+                 | None = None, critical_force: float = 5.0, residual_decay: float = 0.0,
+                 angle_gain: float = 0.0) -> None:
         self.field = ForceField.of(force if force is not None else ForceFunction())
         if not isinstance(critical_force, (int, float, np.number)) or isinstance(
                 critical_force, bool) or not np.isfinite(critical_force) or critical_force < 0:
             raise ValueError(f"critical_force={critical_force!r} is invalid: allowed a finite "
                              f"number >= 0")
         self.critical_force = float(critical_force)
+        self.residual_decay = check_residual_decay(residual_decay)
+        self.angle_gain = check_angle_gain(angle_gain)
+        self._used: np.ndarray | None = None
+        """(N, 2) float64 F_used of the last call (None: no call since the last reset)."""
+
+    @property
+    def needs_own_type(self) -> bool:
+        """True when the field is keyed by (own type, neighbour type) pairs."""
+        return isinstance(self.field, PairForceField)
+
+    @property
+    def used_force(self) -> np.ndarray | None:
+        """(N, 2) float64 world-frame force the last call acted on (F_used; F itself when
+        ``residual_decay`` is 0), a copy; None before the first call after a reset."""
+        return None if self._used is None else self._used.copy()
 
     def reset(self, seed: int | None = None) -> None:
-        return None
+        """Clear the residual-force memory (F_used = 0 before the next first step)."""
+        self._used = None
 
     def force(self, obs: np.ndarray, layout: ObsLayout) -> np.ndarray:
-        """F(A) of every row, (N, 2) float64, world frame."""
-        return net_force(layout, obs, self.field)
+        """F(A) of every row at this step, (N, 2) float64, world frame (no memory)."""
+        return net_force(layout, obs, self.field, self.angle_gain)
+
+    def _residual(self, f: np.ndarray) -> np.ndarray:
+        """F_used from this step's F (N, 2) and the memory; updates the memory."""
+        lam = self.residual_decay
+        if lam == 0.0:
+            self._used = f
+            return f
+        previous = self._used
+        if previous is None:
+            previous = np.zeros_like(f)
+        elif previous.shape != f.shape:
+            raise ValueError(
+                f"obs has {len(f)} rows but this GroupFormation (residual_decay={lam}) holds "
+                f"the residual forces of {len(previous)} agents since its last reset: a "
+                f"stateful controller needs the full (N, obs_dim) batch every step (the "
+                f"Swarm's form, dead agents' rows included), or reset(seed) before a new N")
+        used = (1.0 - lam) * f + lam * previous
+        self._used = used
+        return used
 
     def __call__(self, obs: np.ndarray, layout: ObsLayout, proposed: np.ndarray) -> np.ndarray:
-        f = self.force(obs, layout)
+        f = self._residual(self.force(obs, layout))
         active = np.hypot(f[:, 0], f[:, 1]) > self.critical_force
         return np.where(active, action_of_angle(np.arctan2(f[:, 1], f[:, 0])), proposed)
 
     def __repr__(self) -> str:
-        return f"GroupFormation(field={self.field!r}, critical_force={self.critical_force})"
+        extra = "".join(f", {n}={getattr(self, n)}" for n in ("residual_decay", "angle_gain")
+                        if getattr(self, n) != 0.0)
+        return (f"GroupFormation(field={self.field!r}, critical_force={self.critical_force}"
+                f"{extra})")
 
 
 @njit(cache=True)

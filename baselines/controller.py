@@ -7,7 +7,10 @@ the action from below or suppresses it with its own (Brooks' subsumption, the
 paper's section 3.4.1). Where no layer has an opinion the agent stays.
 
 ``paper_controller(config)`` builds the paper's stack for the default sensors:
-collision avoidance > group formation > wandering east.
+collision avoidance > group formation > wandering east; its options
+``residual_decay`` and ``angle_gain`` turn on the remedies for imperfect
+sensing (SPEC.md), a PairForceField as ``force`` gives force constants per
+(own type, neighbour type) pair.
 """
 
 from __future__ import annotations
@@ -115,7 +118,8 @@ class SubsumptionController:
 
 
 PAPER_OPTIONS: tuple[str, ...] = (
-    "force", "critical_force", "wander", "turn_deg", "clockwise", "columns", "name", "seed")
+    "force", "critical_force", "wander", "turn_deg", "clockwise", "columns", "name", "seed",
+    "residual_decay", "angle_gain")
 """Keyword options of :func:`paper_controller`."""
 
 
@@ -128,7 +132,14 @@ def paper_controller(config: SwarmConfig | None = None, **options: Any) -> Subsu
     (a direction ``"E"``.. or 1..8, or ``"random"``; ``"E"``), ``turn_deg`` (90),
     ``clockwise`` (True), ``columns`` (observation column names, e.g.
     ``Swarm.obs_columns``, when the sensors are not the default ones), ``name``
-    (``"paper"``), ``seed`` (of the random walk; ``reset(seed)`` reseeds).
+    (``"paper"``), ``seed`` (of the random walk; ``reset(seed)`` reseeds),
+    ``residual_decay`` (lambda in [0, 1): the force acted on is the moving average
+    F_used(t) = (1 - lambda) F(t) + lambda F_used(t - 1); 0), ``angle_gain`` (k in
+    [-1, 1]: f(d, theta) = f(d) (1 + k cos theta); 0). With ``residual_decay`` > 0
+    the controller is stateful: call it with the full (N, obs_dim) batch every step
+    (see :class:`~baselines.behaviours.GroupFormation`). A ``force`` keyed by
+    (own type, neighbour type) pairs needs an ``own_type`` column (ValueError
+    otherwise).
     """
     config = config if config is not None else SwarmConfig()
     if not isinstance(config, SwarmConfig):
@@ -139,11 +150,18 @@ def paper_controller(config: SwarmConfig | None = None, **options: Any) -> Subsu
                          f"{list(PAPER_OPTIONS)}")
     layout = (ObsLayout.from_columns(options["columns"]) if "columns" in options
               else ObsLayout.from_config(config))
+    formation = GroupFormation(options.get("force", ForceFunction()),
+                               critical_force=options.get("critical_force", 5.0),
+                               residual_decay=options.get("residual_decay", 0.0),
+                               angle_gain=options.get("angle_gain", 0.0))
+    if formation.needs_own_type and layout.own_type is None:
+        raise ValueError("force: a PairForceField (constants per (own type, neighbour type)) "
+                         "needs an 'own_type' observation column, and these columns have none:"
+                         " pass columns= of sensors that observe the agent's own type")
     controller = SubsumptionController(layout, [
         CollisionAvoidance(turn_deg=options.get("turn_deg", 90),
                            clockwise=options.get("clockwise", True)),
-        GroupFormation(options.get("force", ForceFunction()),
-                       critical_force=options.get("critical_force", 5.0)),
+        formation,
         Wandering(options.get("wander", "E")),
     ], name=options.get("name", "paper"))
     controller.reset(options.get("seed"))

@@ -5,7 +5,9 @@ from the observation's column names (``Swarm.obs_columns``, or the default
 sensors of a :class:`~swarm_env.SwarmConfig`), as documented in
 ``swarm_env.sensors``: per sector ``sector{s}_detected`` / ``_range`` /
 ``_bearing`` / ``_type``, the eight ``occupied_{E..SE}`` flags (world frame,
-action k + 1 for flag k) and ``heading_cos`` / ``heading_sin``.
+action k + 1 for flag k) and ``heading_cos`` / ``heading_sin``; optionally
+``own_type`` (the agent's own type, for force constants per (own, neighbour)
+type pair; ``None`` in the layout when the sensors do not give it).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from swarm_env.sensors import default_sensors
 _SECTOR = re.compile(r"^sector(\d+)_(detected|range|bearing|type)$")
 OCCUPIED_COLUMNS: tuple[str, ...] = tuple(f"occupied_{d}" for d in ACTION_NAMES[1:])
 """Object-detector columns, in the order of actions 1..8 (E, NE, ..., SE)."""
+OWN_TYPE_COLUMN = "own_type"
+"""The optional column of the agent's own type (an index 0..n_types-1)."""
 
 
 @dataclass(frozen=True)
@@ -31,7 +35,8 @@ class ObsLayout:
 
     ``detected``, ``range``, ``bearing``, ``type``: (S,) int64, one per sector;
     ``occupied``: (8,) int64, adjacent cells E..SE; ``heading_cos``,
-    ``heading_sin``: ints; ``obs_dim``: width of a row.
+    ``heading_sin``: ints; ``obs_dim``: width of a row; ``own_type``: the
+    column of the agent's own type, or None when the observation has none.
     """
 
     detected: np.ndarray
@@ -42,6 +47,7 @@ class ObsLayout:
     heading_cos: int
     heading_sin: int
     obs_dim: int
+    own_type: int | None = None
 
     def __post_init__(self) -> None:
         # How each column set is read: a slice (a strided view) where it can be.
@@ -59,6 +65,7 @@ class ObsLayout:
 
         Raises ValueError naming what is missing: a neighbour detector with
         every field of every sector, the 8 occupancy flags, the heading pair.
+        An ``own_type`` column is optional (``own_type=None`` without it).
         """
         columns = tuple(columns)
         index = {name: i for i, name in enumerate(columns)}
@@ -87,7 +94,7 @@ class ObsLayout:
                    type=per["type"],
                    occupied=np.array([index[c] for c in OCCUPIED_COLUMNS], dtype=np.int64),
                    heading_cos=index["heading_cos"], heading_sin=index["heading_sin"],
-                   obs_dim=len(columns))
+                   obs_dim=len(columns), own_type=index.get(OWN_TYPE_COLUMN))
 
     @classmethod
     def from_config(cls, config: SwarmConfig) -> ObsLayout:
@@ -118,6 +125,22 @@ class ObsLayout:
         angle = self.heading_angle(obs)[:, None] + obs[:, views["bearing"]].astype(np.float64)
         kind = np.rint(obs[:, views["type"]]).astype(np.int64)
         return detected, distance, angle, kind
+
+    def bearings(self, obs: np.ndarray) -> np.ndarray:
+        """(N, S) float64 perceived relative bearing of each sector's neighbour, radians
+        counter-clockwise from the heading (0 where nothing was detected)."""
+        return obs[:, self._views["bearing"]].astype(np.float64)  # type: ignore[attr-defined]
+
+    def own_types(self, obs: np.ndarray) -> np.ndarray:
+        """(N,) int64 own type of every row, from the ``own_type`` column.
+
+        ValueError when the layout has no such column (the sensors do not give it).
+        """
+        if self.own_type is None:
+            raise ValueError(f"columns: no {OWN_TYPE_COLUMN!r} column; force constants per "
+                             f"(own type, neighbour type) pair need sensors that observe the "
+                             f"agent's own type")
+        return np.rint(obs[:, self.own_type]).astype(np.int64)
 
     def occupied_flags(self, obs: np.ndarray) -> np.ndarray:
         """(N, 8) bool: adjacent cell of action k + 1 (E..SE, world frame) occupied."""
