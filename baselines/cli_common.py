@@ -3,13 +3,17 @@
 The paper's four runs are ``SwarmConfig.preset(name)``; ``--n-agents``,
 ``--steps`` and any number of ``--set FIELD=VALUE`` change them. A VALUE is
 read as a Python literal (``60``, ``2.5``, ``true``, ``none``, ``(800, 800)``)
-and otherwise kept as text.
+and otherwise kept as text. The names in ``CONTROLLER_OPTIONS``
+(``--set residual_decay=0.9``, ``--set angle_gain=0.5``) are not world fields:
+they are split off and passed to the controller factory as keyword options.
 """
 
 from __future__ import annotations
 
 import argparse
 import ast
+import dataclasses
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -19,6 +23,15 @@ from swarm_env.parallel import set_num_threads
 
 _WORDS = {"true": True, "false": False, "none": None, "null": None}
 _RESERVED = {"n_agents": "--n-agents", "max_steps": "--steps"}
+CONTROLLER_OPTIONS: tuple[str, ...] = ("residual_decay", "angle_gain")
+"""``--set`` names passed to the controller factory (``paper_controller(config, **options)``)
+rather than to ``SwarmConfig``."""
+
+
+def allowed_set_names() -> list[str]:
+    """Every name ``--set`` accepts: the world's fields and the controller options, sorted."""
+    world = set(flat_field_names()) | {f.name for f in dataclasses.fields(SwarmConfig)}
+    return sorted((world - set(_RESERVED)) | set(CONTROLLER_OPTIONS))
 
 
 def parse_value(text: str) -> Any:
@@ -33,8 +46,9 @@ def parse_value(text: str) -> Any:
 
 
 def parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
-    """``["FIELD=VALUE", ...]`` -> {field: value}; ValueError on a malformed or reserved item."""
-    allowed = sorted(n for n in flat_field_names() if n not in _RESERVED)
+    """``["FIELD=VALUE", ...]`` -> {field: value}; ValueError on a malformed, reserved or
+    unknown item (the message lists the allowed names, controller options included)."""
+    allowed = allowed_set_names()
     out: dict[str, Any] = {}
     for item in items or ():
         name, sep, text = item.partition("=")
@@ -44,8 +58,17 @@ def parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
                              f"{allowed}")
         if name in _RESERVED:
             raise ValueError(f"--set {name}=... is invalid: use {_RESERVED[name]} instead")
+        if name not in allowed:
+            raise ValueError(f"unknown configuration field {name!r}: allowed {allowed}")
         out[name] = parse_value(text)
     return out
+
+
+def split_sets(sets: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """{name: value} -> (world fields for SwarmConfig, controller options)."""
+    world = {k: v for k, v in sets.items() if k not in CONTROLLER_OPTIONS}
+    options = {k: v for k, v in sets.items() if k in CONTROLLER_OPTIONS}
+    return world, options
 
 
 def add_world_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,7 +81,9 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
                         dest="overrides",
                         help="change any other field of the presets, e.g. --set side=600 "
                              "--set mean_detection_range=60 (repeatable; names as in "
-                             "SwarmConfig.replace)")
+                             "SwarmConfig.replace), or a controller option: "
+                             + ", ".join(f"{n}=..." for n in CONTROLLER_OPTIONS)
+                             + " (residual_decay in [0, 1), angle_gain in [-1, 1])")
     parser.add_argument("--threads", type=int, default=None, metavar="N",
                         help="numba threads for the world's kernels (default: numba's own); "
                              "results do not depend on it, speed does (1 is fastest on a "
@@ -72,15 +97,37 @@ def set_threads(n: int | None) -> None:
 
 
 def build_configs(args: argparse.Namespace) -> dict[str, SwarmConfig]:
-    """Preset name -> its SwarmConfig with the command line's changes (ValueError if bad).
+    """Preset name -> its SwarmConfig with the command line's world changes (ValueError if
+    bad); the controller options of ``--set`` are left out
+    (see :func:`build_controller_options`).
 
     Also applies ``--threads``.
     """
     set_threads(args.threads)
-    overrides = parse_sets(args.overrides)
+    overrides, _ = split_sets(parse_sets(args.overrides))
     return {name: SwarmConfig.preset(name, n_agents=args.n_agents, max_steps=args.steps,
                                      **overrides)
             for name in args.configs}
+
+
+def build_controller_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--set`` items named in ``CONTROLLER_OPTIONS``: {option: value} (ValueError if
+    an item is malformed; the values are checked by the controller factory)."""
+    return split_sets(parse_sets(args.overrides))[1]
+
+
+def check_output_path(path: str | None, flag: str = "--json") -> None:
+    """ValueError unless ``path`` (a file to write; None or '-' pass) could be written: its
+    folder exists and it is not itself a folder. Call before running any episode."""
+    if path is None or path == "-":
+        return
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ValueError(f"{flag} {path!r} is invalid: its folder {folder!r} does not exist "
+                         f"(allowed a file in an existing folder, or '-' for stdout)")
+    if os.path.isdir(path):
+        raise ValueError(f"{flag} {path!r} is invalid: it is a folder (allowed a file path, "
+                         f"or '-' for stdout)")
 
 
 def fail(command: str, err: Exception) -> int:

@@ -11,6 +11,8 @@ Writes into ``--out DIR``:
 - ``animation_<config>.gif``: one run, frame by frame (``--no-animation`` skips it).
 
 Swarm plots share one frame, grid lines every 100 inches, y pointing north.
+``--set residual_decay=...`` / ``--set angle_gain=...`` run the controller with
+those remedies (the force-function plot stays the paper's f(d)).
 """
 
 from __future__ import annotations
@@ -25,7 +27,13 @@ import numpy as np
 
 from swarm_env.config import PRESETS
 
-from .cli_common import Progress, add_world_arguments, build_configs, fail
+from .cli_common import (
+    Progress,
+    add_world_arguments,
+    build_configs,
+    build_controller_options,
+    fail,
+)
 from .controller import paper_controller
 from .forces import ForceFunction
 from .rollout import EpisodeResult, run_episode
@@ -187,6 +195,9 @@ def run(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     try:
         configs = build_configs(args)
+        options = build_controller_options(args)
+        for config in configs.values():
+            paper_controller(config, **options)  # bad option values fail here, before a run
         for name in ("seed", "record_every", "frame_every", "fps"):
             value = getattr(args, name)
             if value < (0 if name == "seed" else 1):
@@ -201,7 +212,7 @@ def run(args: argparse.Namespace) -> int:
     for name, config in configs.items():
         progress.start(f"{name} seed {args.seed}")
         animate = name == args.animate and not args.no_animation
-        results[name] = run_episode(config, paper_controller(config), args.seed,
+        results[name] = run_episode(config, paper_controller(config, **options), args.seed,
                                     record_every=args.record_every,
                                     snapshot_every=args.frame_every if animate else 0,
                                     progress=progress.step)

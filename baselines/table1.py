@@ -7,7 +7,11 @@ mean +/- standard deviation (sample, over seeds) of the paper's columns plus
 motion efficiency, the fraction of agents within the spacing tolerance and the
 number alive, beside the paper's own numbers. ``--json PATH`` (``-``: stdout)
 writes ``{"rows": [{"config", "seeds", <column>: mean over seeds, ...,
-"std": {<column>: std}, "per_seed": {<column>: [value per seed]}}, ...]}``.
+"std": {<column>: std}, "per_seed": {<column>: [value per seed]}}, ...],
+"controller_options": {<option>: value}}``.
+
+``--set residual_decay=0.9`` / ``--set angle_gain=0.5`` (``CONTROLLER_OPTIONS``)
+run the controller with those remedies for imperfect sensing.
 
 Seeds: ``--seeds 0 1 2`` runs exactly those; ``--n-seeds K`` runs 0..K-1
 (default 5).
@@ -27,7 +31,14 @@ import numpy as np
 from swarm_env.config import SwarmConfig
 from swarm_env.metrics import TABLE1_COLUMNS, SwarmMetrics
 
-from .cli_common import Progress, add_world_arguments, build_configs, fail
+from .cli_common import (
+    Progress,
+    add_world_arguments,
+    build_configs,
+    build_controller_options,
+    check_output_path,
+    fail,
+)
 from .controller import paper_controller
 from .rollout import run_episode
 
@@ -58,10 +69,15 @@ PAPER_TABLE1: dict[str, dict[str, float]] = {
 
 def run_table1(configs: Mapping[str, SwarmConfig], seeds: Sequence[int],
                progress: Progress | None = None,
-               controller: Callable[[SwarmConfig], Any] = paper_controller
+               controller: Callable[..., Any] = paper_controller,
+               controller_options: Mapping[str, Any] | None = None
                ) -> list[dict[str, Any]]:
     """One row per configuration: {"config", "seeds", column: mean, "std": {column: std},
-    "per_seed": {column: [value per seed]}}; std is the sample std (0 for one seed)."""
+    "per_seed": {column: [value per seed]}}; std is the sample std (0 for one seed).
+
+    Each episode's policy is a fresh ``controller(config, **controller_options)``.
+    """
+    options = dict(controller_options or {})
     rows = []
     for name, config in configs.items():
         finals: list[SwarmMetrics] = []
@@ -69,7 +85,7 @@ def run_table1(configs: Mapping[str, SwarmConfig], seeds: Sequence[int],
             if progress is not None:
                 progress.start(f"{name} seed {seed}")
             t0 = time.perf_counter()
-            final, _, _ = run_episode(config, controller(config), seed,
+            final, _, _ = run_episode(config, controller(config, **options), seed,
                                       progress=progress.step if progress else None)
             finals.append(final)
             if progress is not None:
@@ -127,19 +143,26 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"seeds={seeds} is invalid: allowed one or more ints >= 0 "
                              f"(--seeds 0 1 2, or --n-seeds K >= 1)")
         configs = build_configs(args)
+        options = build_controller_options(args)
+        for config in configs.values():
+            paper_controller(config, **options)  # bad option values fail here, before a run
+        check_output_path(args.json)
     except ValueError as err:
         return fail("table1", err)
     progress = Progress(len(configs) * len(seeds), enabled=not args.quiet)
     t0 = time.perf_counter()
-    rows = run_table1(configs, seeds, progress)
+    rows = run_table1(configs, seeds, progress, controller_options=options)
     if not args.quiet:
         print(f"table1: {len(configs) * len(seeds)} runs in {time.perf_counter() - t0:.1f} s",
               file=sys.stderr)
     any_config = next(iter(configs.values()))
     title = (f"Table 1: {any_config.n_agents} agents, {any_config.max_steps} steps, "
              f"seeds {seeds}; mean ± std over seeds")
+    if options:
+        title += "; controller " + ", ".join(f"{k}={v}" for k, v in options.items())
     table = f"{title}\n\n{format_table(rows)}"
-    document = {"n_agents": any_config.n_agents, "steps": any_config.max_steps, "rows": rows}
+    document = {"n_agents": any_config.n_agents, "steps": any_config.max_steps,
+                "controller_options": options, "rows": rows}
     if args.json == "-":
         print(table, file=sys.stderr)
         json.dump(document, sys.stdout, indent=2)
