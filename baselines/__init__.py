@@ -4,8 +4,8 @@
 (collision avoidance > group formation > wandering east) as a
 :class:`swarm_env.policies.Policy`; its parts are importable on their own.
 ``run_episode`` (``baselines.rollout``) runs any policy on a Swarm.
-The ``swarm table1`` and ``swarm figures`` sub-commands live in
-``baselines.table1`` and ``baselines.figures``.
+The ``swarm table1``, ``swarm figures`` and ``swarm spread`` sub-commands live in
+``baselines.table1``, ``baselines.figures`` and ``baselines.spread``.
 """
 
 from .behaviours import NO_ACTION, Behaviour, CollisionAvoidance, GroupFormation, Wandering

@@ -16,6 +16,7 @@ COMMANDS: dict[str, str] = {
     "bench": "swarm_env.bench",
     "table1": "baselines.table1",
     "figures": "baselines.figures",
+    "spread": "baselines.spread",
     "train": "training.train",
     "compare": "training.compare",
 }
