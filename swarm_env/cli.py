@@ -17,6 +17,7 @@ COMMANDS: dict[str, str] = {
     "table1": "baselines.table1",
     "figures": "baselines.figures",
     "remedies": "baselines.remedies",
+    "spread": "baselines.spread",
     "train": "training.train",
     "compare": "training.compare",
 }
