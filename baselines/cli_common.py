@@ -18,7 +18,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from swarm_env.config import PRESETS, SwarmConfig, flat_field_names
+from swarm_env.config import PAPER_RUNS, PRESETS, SwarmConfig, flat_field_names
 from swarm_env.parallel import set_num_threads
 
 _WORDS = {"true": True, "false": False, "none": None, "null": None}
@@ -73,10 +73,13 @@ def split_sets(sets: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
 
 def add_world_arguments(parser: argparse.ArgumentParser) -> None:
     """--configs, --n-agents, --steps, --set."""
-    parser.add_argument("--configs", nargs="+", choices=PRESETS, default=list(PRESETS),
-                        metavar="NAME", help=f"which runs (default all four: {', '.join(PRESETS)})")
-    parser.add_argument("--n-agents", type=int, default=350, help="agents per run (default 350)")
-    parser.add_argument("--steps", type=int, default=500, help="steps per run (default 500)")
+    parser.add_argument("--configs", nargs="+", choices=PRESETS, default=list(PAPER_RUNS),
+                        metavar="NAME", help=f"which runs or missions, any of {', '.join(PRESETS)}"
+                                             f" (default the paper's four)")
+    parser.add_argument("--n-agents", type=int, default=None,
+                        help="agents per run (default: each preset's own, 350 for the paper's)")
+    parser.add_argument("--steps", type=int, default=None,
+                        help="steps per run (default: each preset's own, 500 for the paper's)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         dest="overrides",
                         help="change any other field of the presets, e.g. --set side=600 "
@@ -105,9 +108,9 @@ def build_configs(args: argparse.Namespace) -> dict[str, SwarmConfig]:
     """
     set_threads(args.threads)
     overrides, _ = split_sets(parse_sets(args.overrides))
-    return {name: SwarmConfig.preset(name, n_agents=args.n_agents, max_steps=args.steps,
-                                     **overrides)
-            for name in args.configs}
+    sizes = {k: v for k, v in (("n_agents", args.n_agents), ("max_steps", args.steps))
+             if v is not None}
+    return {name: SwarmConfig.preset(name, **sizes, **overrides) for name in args.configs}
 
 
 def build_controller_options(args: argparse.Namespace) -> dict[str, Any]:

@@ -48,6 +48,8 @@ class ObsLayout:
     heading_sin: int
     obs_dim: int
     own_type: int | None = None
+    names: tuple[str, ...] = ()
+    """Every column's name, in order (what ``index`` looks up)."""
 
     def __post_init__(self) -> None:
         # How each column set is read: a slice (a strided view) where it can be.
@@ -94,13 +96,20 @@ class ObsLayout:
                    type=per["type"],
                    occupied=np.array([index[c] for c in OCCUPIED_COLUMNS], dtype=np.int64),
                    heading_cos=index["heading_cos"], heading_sin=index["heading_sin"],
-                   obs_dim=len(columns), own_type=index.get(OWN_TYPE_COLUMN))
+                   obs_dim=len(columns), own_type=index.get(OWN_TYPE_COLUMN), names=columns)
 
     @classmethod
     def from_config(cls, config: SwarmConfig) -> ObsLayout:
-        """The layout of the default sensors of ``config`` (``default_sensors``)."""
-        sensors = default_sensors(config.sensing, config.n_types)
+        """The layout of the sensors ``config`` names (``default_sensors(config)``)."""
+        sensors = default_sensors(config)
         return cls.from_columns([c for s in sensors for c in s.columns()])
+
+    def index(self, name: str) -> int:
+        """The column called ``name``; ValueError naming the columns there are if none."""
+        if name not in self.names:
+            raise ValueError(f"columns: no {name!r} column (there are {list(self.names)}); "
+                             f"the behaviour needs a sensor that gives it")
+        return self.names.index(name)
 
     # -- readers: obs (N, obs_dim) -> arrays ------------------------------------------------
     def check(self, obs: np.ndarray) -> np.ndarray:

@@ -1,13 +1,15 @@
 """``swarm table1``: the paper's Table 1, reproduced with its own controller.
 
 Runs the four configurations (``perfect``, ``death``, ``imperfect``,
-``death+imperfect``: 350 agents, batch drop, 500 steps) with
-``paper_controller`` over several seeds and prints, per configuration, the
+``death+imperfect``: 350 agents, batch drop, 500 steps), or any missions
+(``--configs obstacles retask perimeter mapping``), each with its scripted baseline
+(``paper_controller`` for the paper's four) over several seeds and prints, per configuration, the
 mean +/- standard deviation (sample, over seeds) of the paper's columns plus
 motion efficiency, the fraction of agents within the spacing tolerance and the
 number alive, beside the paper's own numbers. ``--json PATH`` (``-``: stdout)
 writes ``{"rows": [{"config", "seeds", <column>: mean over seeds, ...,
 "std": {<column>: std}, "per_seed": {<column>: [value per seed]}}, ...],
+(the columns: ``COLUMNS`` and each mission's own metrics, e.g. ``cohesion``)
 "controller_options": {<option>: value}}``.
 
 ``--set residual_decay=0.9`` / ``--set angle_gain=0.5`` (``CONTROLLER_OPTIONS``)
@@ -28,8 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from swarm_env.config import SwarmConfig
+from swarm_env.config import METRIC_NAMES, PRESETS, SwarmConfig
 from swarm_env.metrics import TABLE1_COLUMNS, SwarmMetrics
+from swarm_env.missions import mission
 
 from .cli_common import (
     Progress,
@@ -39,7 +42,7 @@ from .cli_common import (
     check_output_path,
     fail,
 )
-from .controller import paper_controller
+from .mission_baselines import baseline_for
 from .rollout import run_episode
 
 HELP = "Reproduce the paper's Table 1 (four runs, mean +/- std over seeds, beside the paper's)."
@@ -69,13 +72,16 @@ PAPER_TABLE1: dict[str, dict[str, float]] = {
 
 def run_table1(configs: Mapping[str, SwarmConfig], seeds: Sequence[int],
                progress: Progress | None = None,
-               controller: Callable[..., Any] = paper_controller,
+               controller: Callable[..., Any] | None = None,
                controller_options: Mapping[str, Any] | None = None
                ) -> list[dict[str, Any]]:
     """One row per configuration: {"config", "seeds", column: mean, "std": {column: std},
     "per_seed": {column: [value per seed]}}; std is the sample std (0 for one seed).
+    The columns are ``COLUMNS`` and the mission metrics the config asks for.
 
-    Each episode's policy is a fresh ``controller(config, **controller_options)``.
+    Each episode's policy is a fresh ``controller(config, **controller_options)``; by
+    default each configuration's own scripted baseline (``Mission.baseline`` of the preset
+    of that name, else ``mission_baselines.baseline_for``).
     """
     options = dict(controller_options or {})
     rows = []
@@ -85,13 +91,15 @@ def run_table1(configs: Mapping[str, SwarmConfig], seeds: Sequence[int],
             if progress is not None:
                 progress.start(f"{name} seed {seed}")
             t0 = time.perf_counter()
-            final, _, _ = run_episode(config, controller(config, **options), seed,
+            factory = controller if controller is not None else _baseline_factory(name)
+            final, _, _ = run_episode(config, factory(config, **options), seed,
                                       progress=progress.step if progress else None)
             finals.append(final)
             if progress is not None:
                 progress.finish(f"easterly {final.easterly:.1f}, efficiency "
                                 f"{final.efficiency:.2f} ({time.perf_counter() - t0:.1f} s)")
-        values = {c: np.array([float(getattr(m, c)) for m in finals]) for c in COLUMNS}
+        columns = (*COLUMNS, *config.task.metrics)
+        values = {c: np.array([float(getattr(m, c)) for m in finals]) for c in columns}
         rows.append({
             "config": name, "seeds": [int(s) for s in seeds],
             **{c: float(v.mean()) for c, v in values.items()},
@@ -101,24 +109,37 @@ def run_table1(configs: Mapping[str, SwarmConfig], seeds: Sequence[int],
     return rows
 
 
+def _baseline_factory(name: str) -> Callable[..., Any]:
+    """The scripted baseline of the preset called ``name``, or the one a config implies."""
+    if name in PRESETS:
+        return mission(name).baseline_factory()
+    return baseline_for
+
+
 def _fmt(column: str, value: float) -> str:
-    return f"{value:.2f}" if column in ("efficiency", "spacing_in_tolerance") else f"{value:.1f}"
+    fractions = ("efficiency", "spacing_in_tolerance", *METRIC_NAMES)
+    return f"{value:.2f}" if column in fractions else f"{value:.1f}"
 
 
 def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """A Markdown table: each configuration's mean +/- std, then the paper's row."""
-    head = ["configuration", "seeds", *(HEADERS[c] for c in COLUMNS)]
+    extra = [m for m in METRIC_NAMES if any(m in row for row in rows)]
+    columns = (*COLUMNS, *extra)
+    head = ["configuration", "seeds", *(HEADERS.get(c, c) for c in columns)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
         cells = [f"{row['config']} (ours)", str(len(row["seeds"]))]
-        for c in COLUMNS:
+        for c in columns:
+            if c not in row:
+                cells.append("–")
+                continue
             std = row["std"][c]
             cells.append(_fmt(c, row[c]) + (f" ± {_fmt(c, std)}" if len(row["seeds"]) > 1 else ""))
         lines.append("| " + " | ".join(cells) + " |")
         paper = PAPER_TABLE1.get(row["config"])
         if paper is not None:
             cells = [f"{row['config']} (paper)", "1",
-                     *(_fmt(c, paper[c]) if c in paper else "–" for c in COLUMNS)]
+                     *(_fmt(c, paper[c]) if c in paper else "–" for c in columns)]
             lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -144,8 +165,8 @@ def run(args: argparse.Namespace) -> int:
                              f"(--seeds 0 1 2, or --n-seeds K >= 1)")
         configs = build_configs(args)
         options = build_controller_options(args)
-        for config in configs.values():
-            paper_controller(config, **options)  # bad option values fail here, before a run
+        for name, config in configs.items():  # bad option values fail here, before a run
+            _baseline_factory(name)(config, **options)
         check_output_path(args.json)
     except ValueError as err:
         return fail("table1", err)

@@ -6,6 +6,8 @@ The world of "A formation behavior for large-scale micro-robot force deployment"
 """
 
 from .config import (
+    MISSION_NAMES,
+    PAPER_RUNS,
     PRESETS,
     ConfigError,
     DeathConfig,
@@ -13,34 +15,59 @@ from .config import (
     RewardConfig,
     SensingConfig,
     SwarmConfig,
+    TaskConfig,
 )
 from .core import RESET_OPTIONS, STATE_COLUMNS, Swarm
 from .directions import ACTION_NAMES, MOVES, N_ACTIONS
 from .dispersions import PositionsError
+from .layers import GridLayer, LayersConfig, ObstacleField, Plume, PlumeField, TerrainField, World
 from .metrics import TABLE1_COLUMNS, SwarmMetrics
+from .missions import MISSIONS, Mission, mission
 from .pettingzoo_env import ENV_ID, SwarmParallelEnv, env, parallel_env
 from .policies import ConstantPolicy, Policy, RandomPolicy
 from .render import SwarmRenderer
-from .sensors import HeadingSensor, NeighbourDetector, ObjectDetector, SensingContext, Sensor
+from .sensors import (
+    ChemicalSensor,
+    CommandSensor,
+    HeadingSensor,
+    NeighbourDetector,
+    ObjectDetector,
+    OwnTypeSensor,
+    SensingContext,
+    Sensor,
+)
+from .state import SwarmState
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ACTION_NAMES",
     "ENV_ID",
+    "MISSIONS",
+    "MISSION_NAMES",
     "MOVES",
     "N_ACTIONS",
+    "PAPER_RUNS",
     "PRESETS",
     "RESET_OPTIONS",
     "STATE_COLUMNS",
     "TABLE1_COLUMNS",
+    "ChemicalSensor",
+    "CommandSensor",
     "ConfigError",
     "ConstantPolicy",
     "DeathConfig",
     "DispersionConfig",
+    "GridLayer",
     "HeadingSensor",
+    "LayersConfig",
+    "Mission",
     "NeighbourDetector",
     "ObjectDetector",
+    "ObstacleField",
+    "OwnTypeSensor",
+    "Plume",
+    "PlumeField",
     "Policy",
     "PositionsError",
     "RandomPolicy",
@@ -53,6 +80,11 @@ __all__ = [
     "SwarmMetrics",
     "SwarmParallelEnv",
     "SwarmRenderer",
+    "SwarmState",
+    "TaskConfig",
+    "TerrainField",
+    "World",
     "env",
+    "mission",
     "parallel_env",
 ]

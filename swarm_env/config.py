@@ -11,14 +11,13 @@ mean_detection_range=60)``).
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from .errors import ConfigError, check, is_int, is_real
-from .layers import LayersConfig
+from .layers import GridLayer, LayersConfig, ObstacleField, Plume, PlumeField, TerrainField
 
 DISPERSIONS: tuple[str, ...] = ("batch", "uniform", "line")
 PAPER_RUNS: tuple[str, ...] = ("perfect", "death", "imperfect", "death+imperfect")
@@ -218,7 +217,7 @@ class TaskConfig:
                    f"directions that are one of {list(COMPASS)} or a finite number of degrees "
                    f"(got {direction!r} at step {start})")
         starts = [c[0] for c in commands]
-        _check(not starts or (starts[0] == 0 and all(a < b for a, b in zip(starts, starts[1:]))),
+        _check(not starts or (starts[0] == 0 and bool((np.diff(starts) > 0).all())),
                "commands", commands, "start steps beginning at 0 and strictly increasing")
         _check(isinstance(self.metrics, tuple) and all(m in METRIC_NAMES for m in self.metrics)
                and len(set(self.metrics)) == len(self.metrics), "metrics", self.metrics,
@@ -378,3 +377,59 @@ def flat_field_names() -> dict[str, str]:
         for n in _field_names(cls):
             names.setdefault(n, part)
     return names
+
+
+# -- to and from JSON ------------------------------------------------------------------------
+_NESTED: dict[str, type] = {"obstacles": GridLayer, "terrain": GridLayer,
+                            "obstacle_field": ObstacleField, "terrain_field": TerrainField,
+                            "plume_field": PlumeField}
+"""Fields of LayersConfig whose values are (None or) one of these dataclasses."""
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, GridLayer):
+        return {"values": value.values.tolist(), "dtype": value.values.dtype.str,
+                "origin": list(value.origin)}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, (tuple, list)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def config_to_dict(config: SwarmConfig) -> dict[str, Any]:
+    """A JSON-able dict of a :class:`SwarmConfig` (tuples become lists, layers nested
+    lists with their dtype); :func:`config_from_dict` is its inverse."""
+    return _jsonable(config)
+
+
+def _layers_from_dict(values: dict[str, Any]) -> LayersConfig:
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        if value is not None and name in ("obstacles", "terrain"):
+            out[name] = GridLayer(np.array(value["values"], dtype=np.dtype(value["dtype"])),
+                                  tuple(value["origin"]))
+        elif value is not None and name in _NESTED:
+            out[name] = _NESTED[name](**{k: _tuples(v) for k, v in value.items()})
+        elif name == "plumes":
+            out[name] = tuple(Plume(**p) for p in value)
+        else:
+            out[name] = value
+    return LayersConfig(**out)
+
+
+def config_from_dict(values: dict[str, Any]) -> SwarmConfig:
+    """The SwarmConfig of :func:`config_to_dict`'s dict (ConfigError on a bad value; a part
+    missing from the dict takes its defaults)."""
+    top = {k: _tuples(v) for k, v in values.items() if k not in _PARTS}
+    for part, cls in zip(_PARTS, _PART_TYPES):
+        if part not in values:
+            continue
+        sub = dict(values[part])
+        if part == "layers":
+            top[part] = _layers_from_dict(sub)
+        else:
+            top[part] = cls(**{k: _tuples(v) for k, v in sub.items()})
+    return SwarmConfig(**top)

@@ -30,8 +30,8 @@ right-hand sensor (-90), 2 looks straight ahead, 4 is the left-hand one (+90).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np

@@ -13,8 +13,9 @@ import pytest
 from baselines import paper_controller, run_episode
 from baselines.cli_common import parse_sets, parse_value
 from baselines.table1 import COLUMNS, PAPER_TABLE1
-from swarm_env import PRESETS, SwarmConfig
+from swarm_env import SwarmConfig
 from swarm_env.cli import main
+from swarm_env.config import PAPER_RUNS
 
 SMALL = ["--n-agents", "30", "--steps", "15", "--quiet", "--threads", "1"]
 
@@ -47,7 +48,7 @@ def test_table1_json_schema_and_means(tmp_path: Path, capsys: pytest.CaptureFixt
         assert death["std"][c] == pytest.approx(np.std([getattr(m, c) for m in finals], ddof=1))
         assert death["per_seed"][c] == pytest.approx([getattr(m, c) for m in finals])
     # The printed table carries our rows and the paper's.
-    for name in PRESETS:
+    for name in PAPER_RUNS:
         assert f"| {name} (ours) | 2 |" in table
         assert f"| {name} (paper) |" in table
     assert f"{PAPER_TABLE1['imperfect']['easterly']:.1f}" in table

@@ -12,7 +12,8 @@ import numba
 import pytest
 
 from baselines import paper_controller, run_episode
-from swarm_env import PRESETS, SwarmConfig, SwarmMetrics
+from swarm_env import SwarmConfig, SwarmMetrics
+from swarm_env.config import PAPER_RUNS
 
 SEED = 0
 
@@ -25,7 +26,7 @@ def runs() -> Iterator[dict[str, SwarmMetrics]]:
     numba.set_num_threads(1)
     try:
         out = {}
-        for name in PRESETS:
+        for name in PAPER_RUNS:
             config = SwarmConfig.preset(name)
             assert (config.n_agents, config.max_steps, config.dispersion.side) == (350, 500, 400)
             out[name] = run_episode(config, paper_controller(config), SEED).final

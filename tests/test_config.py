@@ -7,13 +7,14 @@ import math
 import re
 from typing import Any
 
+import numpy as np
 import pytest
 from conftest import FAST
 from hypothesis import given
 from hypothesis import strategies as st
 
 from swarm_env import (
-    PRESETS,
+    PAPER_RUNS,
     ConfigError,
     DeathConfig,
     DispersionConfig,
@@ -22,7 +23,8 @@ from swarm_env import (
     Swarm,
     SwarmConfig,
 )
-from swarm_env.config import flat_field_names
+from swarm_env.config import TaskConfig, flat_field_names
+from swarm_env.layers import GridLayer, LayersConfig, Plume, TerrainField
 
 NAN, INF = math.nan, math.inf
 
@@ -81,6 +83,36 @@ BAD: list[tuple[type, str, Any, str]] = [
     (SwarmConfig, "death", True, "a DeathConfig"),
     (SwarmConfig, "dispersion", "batch", "a DispersionConfig"),
     (SwarmConfig, "rewards", None, "a RewardConfig"),
+    (SwarmConfig, "layers", {}, "a LayersConfig"),
+    (SwarmConfig, "task", (), "a TaskConfig"),
+    (SwarmConfig, "sensors", ("neighbours", "sonar"), "distinct names from"),
+    (SwarmConfig, "sensors", ("heading", "heading"), "distinct names from"),
+    (SwarmConfig, "sensors", ("neighbours", "command"), "'command' only with task.commands"),
+    (SwarmConfig, "sensors", ("neighbours", "chemical"), "'chemical' only with plumes"),
+    (SensingConfig, "chemical_imperfect", "yes", "True or False"),
+    (SensingConfig, "chemical_noise", -0.1, "0..100"),
+    (LayersConfig, "obstacles", GridLayer(np.zeros((2, 2), dtype=np.int64)),
+     "a GridLayer of bool values"),
+    (LayersConfig, "obstacles", np.zeros((2, 2), dtype=bool), "a GridLayer of bool values"),
+    (LayersConfig, "terrain", GridLayer(np.full((2, 2), NAN)), "finite numbers in 1..1e6"),
+    (LayersConfig, "terrain", GridLayer(np.full((2, 2), 0.5)), "finite numbers in 1..1e6"),
+    (LayersConfig, "terrain", GridLayer(np.ones((2, 2), dtype=bool)), "numeric costs"),
+    (LayersConfig, "plumes", (Plume(0, 0, 1.0), (0, 0, 1.0)), "a tuple of at most 1000 Plume"),
+    (LayersConfig, "obstacle_field", (450, 1450), "None or a ObstacleField"),
+    (LayersConfig, "terrain_field", TerrainField(), "None unless obstacle_field is set"),
+    (LayersConfig, "plume_field", 3, "None or a PlumeField"),
+    (LayersConfig, "occlusion", 1, "True or False"),
+    (LayersConfig, "contamination_threshold", -1.0, "0..1e6"),
+    (TaskConfig, "commands", ((0, "up"),), "directions that are one of"),
+    (TaskConfig, "commands", ((5, "E"),), "beginning at 0"),
+    (TaskConfig, "commands", ((0, "E"), (0, "N")), "strictly increasing"),
+    (TaskConfig, "commands", [(0, "E")], "a tuple of (start_step, direction) pairs"),
+    (TaskConfig, "metrics", ("speed",), "distinct names from"),
+    (TaskConfig, "metrics", ("command_efficiency",), "only with commands"),
+    (TaskConfig, "contour_level", 0.0, "> 0"),
+    (TaskConfig, "contour_band", 0.0, "(0, 1e6]"),
+    (TaskConfig, "cohesion_link", -5.0, "(0, 1e4]"),
+    (TaskConfig, "mapping_box", (0, 0, -1, 5), "x0 <= x1"),
 ]
 
 
@@ -98,7 +130,8 @@ def test_validation_error_names_field_and_range(cls: type, name: str, value: Any
 
 def test_every_field_has_a_validation_case() -> None:
     covered = {(cls, name) for cls, name, _, _ in BAD}
-    for cls in (SensingConfig, DeathConfig, DispersionConfig, RewardConfig, SwarmConfig):
+    for cls in (SensingConfig, DeathConfig, DispersionConfig, RewardConfig, LayersConfig,
+                TaskConfig, SwarmConfig):
         for f in dataclasses.fields(cls):
             assert (cls, f.name) in covered, (cls.__name__, f.name)
 
@@ -131,7 +164,7 @@ def test_defaults_are_the_spec() -> None:
     assert (r.spacing_target, r.spacing_tolerance, r.coverage_radius) == (30.0, 6.0, 15.0)
 
 
-@pytest.mark.parametrize("name", PRESETS)
+@pytest.mark.parametrize("name", PAPER_RUNS)
 def test_presets(name: str) -> None:
     cfg = SwarmConfig.preset(name)
     assert cfg.sensing.imperfect == ("imperfect" in name)
@@ -181,7 +214,7 @@ def test_replace_validates_and_rejects_unknown() -> None:
 def test_flat_field_names_are_unique_and_complete() -> None:
     names = flat_field_names()
     parts = {"sensing": SensingConfig, "death": DeathConfig, "dispersion": DispersionConfig,
-             "rewards": RewardConfig}
+             "rewards": RewardConfig, "layers": LayersConfig, "task": TaskConfig}
     for part, cls in parts.items():
         for f in dataclasses.fields(cls):
             assert names[f.name] == part

@@ -8,42 +8,20 @@ so a run can be inspected with any tool.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import Any
 
-from swarm_env.config import (
-    DeathConfig,
-    DispersionConfig,
-    RewardConfig,
-    SensingConfig,
-    SwarmConfig,
-)
+from swarm_env import config as swarm_config
+from swarm_env.config import SwarmConfig
 
 from .hparams import HyperParams
 
 FORMAT_VERSION = 1
-_PARTS = {"sensing": SensingConfig, "death": DeathConfig, "dispersion": DispersionConfig,
-          "rewards": RewardConfig}
-
-
-def config_to_dict(config: SwarmConfig) -> dict[str, Any]:
-    """A JSON-able dict of a :class:`SwarmConfig` (tuples become lists)."""
-    return json.loads(json.dumps(dataclasses.asdict(config)))
-
-
-def config_from_dict(values: dict[str, Any]) -> SwarmConfig:
-    """Inverse of :func:`config_to_dict`."""
-    top = dict(values)
-    for part, cls in _PARTS.items():
-        sub = dict(top.get(part, {}))
-        if part == "dispersion" and isinstance(sub.get("origin"), list):
-            sub["origin"] = tuple(sub["origin"])
-        top[part] = cls(**sub)
-    if isinstance(top.get("arena"), list):
-        top["arena"] = tuple(top["arena"])
-    return SwarmConfig(**top)
+config_to_dict = swarm_config.config_to_dict
+"""A JSON-able dict of a :class:`SwarmConfig` (``swarm_env.config.config_to_dict``)."""
+config_from_dict = swarm_config.config_from_dict
+"""Inverse of :func:`config_to_dict` (``swarm_env.config.config_from_dict``)."""
 
 
 def sidecar_paths(model_path: str | Path) -> tuple[Path, Path, Path]:
