@@ -71,14 +71,15 @@ def _distinct_names(specs: Sequence[str], factories: list[tuple[str, Any]]
 def format_table(preset: str, runs: Sequence[PolicyRuns]) -> str:
     """A Markdown table: one row per policy, mean +/- std over seeds per metric."""
     n_seeds = len(runs[0].seeds) if runs else 0
-    head = ["policy"] + [_HEADERS[m] for m in TABLE_METRICS]
+    metrics = runs[0].metric_names() if runs else TABLE_METRICS
+    head = ["policy"] + [_HEADERS.get(m, m) for m in metrics]
     lines = [f"{preset}, {n_seeds} seeds (mean +/- std)", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for run in runs:
         summary = run.summary()
         cells = [run.policy]
-        for metric in TABLE_METRICS:
-            fmt = _FORMATS[metric]
+        for metric in metrics:
+            fmt = _FORMATS.get(metric, "{:.3f}")
             cells.append(f"{fmt.format(summary[metric]['mean'])} +/- "
                          f"{fmt.format(summary[metric]['std'])}")
         lines.append("| " + " | ".join(cells) + " |")
@@ -87,7 +88,9 @@ def format_table(preset: str, runs: Sequence[PolicyRuns]) -> str:
 
 def to_json(results: dict[str, list[PolicyRuns]], seeds: Sequence[int]) -> dict[str, Any]:
     """{"seeds", "metrics", "presets": {preset: {policy: {metric: {mean, std, values}}}}}."""
-    return {"seeds": [int(s) for s in seeds], "metrics": list(TABLE_METRICS),
+    first = next((runs[0] for runs in results.values() if runs), None)
+    metrics = first.metric_names() if first is not None else TABLE_METRICS
+    return {"seeds": [int(s) for s in seeds], "metrics": list(metrics),
             "presets": {preset: {run.policy: run.summary() for run in runs}
                         for preset, runs in results.items()}}
 

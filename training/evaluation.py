@@ -3,7 +3,8 @@
 Every policy is a :class:`swarm_env.policies.Policy` (observations (N,
 obs_dim) -> actions (N,)), built for a world by a *factory* ``config ->
 Policy``. The built-in names (:data:`POLICIES`): ``paper`` (the scripted SPF
-controller, ``baselines.paper_controller``), ``random``, ``east`` (always
+controller, ``baselines.paper_controller``, with a mission's wandering where the mission
+says so: ``baselines.mission_baselines.baseline_for``), ``random``, ``east`` (always
 move east); ``model:PATH`` loads a trained model (:class:`ModelPolicy`);
 ``package.module:function`` calls ``function(config)`` for a user's own
 policy; :func:`register_policy` adds a name.
@@ -17,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarm_env.config import SwarmConfig
+from swarm_env.config import METRIC_NAMES, SwarmConfig
 from swarm_env.metrics import SwarmMetrics
 from swarm_env.policies import ConstantPolicy, Policy, RandomPolicy
 
@@ -34,9 +35,11 @@ CURVE_METRICS: tuple[str, ...] = ("spacing_in_tolerance", "efficiency", "easterl
 
 
 def _paper(config: SwarmConfig) -> Policy:
-    from baselines import paper_controller
+    """The scripted baseline of the world: the paper's controller, or a mission's (retask:
+    wandering towards the command; perimeter: run-and-tumble; ``baseline_for``)."""
+    from baselines.mission_baselines import baseline_for
 
-    return paper_controller(config)
+    return baseline_for(config)
 
 
 POLICIES: dict[str, PolicyFactory] = {
@@ -111,10 +114,16 @@ class PolicyRuns:
     final_positions: list[np.ndarray] = field(default_factory=list)
     """(M, 2) positions of the agents present at the end, one per seed."""
 
+    def metric_names(self) -> tuple[str, ...]:
+        """``TABLE_METRICS`` and the mission metrics the world computes (``cohesion``, ...)."""
+        extra = tuple(m for m in METRIC_NAMES
+                      if self.finals and getattr(self.finals[0], m) is not None)
+        return (*TABLE_METRICS, *extra)
+
     def summary(self) -> dict[str, dict[str, float | list[float]]]:
         """Metric -> {"mean", "std", "values"} over seeds (std: population, ddof=0)."""
         out: dict[str, dict[str, float | list[float]]] = {}
-        for name in TABLE_METRICS:
+        for name in self.metric_names():
             values = np.array([float(getattr(m, name)) for m in self.finals])
             out[name] = {"mean": float(values.mean()), "std": float(values.std()),
                          "values": values.tolist()}
