@@ -177,8 +177,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"table1: {len(configs) * len(seeds)} runs in {time.perf_counter() - t0:.1f} s",
               file=sys.stderr)
     any_config = next(iter(configs.values()))
-    title = (f"Table 1: {any_config.n_agents} agents, {any_config.max_steps} steps, "
-             f"seeds {seeds}; mean ± std over seeds")
+    sizes = {(c.n_agents, c.max_steps) for c in configs.values()}
+    size = (f"{any_config.n_agents} agents, {any_config.max_steps} steps" if len(sizes) == 1
+            else "; ".join(f"{n}: {c.n_agents} agents, {c.max_steps} steps"
+                           for n, c in configs.items()))
+    title = f"Table 1: {size}, seeds {seeds}; mean ± std over seeds"
     if options:
         title += "; controller " + ", ".join(f"{k}={v}" for k, v in options.items())
     table = f"{title}\n\n{format_table(rows)}"

@@ -18,6 +18,7 @@ import numpy as np
 
 from .errors import ConfigError, check, is_int, is_real
 from .layers import GridLayer, LayersConfig, ObstacleField, Plume, PlumeField, TerrainField
+from .rewards import REWARD_TERMS, describe
 
 DISPERSIONS: tuple[str, ...] = ("batch", "uniform", "line")
 PAPER_RUNS: tuple[str, ...] = ("perfect", "death", "imperfect", "death+imperfect")
@@ -141,40 +142,36 @@ class DispersionConfig:
                "a tuple of two ints (x, y)")
 
 
-@dataclass(frozen=True)
-class RewardConfig:
-    """Named reward terms and their weights; reward = sum of weight * term.
+def _check_rewards(self: Any) -> None:
+    for term in REWARD_TERMS:
+        _check(_is_real(getattr(self, term.name)), term.name, getattr(self, term.name),
+               "a finite number")
+    _check(_is_real(self.spacing_target) and self.spacing_target > 0, "spacing_target",
+           self.spacing_target, "a finite number > 0 (inches)")
+    _check(_is_real(self.spacing_tolerance) and 0 <= self.spacing_tolerance < self.spacing_target,
+           "spacing_tolerance", self.spacing_tolerance,
+           f"a number in [0, spacing_target={self.spacing_target}) (inches)")
+    _check(_is_real(self.coverage_radius) and 0 < self.coverage_radius <= 1000,
+           "coverage_radius", self.coverage_radius, "a number in (0, 1000] (inches)")
 
-    Terms, per agent and step: ``progress`` = cells moved east this step (-1, 0 or 1);
-    ``spacing`` = 1 if the true nearest alive neighbour is within
-    ``spacing_target +/- spacing_tolerance`` inches after the move, else 0;
-    ``blocked`` = 1 if the agent asked to move and stayed; ``coverage`` = cells
-    newly swept by the team's sensor net this step divided by the number of
-    acting agents (a team term, shared equally).
-    """
 
-    progress: float = 0.1
-    spacing: float = 1.0
-    blocked: float = -0.2
-    coverage: float = 0.0
-    """Weight of the coverage term; non-zero needs ``SwarmConfig.track_coverage``."""
-    spacing_target: float = 30.0
-    """Desired spacing, inches (> 0)."""
-    spacing_tolerance: float = 6.0
-    """Half-width of the spacing band, inches (0 <= tol < target)."""
-    coverage_radius: float = 15.0
-    """Radius of the disc each agent's sensors cover, inches (> 0)."""
-
-    def __post_init__(self) -> None:
-        for name in ("progress", "spacing", "blocked", "coverage"):
-            _check(_is_real(getattr(self, name)), name, getattr(self, name), "a finite number")
-        _check(_is_real(self.spacing_target) and self.spacing_target > 0, "spacing_target",
-               self.spacing_target, "a finite number > 0 (inches)")
-        _check(_is_real(self.spacing_tolerance) and 0 <= self.spacing_tolerance < self.spacing_target,
-               "spacing_tolerance", self.spacing_tolerance,
-               f"a number in [0, spacing_target={self.spacing_target}) (inches)")
-        _check(_is_real(self.coverage_radius) and 0 < self.coverage_radius <= 1000,
-               "coverage_radius", self.coverage_radius, "a number in (0, 1000] (inches)")
+RewardConfig = dataclasses.make_dataclass(
+    "RewardConfig",
+    [*((t.name, float, field(default=t.default_weight)) for t in REWARD_TERMS),
+     ("spacing_target", float, field(default=30.0)),
+     ("spacing_tolerance", float, field(default=6.0)),
+     ("coverage_radius", float, field(default=15.0))],
+    frozen=True,
+    namespace={"__post_init__": _check_rewards, "__doc__": (
+        "Reward weights, one field per term of ``rewards.REWARD_TERMS`` (made from it: a "
+        "term is named once); reward = sum of weight * term.\n\n"
+        + describe() + "\n\n"
+        "Also: ``spacing_target`` (desired spacing, inches, > 0, default 30), "
+        "``spacing_tolerance`` (half-width of the spacing band, inches, 0 <= tol < target, "
+        "default 6), ``coverage_radius`` (radius of the disc each agent's sensors cover, "
+        "inches, (0, 1000], default 15). A non-zero coverage weight needs "
+        "``SwarmConfig.track_coverage``.")})
+RewardConfig.__module__ = __name__
 
 
 def _direction_degrees(value: Any) -> float | None:
@@ -311,9 +308,12 @@ class SwarmConfig:
             width, height = self.arena
             _check(self.n_agents <= width * height, "n_agents", self.n_agents,
                    f"at most the arena's {width * height} cells")
-        _check(self.track_coverage or self.rewards.coverage == 0, "rewards.coverage",
-               self.rewards.coverage, "0 when track_coverage=False (the coverage reward "
-               "needs the swept-area bitmap)")
+        for term in REWARD_TERMS:
+            if term.needs_coverage:
+                weight = getattr(self.rewards, term.name)
+                _check(self.track_coverage or weight == 0, f"rewards.{term.name}", weight,
+                       f"0 when track_coverage=False (the {term.name} reward needs the "
+                       "swept-area bitmap)")
 
     # -- building -------------------------------------------------------------------------
     def replace(self, **overrides: Any) -> SwarmConfig:

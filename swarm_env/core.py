@@ -49,6 +49,7 @@ from .dispersions import (
 from .layers import World, build_world
 from .metrics import SwarmMetrics, in_tolerance, motion_columns
 from .parallel import use_parallel
+from .rewards import TERM_NAMES, RewardInputs, compute_rewards
 from .sensors import SensingContext, Sensor, default_sensors
 from .state import SwarmState
 
@@ -103,7 +104,7 @@ class Swarm:
         arena = self.config.arena
         self._grid_cell = max(1, int(np.ceil(self.config.sensing.max_range)))
         w = self.config.rewards
-        self._reward_weights = np.array([w.progress, w.spacing, w.blocked, w.coverage],
+        self._reward_weights = np.array([getattr(w, name) for name in TERM_NAMES],
                                         dtype=np.float32)
         lo, hi = w.spacing_target - w.spacing_tolerance, w.spacing_target + w.spacing_tolerance
         self._spacing_band_sq = (float(lo * lo), float(hi * hi))
@@ -418,18 +419,12 @@ class Swarm:
 
     def _rewards(self, acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray, new_cells: int,
                  nearest: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """(rewards (N,) float32, the named terms (N,) float32) of the agents that acted."""
-        n = self.n_agents
-        terms = {name: np.empty(n, dtype=np.float32)
-                 for name in ("progress", "spacing", "blocked", "coverage")}
-        rewards = np.empty(n, dtype=np.float32)
-        share = new_cells / max(int(np.count_nonzero(acted)), 1) if new_cells else 0.0
-        band_lo2, band_hi2 = self._spacing_band_sq
-        kernels.reward_terms(acted, dx, blocked, nearest, band_lo2, band_hi2, share,
-                             self._reward_weights,
-                             terms["progress"], terms["spacing"], terms["blocked"],
-                             terms["coverage"], rewards)
-        return rewards, terms
+        """Stage 4: (rewards (N,) float32, the named terms (N,) float32) of the agents that
+        acted (``rewards.REWARD_TERMS``)."""
+        inputs = RewardInputs(acted=acted, dx=dx, blocked=blocked, nearest=nearest,
+                              band_sq=self._spacing_band_sq, new_cells=new_cells,
+                              n_acted=int(np.count_nonzero(acted)) if new_cells else 0)
+        return compute_rewards(inputs, self._reward_weights)
 
     def nearest_neighbour_sq(self, observer: np.ndarray | None = None,
                              radius: float | None = None) -> np.ndarray:

@@ -318,29 +318,6 @@ def age_and_wake(t, acted, activation, lifetime, active, present, dormant, x, y,
 
 
 @njit(cache=True)
-def reward_terms(acted, dx, blocked, nearest, band_lo2, band_hi2, coverage_share, weights,
-                 progress, spacing, blocked_term, coverage, rewards):
-    """Per-agent reward terms (float32, zero for agents that did not act) and their sum
-    weighted by ``weights`` (4,) float32 (progress, spacing, blocked, coverage), in float32
-    arithmetic term by term: progress = dx, spacing = nearest neighbour's squared distance
-    within [band_lo2, band_hi2], blocked = 1 if blocked, coverage = coverage_share."""
-    share = np.float32(coverage_share)
-    zero = np.float32(0.0)
-    one = np.float32(1.0)
-    for i in range(acted.shape[0]):
-        a = acted[i]
-        p = np.float32(dx[i]) if a else zero
-        sp = one if a & (nearest[i] >= band_lo2) & (nearest[i] <= band_hi2) else zero
-        b = one if a & blocked[i] else zero
-        c = share if a else zero
-        progress[i] = p
-        spacing[i] = sp
-        blocked_term[i] = b
-        coverage[i] = c
-        rewards[i] = weights[0] * p + weights[1] * sp + weights[2] * b + weights[3] * c
-
-
-@njit(cache=True)
 def first_outside(values, limit):
     """The first index i with values[i] outside 0..limit - 1, or -1 if none. (N,) int64."""
     outside = False

@@ -240,3 +240,19 @@ def test_a_coverage_reward_needs_coverage_tracking() -> None:
         SwarmConfig(track_coverage=False).replace(coverage=0.5)
     assert SwarmConfig(track_coverage=True).replace(coverage=0.5).rewards.coverage == 0.5
     assert SwarmConfig(track_coverage=False).rewards.coverage == 0.0
+
+
+def test_reward_weights_are_the_registry() -> None:
+    """RewardConfig's weight fields are made from swarm_env.rewards.REWARD_TERMS (a term is
+    named once) with the registry's defaults; the core's info["reward_terms"] has the same
+    names in the same order."""
+    from swarm_env.rewards import REWARD_TERMS
+
+    names = [f.name for f in dataclasses.fields(RewardConfig)][:len(REWARD_TERMS)]
+    assert names == [t.name for t in REWARD_TERMS]
+    assert [getattr(RewardConfig(), t.name) for t in REWARD_TERMS] == [
+        t.default_weight for t in REWARD_TERMS]
+    swarm = Swarm(SwarmConfig(n_agents=5))
+    swarm.reset(seed=0)
+    *_, info = swarm.step(np.zeros(5, dtype=np.int64))
+    assert list(info["reward_terms"]) == names

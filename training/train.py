@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm_env.config import PRESETS, SwarmConfig
+from swarm_env.rewards import REWARD_TERMS, TERM_NAMES
 
 from . import hparams as hp_module
 from .hparams import HyperParams
@@ -79,9 +80,10 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
                        help="Robots per swarm, N (default: the preset's 350).")
     group.add_argument("--max-steps", type=int, default=None,
                        help="Episode length, steps (default: the preset's 500).")
-    for name in ("progress", "spacing", "blocked", "coverage"):
-        group.add_argument(f"--reward-{name}", dest=f"reward_{name}", type=float, default=None,
-                           help=f"Weight of the {name!r} reward term (default: RewardConfig's).")
+    for term in REWARD_TERMS:
+        group.add_argument(f"--reward-{term.name}", dest=f"reward_{term.name}", type=float,
+                           default=None, help=f"Weight of the {term.name!r} reward term, "
+                           f"{term.doc} (default: RewardConfig's, {term.default_weight:g}).")
 
 
 def config_from_args(args: argparse.Namespace) -> SwarmConfig:
@@ -95,7 +97,7 @@ def config_from_args(args: argparse.Namespace) -> SwarmConfig:
         overrides["n_agents"] = args.n_agents
     if args.max_steps is not None:
         overrides["max_steps"] = args.max_steps
-    for name in ("progress", "spacing", "blocked", "coverage"):
+    for name in TERM_NAMES:
         value = getattr(args, f"reward_{name}")
         if value is not None:
             overrides[name] = value

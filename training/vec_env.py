@@ -63,12 +63,14 @@ from swarm_env.config import SwarmConfig
 from swarm_env.core import Swarm
 from swarm_env.directions import N_ACTIONS
 from swarm_env.metrics import SwarmMetrics
+from swarm_env.rewards import TERM_NAMES
 from swarm_env.sensors import Sensor
 
 from .features import FeaturePipeline, FeatureSpec
 
-REWARD_TERMS: tuple[str, ...] = ("progress", "spacing", "blocked", "coverage")
-"""The core's reward terms (``info["reward_terms"]``), weighted by ``RewardConfig``."""
+REWARD_TERMS: tuple[str, ...] = TERM_NAMES
+"""The core's reward terms (``info["reward_terms"]``, ``swarm_env.rewards``), weighted by
+``RewardConfig``."""
 
 RENDER_MODES: tuple[str | None, ...] = (None, "rgb_array")
 """Allowed ``render_mode`` values."""
