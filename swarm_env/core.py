@@ -49,7 +49,7 @@ from .dispersions import (
 from .layers import World, build_world
 from .metrics import SwarmMetrics, in_tolerance, motion_columns
 from .parallel import use_parallel
-from .rewards import TERM_NAMES, RewardInputs, compute_rewards
+from .rewards import TERM_NAMES, compute_rewards
 from .sensors import SensingContext, Sensor, default_sensors
 from .state import SwarmState
 
@@ -421,10 +421,9 @@ class Swarm:
                  nearest: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Stage 4: (rewards (N,) float32, the named terms (N,) float32) of the agents that
         acted (``rewards.REWARD_TERMS``)."""
-        inputs = RewardInputs(acted=acted, dx=dx, blocked=blocked, nearest=nearest,
-                              band_sq=self._spacing_band_sq, new_cells=new_cells,
-                              n_acted=int(np.count_nonzero(acted)) if new_cells else 0)
-        return compute_rewards(inputs, self._reward_weights)
+        share = new_cells / max(int(np.count_nonzero(acted)), 1) if new_cells else 0.0
+        return compute_rewards(acted, dx, blocked, nearest, self._spacing_band_sq, share,
+                               self._reward_weights)
 
     def nearest_neighbour_sq(self, observer: np.ndarray | None = None,
                              radius: float | None = None) -> np.ndarray:

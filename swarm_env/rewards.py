@@ -6,8 +6,7 @@ term is also handed out per agent in ``info["reward_terms"]``. The config, the c
 VecEnv, the training CLI (``--reward-NAME``) and the docs read :data:`REWARD_TERMS`.
 
 A new term is one :class:`RewardTerm` here: its name, default weight, a line of docs and a
-function of :class:`RewardInputs` filling its (N,) float32 row (zero for agents that did
-not act this step).
+kernel filling its (N,) float32 row (zero for agents that did not act this step).
 """
 
 from __future__ import annotations
@@ -20,46 +19,35 @@ from numba import njit
 
 
 @dataclass(frozen=True)
-class RewardInputs:
-    """What one step hands to the reward terms; arrays (N,)."""
-
-    acted: np.ndarray
-    """bool: the agents that acted this step (only they are rewarded)."""
-    dx: np.ndarray
-    """int64 cells moved east this step (-1, 0, 1)."""
-    blocked: np.ndarray
-    """bool: asked to move and stayed."""
-    nearest: np.ndarray
-    """int64 squared distance to the true nearest alive neighbour after the move (-1: none
-    within the spacing band's upper edge)."""
-    band_sq: tuple[float, float]
-    """The spacing band (target -/+ tolerance), squared, inches^2."""
-    new_cells: int
-    """Cells newly swept by the team's sensor net this step."""
-    n_acted: int
-
-
-@dataclass(frozen=True)
 class RewardTerm:
-    """One named reward term: ``compute(inputs, out)`` fills out (N,) float32."""
+    """One named reward term.
+
+    ``kernel(acted, dx, blocked, nearest, band_lo2, band_hi2, share, out)`` fills ``out``
+    (N,) float32 for one step, from what every term may read (arrays (N,)): ``acted`` bool
+    (the agents that acted: only they are rewarded), ``dx`` int64 cells moved east (-1, 0,
+    1), ``blocked`` bool (asked to move and stayed), ``nearest`` int64 squared distance to
+    the true nearest alive neighbour after the move (-1: none within the spacing band's
+    upper edge), the spacing band squared (inches^2) and ``share`` (cells newly swept by
+    the sensor net over the acting agents). A numba kernel, or any callable.
+    """
 
     name: str
     default_weight: float
     doc: str
-    compute: Callable[[RewardInputs, np.ndarray], None]
+    kernel: Callable[..., None]
     needs_coverage: bool = False
     """True: a non-zero weight needs ``SwarmConfig.track_coverage``."""
 
 
 @njit(cache=True)
-def _progress(acted, dx, out):
+def _progress(acted, dx, blocked, nearest, lo2, hi2, share, out):
     zero = np.float32(0.0)
     for i in range(acted.shape[0]):
         out[i] = np.float32(dx[i]) if acted[i] else zero
 
 
 @njit(cache=True)
-def _within(acted, nearest, lo2, hi2, out):
+def _spacing(acted, dx, blocked, nearest, lo2, hi2, share, out):
     one = np.float32(1.0)
     zero = np.float32(0.0)
     for i in range(acted.shape[0]):
@@ -67,15 +55,15 @@ def _within(acted, nearest, lo2, hi2, out):
 
 
 @njit(cache=True)
-def _flag(acted, flag, out):
+def _blocked(acted, dx, blocked, nearest, lo2, hi2, share, out):
     one = np.float32(1.0)
     zero = np.float32(0.0)
     for i in range(acted.shape[0]):
-        out[i] = one if acted[i] & flag[i] else zero
+        out[i] = one if acted[i] & blocked[i] else zero
 
 
 @njit(cache=True)
-def _share(acted, share, out):
+def _coverage(acted, dx, blocked, nearest, lo2, hi2, share, out):
     value = np.float32(share)
     zero = np.float32(0.0)
     for i in range(acted.shape[0]):
@@ -94,18 +82,13 @@ def weighted_sum(terms, weights, out):
 
 
 REWARD_TERMS: tuple[RewardTerm, ...] = (
-    RewardTerm("progress", 0.1, "cells moved east this step (-1, 0 or 1)",
-               lambda r, out: _progress(r.acted, r.dx, out)),
+    RewardTerm("progress", 0.1, "cells moved east this step (-1, 0 or 1)", _progress),
     RewardTerm("spacing", 1.0, "1 if the true nearest alive neighbour is within "
-               "spacing_target +/- spacing_tolerance inches after the move, else 0",
-               lambda r, out: _within(r.acted, r.nearest, r.band_sq[0], r.band_sq[1], out)),
-    RewardTerm("blocked", -0.2, "1 if the agent asked to move and stayed, else 0",
-               lambda r, out: _flag(r.acted, r.blocked, out)),
+               "spacing_target +/- spacing_tolerance inches after the move, else 0", _spacing),
+    RewardTerm("blocked", -0.2, "1 if the agent asked to move and stayed, else 0", _blocked),
     RewardTerm("coverage", 0.0, "cells newly swept by the team's sensor net this step "
                "divided by the number of acting agents (a team term, shared equally)",
-               lambda r, out: _share(r.acted, r.new_cells / max(r.n_acted, 1)
-                                     if r.new_cells else 0.0, out),
-               needs_coverage=True),
+               _coverage, needs_coverage=True),
 )
 """Every reward term, in the order of ``info["reward_terms"]`` and of the weights."""
 
@@ -113,15 +96,17 @@ TERM_NAMES: tuple[str, ...] = tuple(t.name for t in REWARD_TERMS)
 """The terms' names (= ``RewardConfig``'s weight fields)."""
 
 
-def compute_rewards(inputs: RewardInputs, weights: np.ndarray
-                    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """(rewards (N,) float32, {name: (N,) float32 term}) of one step; ``weights``
-    (len(REWARD_TERMS),) float32 in ``REWARD_TERMS`` order."""
-    n = inputs.acted.shape[0]
-    rows = np.empty((len(REWARD_TERMS), n), dtype=np.float32)
-    for term, row in zip(REWARD_TERMS, rows):
-        term.compute(inputs, row)
-    rewards = np.empty(n, dtype=np.float32)
+def compute_rewards(acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray,
+                    nearest: np.ndarray, band_sq: tuple[float, float], share: float,
+                    weights: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(rewards (N,) float32, {name: (N,) float32 term}) of one step (the arguments are the
+    kernels', see :class:`RewardTerm`); ``weights`` (len(REWARD_TERMS),) float32 in
+    ``REWARD_TERMS`` order."""
+    rows = np.empty((len(REWARD_TERMS), acted.shape[0]), dtype=np.float32)
+    lo2, hi2 = band_sq
+    for k, term in enumerate(REWARD_TERMS):
+        term.kernel(acted, dx, blocked, nearest, lo2, hi2, share, rows[k])
+    rewards = np.empty(acted.shape[0], dtype=np.float32)
     weighted_sum(rows, weights, rewards)
     return rewards, dict(zip(TERM_NAMES, rows))
 
