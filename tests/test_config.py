@@ -256,3 +256,13 @@ def test_reward_weights_are_the_registry() -> None:
     swarm.reset(seed=0)
     *_, info = swarm.step(np.zeros(5, dtype=np.int64))
     assert list(info["reward_terms"]) == names
+
+
+def test_readme_lists_the_reward_registry() -> None:
+    """The README's reward terms are the registry's (swarm_env.rewards.describe())."""
+    from pathlib import Path
+
+    from swarm_env.rewards import describe
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert describe() in readme
