@@ -421,7 +421,7 @@ class SwarmParallelEnv(ParallelEnv):
             raise RuntimeError("render() called before reset()")
         s = self._swarm
         pos = s.positions
-        frame = self._renderer.render(pos[:, 0], pos[:, 1], s.alive, s.dormant)
+        frame = self._renderer.render(pos[:, 0], pos[:, 1], s.alive, s.dormant, world=s.world)
         if self.render_mode == "rgb_array":
             return frame
         if self._viewer is None:

@@ -10,6 +10,15 @@ centres the box in the frame; the frame size stays fixed, so frames can go
 straight into a video. Everything is vectorised (a palette image, then one lookup):
 a few milliseconds per 480 x 480 frame for thousands of agents.
 
+With ``world`` (a :class:`~swarm_env.layers.World`) the layers lie under the agents:
+the contamination field as a heat map (pale orange to dark red, only where
+c >= the world's contamination threshold, so the open plane stays white), terrain as
+light brown (darker for a higher cost), the grid lines over both, obstacle cells dark
+grey over the grid. A cell (x, y) covers the world square [x - 0.5, x + 0.5) x
+[y - 0.5, y + 0.5) (agents are drawn at their cell's centre), and each pixel shows the
+layers at its centre's world point. A world without layers costs nothing: the frame is
+the same as without ``world``, bit for bit.
+
 :class:`HumanViewer` shows frames in a matplotlib window. Where matplotlib is
 missing, or its backend is non-interactive (a headless machine picks ``agg``),
 or the window cannot be opened, it warns once and shows nothing; it never raises.
@@ -20,9 +29,12 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .layers import World
 
 GRID_SPACING: float = 100.0
 """Inches between grid lines, as in the paper's figures."""
@@ -34,9 +46,44 @@ ALIVE_COLOUR = np.array([31, 119, 180], dtype=np.uint8)
 DORMANT_COLOUR = np.array([255, 127, 14], dtype=np.uint8)
 """Hollow rings: agents present but not yet active."""
 
-_PALETTE = np.stack([BACKGROUND, GRID_COLOUR, DORMANT_COLOUR, ALIVE_COLOUR])
-"""(4, 3) uint8: the colours of the palette image's values 0..3."""
-_GRID, _DORMANT, _ALIVE = 1, 2, 3
+OBSTACLE_COLOUR = np.array([64, 64, 64], dtype=np.uint8)
+"""Obstacle cells."""
+TERRAIN_LIGHT = np.array([238, 224, 200], dtype=np.uint8)
+"""Terrain of the lowest cost shown (just above 1)."""
+TERRAIN_DARK = np.array([150, 108, 62], dtype=np.uint8)
+"""Terrain of cost >= ``TERRAIN_MAX_COST``."""
+TERRAIN_MAX_COST: float = 8.0
+"""Costs at or above this get the darkest shade; the shade is linear in log(cost)."""
+TERRAIN_LEVELS: int = 8
+"""Shades of terrain."""
+HEAT_RAMP = np.array([[255, 238, 218], [253, 190, 133], [248, 122, 52], [215, 48, 31],
+                      [150, 10, 20]], dtype=np.float64)
+"""Anchor colours of the heat map, from c = the threshold up to c = the peak amplitude."""
+HEAT_LEVELS: int = 64
+"""Shades of the heat map."""
+
+
+def _ramp(anchors: np.ndarray, levels: int) -> np.ndarray:
+    """(levels, 3) uint8: ``anchors`` (A, 3) interpolated at ``levels`` evenly spaced points."""
+    t = np.linspace(0.0, len(anchors) - 1.0, levels)
+    k = np.minimum(t.astype(np.int64), len(anchors) - 2)
+    w = (t - k)[:, None]
+    return np.round(anchors[k] * (1.0 - w) + anchors[k + 1] * w).astype(np.uint8)
+
+
+TERRAIN_COLOURS = _ramp(np.stack([TERRAIN_LIGHT, TERRAIN_DARK]).astype(np.float64),
+                        TERRAIN_LEVELS)
+"""(TERRAIN_LEVELS, 3) uint8: terrain shades, lightest (cheapest) first."""
+HEAT_COLOURS = _ramp(HEAT_RAMP, HEAT_LEVELS)
+"""(HEAT_LEVELS, 3) uint8: heat-map shades, weakest first."""
+
+_GRID, _DORMANT, _ALIVE, _OBSTACLE = 1, 2, 3, 4
+_TERRAIN0 = 5
+_HEAT0 = _TERRAIN0 + TERRAIN_LEVELS
+_PALETTE = np.concatenate([np.stack([BACKGROUND, GRID_COLOUR, DORMANT_COLOUR, ALIVE_COLOUR,
+                                     OBSTACLE_COLOUR]), TERRAIN_COLOURS, HEAT_COLOURS])
+"""(P, 3) uint8: the colours of the palette image's values (0 background, 1 grid, 2 dormant,
+3 alive, 4 obstacle, then the terrain and heat-map shades)."""
 
 
 @dataclass(frozen=True)
@@ -124,6 +171,108 @@ def _grid_lines(lo: float, hi: float, spacing: float) -> np.ndarray:
     return np.arange(first, last + 1, dtype=np.float64) * spacing
 
 
+# -- layers ---------------------------------------------------------------------------------
+def has_layers(world: World | None) -> bool:
+    """Whether ``world`` has anything to draw (obstacles, terrain or plumes)."""
+    return world is not None and (world.has_obstacles or world.has_terrain
+                                  or len(world.plumes) > 0)
+
+
+def pixel_points(view: View) -> tuple[np.ndarray, np.ndarray]:
+    """World points of the pixel centres: px (width,) and py (height,) float64, inches."""
+    px = view.x0 + (np.arange(view.width, dtype=np.float64) + 0.5) / view.scale
+    py = view.y_top - (np.arange(view.height, dtype=np.float64) + 0.5) / view.scale
+    return px, py
+
+
+def layer_block(values: np.ndarray, origin: tuple[int, int], cx: np.ndarray, cy: np.ndarray
+                ) -> tuple[slice, slice, np.ndarray] | None:
+    """The frame rectangle a layer covers and the layer there.
+
+    ``values`` (H, W) over cells ``origin``..; ``cx`` (width,) / ``cy`` (height,) int64:
+    the cells under the pixel columns / rows (monotone). Returns (rows, cols, block) with
+    ``block`` (h, w) the values at the pixels ``[rows, cols]``, or None off-frame.
+    """
+    ox = cx - origin[0]
+    oy = cy - origin[1]
+    cols = np.flatnonzero((ox >= 0) & (ox < values.shape[1]))
+    rows = np.flatnonzero((oy >= 0) & (oy < values.shape[0]))
+    if cols.size == 0 or rows.size == 0:
+        return None
+    block = np.take(np.take(values, oy[rows], axis=0), ox[cols], axis=1)
+    return slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1), block
+
+
+def terrain_level(success: np.ndarray) -> np.ndarray:
+    """Shade index 0..TERRAIN_LEVELS-1 of move-success probabilities 1 / cost (any shape;
+    -1 where the cost is 1: no terrain). Linear in log(cost) up to ``TERRAIN_MAX_COST``."""
+    success = np.asarray(success, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        t = -np.log(np.maximum(success, 1e-12)) / math.log(TERRAIN_MAX_COST)
+    level = np.clip(np.ceil(t * TERRAIN_LEVELS) - 1, 0, TERRAIN_LEVELS - 1).astype(np.int64)
+    return np.where(success < 1.0, level, -1)
+
+
+def concentration_image(world: World, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+    """(len(py), len(px)) float64: c at the world points (px[j], py[i]), inches.
+
+    Each plume is separable (exp(-dx^2 / 2s^2) exp(-dy^2 / 2s^2)), so the image is one
+    (H, K) x (K, W) product over the K plumes. Exponents are clamped at -300 (c below
+    1e-130 is not shown anyway) so that no subnormal number slows the product down.
+    """
+    sx, sy, sigma, amplitude = (world.plumes[:, k] for k in range(4))
+    two_s2 = 2.0 * sigma * sigma
+    ex = np.exp(np.maximum(-((px[None, :] - sx[:, None]) ** 2) / two_s2[:, None], -300.0))
+    ey = np.exp(np.maximum(-((py[:, None] - sy[None, :]) ** 2) / two_s2[None, :], -300.0))
+    ey *= amplitude[None, :]
+    if len(amplitude) <= 32:  # a plain loop beats BLAS (and its threads) for a few plumes
+        return np.einsum("hk,kw->hw", ey, ex)
+    return ey @ ex
+
+
+def heat_level(c: np.ndarray, threshold: float, top: float) -> np.ndarray:
+    """Shade index 0..HEAT_LEVELS-1 of concentrations ``c`` (any shape), linear from
+    ``threshold`` to ``top`` (int64; -1 below ``threshold``)."""
+    q = (np.asarray(c, dtype=np.float64) - threshold) * (HEAT_LEVELS / max(top - threshold,
+                                                                          1e-12))
+    return np.where(q >= 0, np.minimum(q, HEAT_LEVELS - 1), -1).astype(np.int64)
+
+
+def heat_top(world: World) -> float:
+    """The concentration of the heat map's darkest shade: the largest plume amplitude."""
+    return max(float(world.plumes[:, 3].max()), 2.0 * world.contamination_threshold, 1e-9)
+
+
+def _draw_ground(index: np.ndarray, world: World, px: np.ndarray, py: np.ndarray,
+                 cx: np.ndarray, cy: np.ndarray) -> None:
+    """Heat map, then terrain, into the (H, W) palette image ``index``; ``px`` (W,), ``py``
+    (H,): the pixel centres' world points, inches; ``cx``, ``cy``: their cells."""
+    if len(world.plumes):  # heat_level's arithmetic, in place (a few ms less per frame)
+        q = concentration_image(world, px, py)
+        threshold = world.contamination_threshold
+        q -= threshold
+        q *= HEAT_LEVELS / max(heat_top(world) - threshold, 1e-12)
+        np.minimum(q, HEAT_LEVELS - 1, out=q)
+        hot = q >= 0
+        index[hot] = q[hot].astype(np.uint8) + np.uint8(_HEAT0)
+    if world.has_terrain:
+        found = layer_block(world.terrain, world.terrain_origin, cx, cy)
+        if found is not None:
+            rows, cols, block = found
+            level = terrain_level(block)
+            sub = index[rows, cols]
+            rough = level >= 0
+            sub[rough] = (_TERRAIN0 + level[rough]).astype(np.uint8)
+
+
+def _draw_obstacles(index: np.ndarray, world: World, cx: np.ndarray, cy: np.ndarray) -> None:
+    """Obstacle cells into the (H, W) palette image ``index``."""
+    found = layer_block(world.obstacles, world.obstacles_origin, cx, cy)
+    if found is not None:
+        rows, cols, block = found
+        index[rows, cols][block != 0] = _OBSTACLE
+
+
 class SwarmRenderer:
     """Draws frames of a swarm; ``view`` is the window of the latest frame.
 
@@ -158,8 +307,10 @@ class SwarmRenderer:
         """The window of the latest frame (None before the first)."""
 
     def render(self, x: np.ndarray, y: np.ndarray, alive: np.ndarray,
-               dormant: np.ndarray) -> np.ndarray:
-        """(H, W, 3) uint8 frame. ``x``, ``y``: (N,) cells; ``alive``, ``dormant``: (N,) bool.
+               dormant: np.ndarray, world: World | None = None) -> np.ndarray:
+        """(H, W, 3) uint8 frame. ``x``, ``y``: (N,) cells; ``alive``, ``dormant``: (N,) bool;
+        ``world``: the layers to draw under the agents (None or a world without layers:
+        the open plane).
 
         Agents neither alive nor dormant (the dead) are not drawn and do not move the view.
         """
@@ -168,10 +319,18 @@ class SwarmRenderer:
                         min_extent=2.0 * self.grid_spacing)
         self.view = view
         index = np.zeros((view.height, view.width), dtype=np.uint8)  # palette image
+        layered = has_layers(world)
+        if layered:
+            px, py = pixel_points(view)
+            cx = np.floor(px + 0.5).astype(np.int64)  # the cells under the pixel centres
+            cy = np.floor(py + 0.5).astype(np.int64)
+            _draw_ground(index, world, px, py, cx, cy)
         _, cols = view.to_pixel(_grid_lines(view.x0, view.x1, self.grid_spacing), 0.0)
         rows, _ = view.to_pixel(0.0, _grid_lines(view.y_bottom, view.y_top, self.grid_spacing))
         index[:, cols[(cols >= 0) & (cols < view.width)]] = _GRID
         index[rows[(rows >= 0) & (rows < view.height)], :] = _GRID
+        if layered and world.has_obstacles:
+            _draw_obstacles(index, world, cx, cy)
         r, c = view.to_pixel(x[dormant], y[dormant])
         _stamp(index, r, c, self._ring, _DORMANT)
         r, c = view.to_pixel(x[alive], y[alive])
