@@ -44,12 +44,15 @@ def _check_every(value: int, name: str) -> int:
 
 def run_episode(config: SwarmConfig, policy: Policy, seed: int, record_every: int = 0,
                 snapshot_every: int = 0, sensors: Sequence[Sensor] | None = None,
-                progress: Callable[[int, int], None] | None = None) -> EpisodeResult:
+                progress: Callable[[int, int], None] | None = None,
+                on_step: Callable[[Swarm], None] | None = None) -> EpisodeResult:
     """One episode of ``policy`` on ``Swarm(config, sensors)`` from ``reset(seed)``.
 
     ``record_every`` / ``snapshot_every``: steps between recorded metrics /
     position snapshots (0: only the first and the last step; both are always
-    recorded). ``progress(step, max_steps)`` is called after every step.
+    recorded). ``progress(step, max_steps)`` is called after every step;
+    ``on_step(swarm)`` after the reset and after every step (to record more of the
+    episode: the world's layers, the centroid, the swept area; it must not change the swarm).
     The policy is reset with the same ``seed``, so the episode is reproducible.
     """
     record_every = _check_every(record_every, "record_every")
@@ -59,6 +62,8 @@ def run_episode(config: SwarmConfig, policy: Policy, seed: int, record_every: in
     policy.reset(seed)
     rows: list[SwarmMetrics] = [swarm.metrics()]
     snapshots = [(0, _present_positions(swarm))]
+    if on_step is not None:
+        on_step(swarm)
     while not swarm.done:
         obs, *_ = swarm.step(policy(obs))
         t = swarm.t
@@ -67,6 +72,8 @@ def run_episode(config: SwarmConfig, policy: Policy, seed: int, record_every: in
             rows.append(swarm.metrics())
         if last or (snapshot_every and t % snapshot_every == 0):
             snapshots.append((t, _present_positions(swarm)))
+        if on_step is not None:
+            on_step(swarm)
         if progress is not None:
             progress(t, config.max_steps)
     series = {name: np.array([getattr(m, name) for m in rows]) for name in SERIES_FIELDS}

@@ -14,9 +14,10 @@ With ``world`` (a :class:`~swarm_env.layers.World`) the layers lie under the age
 the contamination field as a heat map (pale orange to dark red, only where
 c >= the world's contamination threshold, so the open plane stays white), terrain as
 light brown (darker for a higher cost), the grid lines over both, obstacle cells dark
-grey over the grid. A cell (x, y) covers the world square [x - 0.5, x + 0.5) x
-[y - 0.5, y + 0.5) (agents are drawn at their cell's centre), and each pixel shows the
-layers at its centre's world point. A world without layers costs nothing: the frame is
+grey over the grid. A cell (x, y) is the unit square centred on the world point (x, y),
+where its agent is drawn; each pixel shows the layers at its centre's world point (a
+centre on a cell's edge goes to the cell whose point the pixel holds, so at one pixel
+per inch the pixel ``View.to_pixel(x, y)`` shows cell (x, y)). A world without layers costs nothing: the frame is
 the same as without ``world``, bit for bit.
 
 :class:`HumanViewer` shows frames in a matplotlib window. Where matplotlib is
@@ -185,6 +186,13 @@ def pixel_points(view: View) -> tuple[np.ndarray, np.ndarray]:
     return px, py
 
 
+def pixel_cells(px: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cells (cx, cy) int64 under the world points ``px``, ``py``: the nearest cell
+    centre, a tie going to the cell whose point ``View.to_pixel`` puts in that pixel (west
+    along x, north along y)."""
+    return (np.ceil(px - 0.5).astype(np.int64), np.floor(py + 0.5).astype(np.int64))
+
+
 def layer_block(values: np.ndarray, origin: tuple[int, int], cx: np.ndarray, cy: np.ndarray
                 ) -> tuple[slice, slice, np.ndarray] | None:
     """The frame rectangle a layer covers and the layer there.
@@ -322,8 +330,7 @@ class SwarmRenderer:
         layered = has_layers(world)
         if layered:
             px, py = pixel_points(view)
-            cx = np.floor(px + 0.5).astype(np.int64)  # the cells under the pixel centres
-            cy = np.floor(py + 0.5).astype(np.int64)
+            cx, cy = pixel_cells(px, py)
             _draw_ground(index, world, px, py, cx, cy)
         _, cols = view.to_pixel(_grid_lines(view.x0, view.x1, self.grid_spacing), 0.0)
         rows, _ = view.to_pixel(0.0, _grid_lines(view.y_bottom, view.y_top, self.grid_spacing))
