@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm_env import MOVES, Swarm, SwarmConfig
+from swarm_env.layers import GridLayer
 
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
@@ -113,3 +114,68 @@ def test_random_rollout_invariants(world, masked: bool) -> None:
         assert m.alive == int(alive.sum()) and m.deaths == int(gone.sum())
         assert 0.0 <= m.spacing_in_tolerance <= 1.0
         assert m.swept_area >= m.covered_area or not cfg.track_coverage
+
+
+@st.composite
+def layered_worlds(draw: st.DrawFn) -> tuple[SwarmConfig, dict, int]:
+    """A random small world with a random obstacle grid and terrain over the drop square
+    (agents placed by the batch drop, between the obstacles), reset options and a seed."""
+    n = draw(st.integers(1, 50))
+    side = draw(st.integers(int(np.ceil(np.sqrt(2 * n))) + 1, 24))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    density = draw(st.sampled_from((0.05, 0.2, 0.4)))
+    obstacles = rng.random((side + 4, side + 4)) < density
+    free = int((~obstacles[2:-2, 2:-2]).sum())
+    if free < n:
+        obstacles[2:-2, 2:-2] = False
+    terrain = rng.choice([1.0, 1.5, 2.0, 8.0, 1e6], size=(side + 2, side + 2))
+    arena = (side, side) if draw(st.booleans()) else None
+    cfg = SwarmConfig(n_agents=n, max_steps=draw(st.integers(1, 25)), arena=arena).replace(
+        side=side, obstacles=GridLayer(obstacles, (-2, -2)),
+        terrain=GridLayer(terrain, (-1, -1)), occlusion=draw(st.booleans()),
+        imperfect=draw(st.booleans()), max_range=draw(st.sampled_from((3.0, 10.0, 100.0))),
+        enabled=draw(st.booleans()), mean_lifetime=draw(st.sampled_from((5.0, 1000.0))),
+        track_coverage=draw(st.booleans()))
+    options: dict = {}
+    if draw(st.booleans()):
+        options["activation_step"] = np.array(
+            draw(st.lists(st.integers(0, 6), min_size=n, max_size=n)), np.int64)
+    return cfg, options, draw(st.integers(0, 2**32 - 1))
+
+
+@settings(max_examples=30, deadline=None)
+@given(layered_worlds(), st.booleans())
+def test_random_rollout_invariants_with_obstacles_and_terrain(world, masked: bool) -> None:
+    """No agent ever stands on an obstacle, no two share a cell, none moves more than one
+    cell; the action mask never offers a move into an obstacle."""
+    cfg, options, seed = world
+    n = cfg.n_agents
+    swarm = Swarm(cfg)
+    obs = swarm.reset(seed=seed, options=options)
+    rng = np.random.default_rng(seed)
+    check_obs(swarm, obs)
+
+    def check_positions() -> None:
+        present = swarm.alive | swarm.dormant
+        pos = swarm.positions[present]
+        assert not swarm.blocked(pos).any()
+        assert len({tuple(p) for p in pos.tolist()}) == len(pos)
+        mask = swarm.action_mask
+        for i in np.flatnonzero(swarm.alive):
+            targets = swarm.positions[i] + MOVES[1:]
+            assert not (mask[i, 1:] & swarm.blocked(targets)).any()
+
+    check_positions()
+    while not swarm.done:
+        before = swarm.positions
+        mask = swarm.action_mask
+        if masked:
+            actions = np.array([rng.choice(np.flatnonzero(row)) for row in mask])
+        else:
+            actions = rng.integers(0, 9, n)
+        obs, _, _, _, info = swarm.step(actions)
+        assert (np.abs(swarm.positions - before).max(axis=1) <= 1).all()
+        assert not (info["moved"] & info["blocked"]).any()
+        check_positions()
+        check_obs(swarm, obs)
+        check_mask(swarm, obs, info["action_mask"])
