@@ -114,6 +114,7 @@ class Swarm:
         self._arena_ints = (int(arena[0]), int(arena[1])) if arena else (-1, -1)
         self._command_starts, self._command_angles = self.config.task.command_angles()
         self._tracks_command = "command_efficiency" in self.config.task.metrics
+        self._has_commands = bool(self.config.task.commands)
         self._pending_rng: np.random.Generator | None = None
         """The generator before the first reset (``np_random``)."""
         self._state: SwarmState | None = None
@@ -297,7 +298,7 @@ class Swarm:
     def _next_key(self) -> np.uint64:
         """A uniform 64-bit key from np_random: integers(0, 2**64 - 1, endpoint=True), read
         as the bit generator's raw output where that is the same 64-bit draw (10 x faster)."""
-        generator = self.np_random
+        generator = self._state.rng if self._state is not None else self.np_random
         if type(generator.bit_generator) in _RAW_IS_UINT64:
             return np.uint64(generator.bit_generator.random_raw())
         return generator.integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True)
@@ -465,7 +466,7 @@ class Swarm:
                              grid_cell=self._grid_cell, present=s.present,
                              arena=self._arena_ints, nearest_radius=self._nearest_radius,
                              occupants_visible=s.n_dormant == 0, world=s.world,
-                             command=self.command(s.t))
+                             command=self.command(s.t) if self._has_commands else None)
         obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         for sensor, state, cols in zip(self.sensors, s.sensor_states, self.obs_slices.values()):
             sensor.observe(ctx, state, obs[:, cols])

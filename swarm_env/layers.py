@@ -351,13 +351,14 @@ class World:
     @property
     def blocked_args(self) -> tuple[np.int64, np.int64, np.ndarray, np.int64, np.int64]:
         """The arguments of :func:`cell_blocked` after the cell: (arena_w, arena_h,
-        obstacles, x0, y0); made once (a world never changes once built)."""
-        cached = self.__dict__.get("_blocked_args")
-        if cached is None or cached[2] is not self.obstacles:
-            cached = (np.int64(self.arena[0]), np.int64(self.arena[1]), self.obstacles,
-                      np.int64(self.obstacles_origin[0]), np.int64(self.obstacles_origin[1]))
-            self.__dict__["_blocked_args"] = cached
-        return cached
+        obstacles, x0, y0); made on first use (a world never changes once built)."""
+        try:
+            return self.__dict__["_blocked_args"]
+        except KeyError:
+            args = (np.int64(self.arena[0]), np.int64(self.arena[1]), self.obstacles,
+                    np.int64(self.obstacles_origin[0]), np.int64(self.obstacles_origin[1]))
+            self.__dict__["_blocked_args"] = args
+            return args
 
     def blocked(self, cells: Any) -> np.ndarray:
         """(K, 2) int cells -> (K,) bool: True where the arena's walls or an obstacle forbid

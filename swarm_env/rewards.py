@@ -6,12 +6,14 @@ term is also handed out per agent in ``info["reward_terms"]``. The config, the c
 VecEnv, the training CLI (``--reward-NAME``) and the docs read :data:`REWARD_TERMS`.
 
 A new term is one :class:`RewardTerm` here: its name, default weight, a line of docs and a
-kernel filling its (N,) float32 row (zero for agents that did not act this step).
+compiled function giving its value for one agent (zero for agents that did not act this
+step). One kernel, generated from the registry (:func:`_build_step_kernel`), computes every
+term and the weighted sum in a single pass over the agents.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,63 +24,45 @@ from numba import njit
 class RewardTerm:
     """One named reward term.
 
-    ``kernel(acted, dx, blocked, nearest, band_lo2, band_hi2, share, out)`` fills ``out``
-    (N,) float32 for one step, from what every term may read (arrays (N,)): ``acted`` bool
-    (the agents that acted: only they are rewarded), ``dx`` int64 cells moved east (-1, 0,
-    1), ``blocked`` bool (asked to move and stayed), ``nearest`` int64 squared distance to
-    the true nearest alive neighbour after the move (-1: none within the spacing band's
-    upper edge), the spacing band squared (inches^2) and ``share`` (cells newly swept by
-    the sensor net over the acting agents). A numba kernel, or any callable.
+    ``value(i, acted, dx, blocked, nearest, band_lo2, band_hi2, share) -> float32``: the term
+    of agent i for one step, a numba function (``@njit(inline="always")``) reading what every
+    term may read (arrays (N,)): ``acted`` bool (the agents that acted: only they are
+    rewarded), ``dx`` int64 cells moved east (-1, 0, 1), ``blocked`` bool (asked to move and
+    stayed), ``nearest`` int64 squared distance to the true nearest alive neighbour after the
+    move (-1: none within the spacing band's upper edge), the spacing band squared (inches^2)
+    and ``share`` (cells newly swept by the sensor net over the acting agents).
     """
 
     name: str
     default_weight: float
     doc: str
-    kernel: Callable[..., None]
+    value: Callable[..., np.float32]
     needs_coverage: bool = False
     """True: a non-zero weight needs ``SwarmConfig.track_coverage``."""
 
 
-@njit(cache=True)
-def _progress(acted, dx, blocked, nearest, lo2, hi2, share, out):
-    zero = np.float32(0.0)
-    for i in range(acted.shape[0]):
-        out[i] = np.float32(dx[i]) if acted[i] else zero
+_ZERO = np.float32(0.0)
+_ONE = np.float32(1.0)
 
 
-@njit(cache=True)
-def _spacing(acted, dx, blocked, nearest, lo2, hi2, share, out):
-    one = np.float32(1.0)
-    zero = np.float32(0.0)
-    for i in range(acted.shape[0]):
-        out[i] = one if acted[i] & (nearest[i] >= lo2) & (nearest[i] <= hi2) else zero
+@njit(cache=True, inline="always")
+def _progress(i, acted, dx, blocked, nearest, lo2, hi2, share):
+    return np.float32(dx[i]) if acted[i] else _ZERO
 
 
-@njit(cache=True)
-def _blocked(acted, dx, blocked, nearest, lo2, hi2, share, out):
-    one = np.float32(1.0)
-    zero = np.float32(0.0)
-    for i in range(acted.shape[0]):
-        out[i] = one if acted[i] & blocked[i] else zero
+@njit(cache=True, inline="always")
+def _spacing(i, acted, dx, blocked, nearest, lo2, hi2, share):
+    return _ONE if acted[i] & (nearest[i] >= lo2) & (nearest[i] <= hi2) else _ZERO
 
 
-@njit(cache=True)
-def _coverage(acted, dx, blocked, nearest, lo2, hi2, share, out):
-    value = np.float32(share)
-    zero = np.float32(0.0)
-    for i in range(acted.shape[0]):
-        out[i] = value if acted[i] else zero
+@njit(cache=True, inline="always")
+def _blocked(i, acted, dx, blocked, nearest, lo2, hi2, share):
+    return _ONE if acted[i] & blocked[i] else _ZERO
 
 
-@njit(cache=True)
-def weighted_sum(terms, weights, out):
-    """out[i] = weights[0] terms[0, i] + weights[1] terms[1, i] + ..., in float32, left to
-    right. ``terms`` (K, N) float32, ``weights`` (K,) float32."""
-    for i in range(terms.shape[1]):
-        total = weights[0] * terms[0, i]
-        for k in range(1, terms.shape[0]):
-            total = total + weights[k] * terms[k, i]
-        out[i] = total
+@njit(cache=True, inline="always")
+def _coverage(i, acted, dx, blocked, nearest, lo2, hi2, share):
+    return np.float32(share) if acted[i] else _ZERO
 
 
 REWARD_TERMS: tuple[RewardTerm, ...] = (
@@ -96,18 +80,39 @@ TERM_NAMES: tuple[str, ...] = tuple(t.name for t in REWARD_TERMS)
 """The terms' names (= ``RewardConfig``'s weight fields)."""
 
 
+def _build_step_kernel(terms: Sequence[RewardTerm]) -> Callable[..., None]:
+    """A kernel ``(acted, dx, blocked, nearest, lo2, hi2, share, weights, rows, rewards)`` that
+    writes rows[k, i] = terms[k].value(i, ...) and rewards[i] = weights[0] rows[0, i] +
+    weights[1] rows[1, i] + ... (float32, left to right) in one pass: generated from the
+    registry, so a term is named nowhere else and a step makes one call however many terms
+    there are. Compiled on first use in each process (generated code is not cached)."""
+    args = "i, acted, dx, blocked, nearest, lo2, hi2, share"
+    head = "def step_kernel(acted, dx, blocked, nearest, lo2, hi2, share, weights, rows, rewards):"
+    lines = [head, "    for i in range(acted.shape[0]):"]
+    for k in range(len(terms)):
+        lines.append(f"        v{k} = term{k}({args})")
+        lines.append(f"        rows[{k}, i] = v{k}")
+    total = " + ".join(f"weights[{k}] * v{k}" for k in range(len(terms)))
+    lines.append(f"        rewards[i] = {total}")
+    namespace: dict[str, object] = {f"term{k}": t.value for k, t in enumerate(terms)}
+    exec("\n".join(lines), namespace)  # noqa: S102 - source made above from the registry
+    return njit(namespace["step_kernel"])
+
+
+_step_kernel = _build_step_kernel(REWARD_TERMS)
+
+
 def compute_rewards(acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray,
                     nearest: np.ndarray, band_sq: tuple[float, float], share: float,
                     weights: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(rewards (N,) float32, {name: (N,) float32 term}) of one step (the arguments are the
-    kernels', see :class:`RewardTerm`); ``weights`` (len(REWARD_TERMS),) float32 in
+    terms', see :class:`RewardTerm`); ``weights`` (len(REWARD_TERMS),) float32 in
     ``REWARD_TERMS`` order."""
-    rows = np.empty((len(REWARD_TERMS), acted.shape[0]), dtype=np.float32)
-    lo2, hi2 = band_sq
-    for k, term in enumerate(REWARD_TERMS):
-        term.kernel(acted, dx, blocked, nearest, lo2, hi2, share, rows[k])
-    rewards = np.empty(acted.shape[0], dtype=np.float32)
-    weighted_sum(rows, weights, rewards)
+    n = acted.shape[0]
+    rows = np.empty((len(REWARD_TERMS), n), dtype=np.float32)
+    rewards = np.empty(n, dtype=np.float32)
+    _step_kernel(acted, dx, blocked, nearest, band_sq[0], band_sq[1], np.float32(share),
+                 weights, rows, rewards)
     return rewards, dict(zip(TERM_NAMES, rows))
 
 
