@@ -363,9 +363,11 @@ def layered_swarms(draw: st.DrawFn) -> tuple[SwarmConfig, dict, int, set, dict]:
     cfg = SwarmConfig(n_agents=n, max_steps=draw(st.integers(1, 6)), arena=arena).replace(
         sensors=sensors, **overrides)
     options: dict = {"positions": np.stack([x, y], 1)}
-    if draw(st.booleans()):
-        options["activation_step"] = np.array(
-            draw(st.lists(st.sampled_from((0, 0, 1, 3)), min_size=n, max_size=n)), np.int64)
+    if draw(st.booleans()):  # some agents dormant, at least one
+        activation = np.array(draw(st.lists(st.sampled_from((0, 0, 1, 3)), min_size=n,
+                                            max_size=n)), np.int64)
+        activation[draw(st.integers(0, n - 1))] = draw(st.integers(1, 3))
+        options["activation_step"] = activation
     return cfg, options, draw(st.integers(0, 2**32 - 1)), ref.layer_cells(grid, origin), costs
 
 
@@ -375,7 +377,36 @@ def test_swarm_with_layers_matches_reference(case) -> None:
     """Every step's moves (either move path: the dense grid when no agent is dormant and
     occlusion is off, else the hash tables), headings and whole observations (neighbours,
     with occlusion when on; objects with obstacles; heading; chemical) == the reference."""
+    check_layered_rollout(case)
+
+
+@pytest.mark.parametrize("dormant", [False, True])
+def test_both_move_paths_with_obstacles_and_terrain(dormant: bool) -> None:
+    """A crowd in a 6 x 6 square among obstacles and terrain, every agent active (the
+    dense-grid path) or a third of them dormant for 3 steps (the hash tables)."""
+    rng = np.random.default_rng(4)
+    grid = rng.random((10, 10)) < 0.3
+    gx, gy = np.meshgrid(np.arange(2, 8), np.arange(2, 8))
+    grid[gy.ravel(), gx.ravel()] = False
+    costs = rng.choice([1.0, 2.0, 1e6], size=(10, 10))
+    n = 30
+    cells_ = rng.choice(36, n, replace=False)
+    positions = np.stack([cells_ % 6 + 2, cells_ // 6 + 2], 1)
+    cfg = SwarmConfig(n_agents=n, max_steps=8, track_coverage=False).replace(
+        obstacles=GridLayer(grid), terrain=GridLayer(costs), max_range=10.0)
+    options = {"positions": positions}
+    if dormant:
+        options["activation_step"] = np.where(np.arange(n) % 3 == 0, 3, 0)
+    paths = check_layered_rollout((cfg, options, 5, ref.layer_cells(grid, (0, 0)),
+                                   ref.layer_costs(costs, (0, 0))))
+    assert paths == ([False] * 3 + [True] * 5 if dormant else [True] * 8)
+
+
+def check_layered_rollout(case) -> list[bool]:
+    """Roll out a layered_swarms case against the reference; returns, per step, whether
+    the dense-grid move path was taken."""
     cfg, options, seed, obstacles, costs = case
+    paths = []
     n = cfg.n_agents
     swarm, sensors = recording(cfg)
     obs = swarm.reset(seed=seed, options=options)
@@ -384,6 +415,7 @@ def test_swarm_with_layers_matches_reference(case) -> None:
     while not swarm.done:
         state = swarm.snapshot()
         dense_path = state.move_grid is not None
+        paths.append(dense_path)
         if state.n_dormant or cfg.layers.occlusion:
             assert not dense_path
         elif cfg.sensing.max_range >= 2.0:
@@ -402,6 +434,7 @@ def test_swarm_with_layers_matches_reference(case) -> None:
         assert swarm.headings.tolist() == want_heading.tolist()
         np.testing.assert_array_equal(obs, expected_obs(swarm, sensors, info["alive"],
                                                         obstacles))
+    return paths
 
 
 # -- terrain ----------------------------------------------------------------------------------
@@ -580,10 +613,11 @@ def test_imperfect_chemical_noise_mean_and_std() -> None:
     assert abs(e.mean()) < 5 * noise / math.sqrt(m)
     assert abs(e.std() - noise) < 5 * noise / math.sqrt(2 * m)
     assert len(np.unique(e)) > 0.99 * m  # fresh each step and agent
-    # Clipped at 0: with a noise of 20 most readings are clipped, none is negative.
-    swarm = Swarm(swarm.config.replace(chemical_noise=20.0))
+    # Clipped at 0: with a noise of 20 about half the readings would be negative; with a
+    # threshold of 0 (nothing cut) they read 0, none is negative.
+    swarm = Swarm(swarm.config.replace(chemical_noise=20.0, contamination_threshold=0.0))
     obs = swarm.reset(seed=5, options={"positions": positions})
-    assert (obs >= 0).all() and 0.3 < (obs == 0).mean() < 0.7
+    assert (obs >= 0).all() and 0.4 < (obs == 0).mean() < 0.6
 
 
 # -- Swarm.blocked ------------------------------------------------------------------------------

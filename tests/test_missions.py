@@ -214,3 +214,20 @@ def test_mapped_fraction_rises_as_agents_sweep() -> None:
     assert (np.diff(fractions) >= 0).all()
     assert 0.0 < fractions[120] < fractions[150] < 1.0
     assert fractions[-1] == 1.0
+
+
+def test_command_sensor_reports_the_command_in_force() -> None:
+    """The observation after step t carries the command in force at step t (the next
+    move's), as (cos, sin), the same for every agent."""
+    cfg = SwarmConfig(n_agents=3, max_steps=8).replace(
+        sensors=("heading", "command"), commands=((0, "E"), (3, "N"), (5, "SW")))
+    swarm = Swarm(cfg)
+    assert swarm.obs_columns[-2:] == ("command_cos", "command_sin")
+    obs = swarm.reset(seed=0)
+    seen = [obs[:, -2:]]
+    while not swarm.done:
+        seen.append(swarm.step(np.zeros(3, np.int64))[0][:, -2:])
+    for t, rows in enumerate(seen):
+        degrees = 0.0 if t < 3 else 90.0 if t < 5 else 225.0
+        want = np.float32([math.cos(math.radians(degrees)), math.sin(math.radians(degrees))])
+        assert (rows == want).all(), t
