@@ -168,28 +168,52 @@ def paper_controller(config: SwarmConfig | None = None, **options: Any) -> Subsu
     return controller
 
 
-def act_on_dict(policy: Policy, observations: Mapping[Hashable, np.ndarray]) -> dict[Hashable, int]:
-    """PettingZoo form: {agent: obs (obs_dim,)} -> {agent: action int}, one batched call."""
-    agents = list(observations)
-    if not agents:
+def act_on_dict(policy: Policy, observations: Mapping[Hashable, np.ndarray],
+                agents: Sequence[Hashable] | None = None) -> dict[Hashable, int]:
+    """PettingZoo form: {agent: obs (obs_dim,)} -> {agent: action int}, one batched call.
+
+    ``agents``: every agent that may appear (``env.possible_agents``), in a fixed order:
+    the batch then has one row per possible agent, in that order, zeros for those absent
+    (dead), so a controller with memory per row (``residual_decay`` > 0, run-and-tumble)
+    sees the same rows every step, as the Swarm gives them. None: only the present agents.
+    """
+    present = list(observations)
+    if not present:
         return {}
-    batch = np.stack([np.asarray(observations[a]) for a in agents])
-    if batch.ndim != 2:
+    rows = [np.asarray(observations[a]) for a in present]
+    if rows[0].ndim != 1:
         raise ValueError(f"observations: each value must be a 1-D observation row; got shape "
-                         f"{batch.shape[1:]}")
+                         f"{rows[0].shape}")
+    if agents is None:
+        batch = np.stack(rows)
+        actions = np.asarray(policy(batch))
+        return {agent: int(a) for agent, a in zip(present, actions)}
+    index = {agent: k for k, agent in enumerate(agents)}
+    unknown = [a for a in present if a not in index]
+    if unknown:
+        raise ValueError(f"observations: agent {unknown[0]!r} is not one of the {len(index)} "
+                         f"possible agents given")
+    batch = np.zeros((len(index), rows[0].shape[0]), dtype=rows[0].dtype)
+    slots = np.array([index[a] for a in present], dtype=np.int64)
+    batch[slots] = np.stack(rows)
     actions = np.asarray(policy(batch))
-    return {agent: int(a) for agent, a in zip(agents, actions)}
+    return {agent: int(actions[k]) for agent, k in zip(present, slots)}
 
 
 class DictPolicy:
-    """Wrap a Policy for PettingZoo dict observations: ``DictPolicy(p)(obs_dict) -> actions``."""
+    """Wrap a Policy for PettingZoo dict observations: ``DictPolicy(p)(obs_dict) -> actions``.
 
-    def __init__(self, policy: Policy) -> None:
+    ``agents``: ``env.possible_agents``, for controllers with memory per row (see
+    :func:`act_on_dict`); None batches the present agents only.
+    """
+
+    def __init__(self, policy: Policy, agents: Sequence[Hashable] | None = None) -> None:
         self.policy = policy
+        self.agents = None if agents is None else list(agents)
         self.name = getattr(policy, "name", type(policy).__name__)
 
     def reset(self, seed: int | None = None) -> None:
         self.policy.reset(seed)
 
     def __call__(self, observations: Mapping[Hashable, np.ndarray]) -> dict[Hashable, int]:
-        return act_on_dict(self.policy, observations)
+        return act_on_dict(self.policy, observations, self.agents)

@@ -359,3 +359,58 @@ def test_remedies_table(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     both = rows[-1]
     assert f"| death+imperfect | both | residual_decay=0.9, angle_gain=-0.5 | 2 | " \
            f"{both['easterly']:.1f} ± {both['std']['easterly']:.1f} |" in table
+
+
+def test_residual_forces_through_pettingzoo_with_possible_agents() -> None:
+    """DictPolicy(controller, env.possible_agents) hands a stateful controller the full batch
+    (zero rows for the dead), so it acts exactly as on the Swarm's arrays, deaths included."""
+    import swarm_env
+    from baselines import DictPolicy
+    from baselines.rollout import run_episode
+
+    config = SwarmConfig.preset("death+imperfect", n_agents=40, max_steps=60, side=150,
+                                mean_lifetime=30.0)
+    env = swarm_env.parallel_env(config)
+    policy = DictPolicy(paper_controller(config, residual_decay=0.9), env.possible_agents)
+    observations, _ = env.reset(seed=4)
+    policy.reset(4)
+    while env.agents:
+        observations, *_ = env.step(policy(observations))
+    final = env.metrics()
+    direct = run_episode(config, paper_controller(config, residual_decay=0.9), 4).final
+    assert final.deaths > 0
+    assert final == direct
+
+
+def test_pair_forces_end_to_end_with_the_own_type_sensor() -> None:
+    """Two types on a Swarm whose sensors include own_type: with force constants per pair,
+    agents of type 1 that only repel each other (c2 = 0 between them) end farther apart from
+    their own kind than under the paper's single force; the controller runs from the
+    observation alone."""
+    from baselines.forces import ForceFunction, PairForceField
+
+    config = SwarmConfig.preset("perfect", n_agents=60, max_steps=120, side=150, n_types=2,
+                                sensors=("neighbours", "objects", "heading", "own_type"))
+    types = np.arange(60) % 2
+    repel = ForceFunction(c1=30000.0, a1=2.0, c2=0.0, a2=1.0)
+    field = PairForceField(by_pair={(1, 1): repel})
+    swarm = Swarm(config)
+    assert swarm.obs_columns[-1] == "own_type"
+
+    def spread_of_type_1(controller) -> float:
+        s = Swarm(config)
+        obs = s.reset(seed=2, options={"types": types})
+        controller.reset(2)
+        assert np.array_equal(obs[:, -1], types)
+        while not s.done:
+            obs, *_ = s.step(controller(obs))
+        p = s.positions[types == 1].astype(float)
+        d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+        return float(np.sort(d, axis=1)[:, 1].mean())  # mean nearest same-type distance
+
+    paired = spread_of_type_1(paper_controller(config, force=field))
+    plain = spread_of_type_1(paper_controller(config))
+    assert paired > plain + 5.0, (paired, plain)
+    # Without the own_type column a pair field is refused up front.
+    with pytest.raises(ValueError, match="own_type"):
+        paper_controller(SwarmConfig.preset("perfect", n_types=2), force=field)
