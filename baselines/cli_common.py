@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import ast
 import dataclasses
+import json
 import os
 import sys
 from collections.abc import Sequence
@@ -131,6 +132,38 @@ def check_output_path(path: str | None, flag: str = "--json") -> None:
     if os.path.isdir(path):
         raise ValueError(f"{flag} {path!r} is invalid: it is a folder (allowed a file path, "
                          f"or '-' for stdout)")
+
+
+def add_seed_arguments(parser: argparse.ArgumentParser) -> None:
+    """--seeds S ... | --n-seeds K (default 5)."""
+    seeds = parser.add_mutually_exclusive_group()
+    seeds.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
+                       help="the seeds to run, e.g. --seeds 0 1 2")
+    seeds.add_argument("--n-seeds", type=int, default=5, metavar="K",
+                       help="run seeds 0..K-1 (default 5; ignored when --seeds is given)")
+
+
+def seeds_of(args: argparse.Namespace) -> list[int]:
+    """The seeds ``--seeds`` / ``--n-seeds`` ask for; ValueError unless one or more ints >= 0."""
+    seeds = list(args.seeds) if args.seeds is not None else list(range(args.n_seeds))
+    if not seeds or any(s < 0 for s in seeds):
+        raise ValueError(f"seeds={seeds} is invalid: allowed one or more ints >= 0 "
+                         f"(--seeds 0 1 2, or --n-seeds K >= 1)")
+    return seeds
+
+
+def write_outputs(table: str, document: Any, json_path: str | None, indent: int = 2) -> None:
+    """Print the table; write the JSON document to ``json_path`` ('-': stdout, the table then
+    goes to stderr; None: nowhere)."""
+    if json_path == "-":
+        print(table, file=sys.stderr)
+        json.dump(document, sys.stdout, indent=indent)
+        print()
+        return
+    print(table)
+    if json_path:
+        with open(json_path, "w", encoding="utf-8") as handle:
+            json.dump(document, handle, indent=indent)
 
 
 def fail(command: str, err: Exception) -> int:

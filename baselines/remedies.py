@@ -23,7 +23,6 @@ default 5; or ``--seeds``). ``--json PATH`` (``-``: stdout) writes
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -34,11 +33,14 @@ from swarm_env.config import SwarmConfig
 from .cli_common import (
     CONTROLLER_OPTIONS,
     Progress,
+    add_seed_arguments,
     add_world_arguments,
     build_configs,
     build_controller_options,
     check_output_path,
     fail,
+    seeds_of,
+    write_outputs,
 )
 from .controller import paper_controller
 from .table1 import HEADERS, _fmt, run_table1
@@ -122,11 +124,7 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    seeds = parser.add_mutually_exclusive_group()
-    seeds.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
-                       help="the seeds to run, e.g. --seeds 0 1 2")
-    seeds.add_argument("--n-seeds", type=int, default=5, metavar="K",
-                       help="run seeds 0..K-1 (default 5; ignored when --seeds is given)")
+    add_seed_arguments(parser)
     add_world_arguments(parser)
     parser.add_argument("--remedies", nargs="+", choices=REMEDIES, default=list(REMEDIES),
                         metavar="NAME",
@@ -145,11 +143,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    seeds = list(args.seeds) if args.seeds is not None else list(range(args.n_seeds))
     try:
-        if not seeds or any(s < 0 for s in seeds):
-            raise ValueError(f"seeds={seeds} is invalid: allowed one or more ints >= 0 "
-                             f"(--seeds 0 1 2, or --n-seeds K >= 1)")
+        seeds = seeds_of(args)
         configs = build_configs(args)
         if build_controller_options(args):
             raise ValueError(f"--set {'/'.join(CONTROLLER_OPTIONS)} is invalid here: allowed "
@@ -174,13 +169,5 @@ def run(args: argparse.Namespace) -> int:
     table = f"{title}\n\n{format_table(rows)}"
     document = {"n_agents": any_config.n_agents, "steps": any_config.max_steps,
                 "seeds": [int(s) for s in seeds], "remedies": remedies, "rows": rows}
-    if args.json == "-":
-        print(table, file=sys.stderr)
-        json.dump(document, sys.stdout, indent=2)
-        print()
-    else:
-        print(table)
-        if args.json:
-            with open(args.json, "w", encoding="utf-8") as handle:
-                json.dump(document, handle, indent=2)
+    write_outputs(table, document, args.json)
     return 0

@@ -23,7 +23,6 @@ mean, "std": {<column>: std}, "per_seed": {<column>: [value per seed]},
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -35,7 +34,14 @@ import numpy as np
 
 from swarm_env.config import SwarmConfig
 
-from .cli_common import Progress, fail, set_threads
+from .cli_common import (
+    Progress,
+    add_seed_arguments,
+    fail,
+    seeds_of,
+    set_threads,
+    write_outputs,
+)
 from .controller import paper_controller
 from .rollout import run_episode
 
@@ -250,11 +256,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sides", type=int, nargs="+", default=list(DEFAULT_SIDES),
                         metavar="SIDE", help="sides of the batch square, inches (default "
                         f"{' '.join(map(str, DEFAULT_SIDES))})")
-    seeds = parser.add_mutually_exclusive_group()
-    seeds.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
-                       help="the seeds to run, e.g. --seeds 0 1 2")
-    seeds.add_argument("--n-seeds", type=int, default=5, metavar="K",
-                       help="run seeds 0..K-1 (default 5; ignored when --seeds is given)")
+    add_seed_arguments(parser)
     parser.add_argument("--n-agents", type=int, default=350, help="agents per run (default 350)")
     parser.add_argument("--steps", type=int, default=500, help="steps per run (default 500)")
     parser.add_argument("--json", metavar="PATH",
@@ -270,11 +272,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    seeds = list(args.seeds) if args.seeds is not None else list(range(args.n_seeds))
     try:  # every argument is checked before the first episode
-        if not seeds or any(s < 0 for s in seeds):
-            raise ValueError(f"seeds={seeds} is invalid: allowed one or more ints >= 0 "
-                             f"(--seeds 0 1 2, or --n-seeds K >= 1)")
+        seeds = seeds_of(args)
         if args.n_agents < 1:
             raise ValueError(f"--n-agents={args.n_agents} is invalid: allowed an int >= 1")
         if args.steps < 1:
@@ -299,15 +298,7 @@ def run(args: argparse.Namespace) -> int:
     document = {"preset": PRESET, "n_agents": args.n_agents, "steps": args.steps,
                 "seeds": seeds, "threshold": THRESHOLD, "spacing_target": target,
                 "spacing_tolerance": tolerance, "rows": rows}
-    if args.json == "-":
-        print(table, file=sys.stderr)
-        json.dump(document, sys.stdout, indent=1)
-        print()
-    else:
-        print(table)
-        if args.json:
-            with open(args.json, "w", encoding="utf-8") as handle:
-                json.dump(document, handle, indent=1)
+    write_outputs(table, document, args.json, indent=1)
     if args.figure:
         import matplotlib
 
