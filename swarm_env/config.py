@@ -174,7 +174,7 @@ RewardConfig = dataclasses.make_dataclass(
 RewardConfig.__module__ = __name__
 
 
-def _direction_degrees(value: Any) -> float | None:
+def direction_degrees(value: Any) -> float | None:
     """A command direction in degrees from a compass name or a number, None if neither."""
     if isinstance(value, str):
         return COMPASS.get(value.upper())
@@ -210,7 +210,7 @@ class TaskConfig:
         _check(ok, "commands", commands, "a tuple of (start_step, direction) pairs, "
                "start_step an int >= 0")
         for start, direction in commands:
-            _check(_direction_degrees(direction) is not None, "commands", commands,
+            _check(direction_degrees(direction) is not None, "commands", commands,
                    f"directions that are one of {list(COMPASS)} or a finite number of degrees "
                    f"(got {direction!r} at step {start})")
         starts = [c[0] for c in commands]
@@ -238,7 +238,7 @@ class TaskConfig:
     def command_angles(self) -> tuple[np.ndarray, np.ndarray]:
         """(start steps (K,) int64, directions (K,) float64 radians) of the commands."""
         starts = np.array([c[0] for c in self.commands], dtype=np.int64)
-        angles = np.radians(np.array([_direction_degrees(c[1]) for c in self.commands],
+        angles = np.radians(np.array([direction_degrees(c[1]) for c in self.commands],
                                      dtype=np.float64))
         return starts, angles
 

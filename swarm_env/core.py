@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from . import grid_moves, kernels, mission_metrics, simd
-from .config import SwarmConfig
+from .config import COMPASS, SwarmConfig, direction_degrees
 from .coverage import SweptArea, covered_area
 from .directions import EAST, MOVES, N_ACTIONS
 from .dispersions import (
@@ -112,7 +112,6 @@ class Swarm:
         """The nearest-neighbour pass's radius: the spacing band's upper edge (inches)."""
         self._nearest_r2 = np.int64(math.floor(self._nearest_radius ** 2))
         self._arena_ints = (int(arena[0]), int(arena[1])) if arena else (-1, -1)
-        self._command_starts, self._command_angles = self.config.task.command_angles()
         self._tracks_command = "command_efficiency" in self.config.task.metrics
         self._has_commands = bool(self.config.task.commands)
         self._pending_rng: np.random.Generator | None = None
@@ -190,13 +189,33 @@ class Swarm:
 
     def command(self, t: int | None = None) -> tuple[float, float] | None:
         """The operator's command in force at step ``t`` (default: now) as (cos, sin), world
-        frame; None when the config has no commands."""
-        if not len(self._command_starts):
+        frame; None when the world has no commands (``task.commands``)."""
+        if not self._has_commands:
             return None
-        t = self.t if t is None else t
-        k = int(np.searchsorted(self._command_starts, max(t, 0), side="right")) - 1
-        angle = self._command_angles[k]
+        s = self._require_reset()
+        t = s.t if t is None else t
+        k = int(np.searchsorted(s.command_starts, max(t, 0), side="right")) - 1
+        angle = s.command_angles[k]
         return (math.cos(angle), math.sin(angle))
+
+    def set_command(self, direction: str | float) -> None:
+        """The operator commands ``direction`` (a compass name ``"E"``.. ``"SE"`` or degrees
+        counter-clockwise from east) from now on, replacing the rest of the config's schedule.
+        It is in force for the next step (its command-efficiency bookkeeping) and reported
+        by the command sensor from the next observation on (the one the agents hold now was
+        taken before it). ValueError for a world without commands or a direction that is not
+        one; nothing is changed then."""
+        s = self._require_reset()
+        if not self._has_commands:
+            raise ValueError("set_command: this world has no operator commands (give "
+                             "task.commands, e.g. SwarmConfig.preset('retask'))")
+        degrees = direction_degrees(direction)
+        if degrees is None:
+            raise ValueError(f"direction={direction!r} is invalid: allowed one of "
+                             f"{list(COMPASS)} or a finite number of degrees")
+        keep = s.command_starts < s.t
+        s.command_starts = np.append(s.command_starts[keep], np.int64(s.t))
+        s.command_angles = np.append(s.command_angles[keep], math.radians(degrees))
 
     def snapshot(self) -> SwarmState:
         """The whole state now, as a value (a deep copy): ``restore`` continues from it."""
@@ -261,13 +280,15 @@ class Swarm:
         dormant = activation > 0
         n_dormant = int(np.count_nonzero(dormant))
         tracked = n if self._tracks_command else 0
+        command_starts, command_angles = cfg.task.command_angles()
         self._state = SwarmState(
             t=0, rng=rng, world=world, x=x, y=y, heading=np.full(n, EAST, dtype=np.int64),
             types=types, lifetime=lifetime, activation=activation, active=~dormant,
             dormant=dormant, present=np.ones(n, dtype=bool), n_active=n - n_dormant,
             n_dormant=n_dormant, start_x=x.copy(), start_y=y.copy(),
             x_motion=np.zeros(n, dtype=np.int64), y_motion=np.zeros(n, dtype=np.int64),
-            along_command=np.zeros(tracked), path_length=np.zeros(tracked), blocked_total=0,
+            along_command=np.zeros(tracked), path_length=np.zeros(tracked),
+            command_starts=command_starts, command_angles=command_angles, blocked_total=0,
             deaths=0, sensor_states=sensor_states, swept=swept,
             action_mask=np.zeros((n, N_ACTIONS), dtype=bool), nearest=np.full(n, -1, np.int64),
             move_grid=None, occupancy=None)

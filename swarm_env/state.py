@@ -62,6 +62,11 @@ class SwarmState:
     empty unless the command-efficiency metric is asked for."""
     path_length: np.ndarray
     """float64 path length (a diagonal step counts sqrt 2), inches; empty like along_command."""
+    command_starts: np.ndarray
+    """int64 (K,) steps at which each operator command takes force (``task.commands``, then
+    ``Swarm.set_command``); empty without commands."""
+    command_angles: np.ndarray
+    """float64 (K,) each command's direction, radians counter-clockwise from east."""
     blocked_total: int
     deaths: int
     sensor_states: list[Any]

@@ -231,3 +231,41 @@ def test_command_sensor_reports_the_command_in_force() -> None:
         degrees = 0.0 if t < 3 else 90.0 if t < 5 else 225.0
         want = np.float32([math.cos(math.radians(degrees)), math.sin(math.radians(degrees))])
         assert (rows == want).all(), t
+
+
+def test_set_command_changes_the_mission_while_it_runs() -> None:
+    """An operator's command mid-episode replaces the schedule from that step: the command
+    sensor reports it from the next observation, the metric counts it from the next step,
+    a snapshot carries it; bad directions and worlds without commands are refused."""
+    from baselines.mission_baselines import baseline_for
+
+    config = SwarmConfig.preset("retask", n_agents=1, max_steps=20,
+                                commands=((0, "E"), (15, "S")))
+    swarm = Swarm(config)
+    obs = swarm.reset(seed=0)
+    controller = baseline_for(config)
+    controller.reset(0)
+    start = swarm.positions
+    for _ in range(5):
+        obs, *_ = swarm.step(controller(obs))
+    with pytest.raises(ValueError, match="direction='up' is invalid"):
+        swarm.set_command("up")
+    swarm.set_command("N")
+    assert swarm.command() == pytest.approx((0.0, 1.0))
+    obs, *_ = swarm.step(controller(obs))  # acted on the old observation: one more step east
+    cols = [swarm.obs_columns.index("command_cos"), swarm.obs_columns.index("command_sin")]
+    assert obs[0, cols] == pytest.approx([0.0, 1.0], abs=1e-7)
+    snap = swarm.snapshot()
+    while not swarm.done:
+        obs, *_ = swarm.step(controller(obs))
+    # 6 steps east, then 14 north: the schedule's "S" at step 15 was replaced.
+    assert (swarm.positions - start).tolist() == [[6, 14]]
+    assert swarm.metrics().command_efficiency == pytest.approx(19 / 20)
+    again = Swarm(config)
+    again.reset(seed=0)
+    again.restore(snap)
+    assert again.command() == pytest.approx((0.0, 1.0))
+    with pytest.raises(ValueError, match="no operator commands"):
+        plain = Swarm(SwarmConfig(n_agents=3))
+        plain.reset(seed=0)
+        plain.set_command("N")
