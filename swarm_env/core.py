@@ -13,10 +13,11 @@ Order of one step (SPEC.md), one method a stage:
    a cell of cost c succeeds with probability 1 / c); headings follow successful moves;
 2. ``_age``: the clock advances; agents whose lifetime has run out die (``terminated``)
    and vanish; dormant agents whose activation step has come become active;
-3. ``_observe``, ``_rewards``: the observations of the agents alive now and of those that just died (their
-   last observation; rows of agents dead before this step, or still dormant,
-   are zero), then the rewards of the agents that acted, on the world as it is
-   now (the spacing term comes from the neighbour detector's own pass);
+3. ``_observe``, ``_rewards``: the observations of the agents alive now and of those
+   that just died (their last observation; rows of agents dead before this step, or
+   still dormant, are zero), then the rewards of the agents that acted
+   (``rewards.REWARD_TERMS``), on the world as it is now (the spacing term comes from
+   the neighbour detector's own pass);
 4. at ``max_steps`` every agent still alive is ``truncated``.
 
 Everything a step reads and carries to the next is one value, :class:`SwarmState`

@@ -4,8 +4,9 @@ The same rule as :func:`swarm_env.kernels.resolve_moves` (SPEC.md,
 "Simultaneous moves"), for the common case where the dense grid of
 :mod:`swarm_env.cell_grid` holds every agent that occupies a cell (no dormant
 ones): a move into a cell occupied at the start of the step, or one the world
-forbids (outside the arena, an obstacle: ``layers.cell_blocked``), is blocked; among the agents moving into the same free cell, the one of
-lowest ``agent_priority(key, i)`` (then lowest index) gets it. Every agent is
+forbids (outside the arena, an obstacle: ``layers.cell_blocked``), is blocked;
+among the agents moving into the same free cell, the one of lowest
+``agent_priority(key, i)`` (then lowest index) gets it. Every agent is
 decided on its own, from the grid cells around its target: any rival for that
 target stands within one cell of it. Agents near in space are near in the
 grid's arrays, so a million-agent step reads memory almost in order, where the

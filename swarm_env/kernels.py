@@ -185,8 +185,9 @@ def resolve_moves(x, y, actions, active, keys, values, bits, moves, arena_w, are
     """Apply one step of simultaneous moves (SPEC.md, "Simultaneous moves").
 
     A move into a cell occupied at the start of the step, or that the world forbids
-    (``layers.cell_blocked``: outside the arena, an obstacle), is blocked. Among several agents moving into the same free cell, the one of
-    lowest ``agent_priority(key, i)`` gets it; the others are blocked. Writes
+    (``layers.cell_blocked``: outside the arena, an obstacle), is blocked. Among several
+    agents moving into the same free cell, the one of lowest ``agent_priority(key, i)``
+    gets it; the others are blocked. Writes
     new_x, new_y (N,) int64 and moved, blocked (N,) bool.
     """
     n = x.shape[0]

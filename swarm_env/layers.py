@@ -72,7 +72,8 @@ class GridLayer:
                      self.values.tobytes()))
 
     def __repr__(self) -> str:
-        return f"GridLayer(shape={self.values.shape}, dtype={self.values.dtype}, origin={self.origin})"
+        return (f"GridLayer(shape={self.values.shape}, dtype={self.values.dtype}, "
+                f"origin={self.origin})")
 
 
 def _check_range(name: str, value: Any, lo_min: float, allowed: str,
