@@ -254,7 +254,9 @@ def cell_blocked(tx, ty, arena_w, arena_h, obstacles, obstacles_x0, obstacles_y0
     """Whether the world itself forbids cell (tx, ty): outside the walled arena (arena_w >= 0)
     or an obstacle. ``obstacles``: (H, W) uint8 over cells x0.., y0.. ((0, 0): none).
     Every move resolver and the object detector ask this; robots are not counted."""
-    wall = (arena_w >= 0) & ((tx < 0) | (ty < 0) | (tx >= arena_w) | (ty >= arena_h))
+    wall = arena_w >= 0 and ((tx < 0) | (ty < 0) | (tx >= arena_w) | (ty >= arena_h))
+    if obstacles.shape[0] == 0:  # the same for every call of a kernel: predicted
+        return wall
     ox = tx - obstacles_x0
     oy = ty - obstacles_y0
     if (ox >= 0) & (oy >= 0) & (ox < obstacles.shape[1]) & (oy < obstacles.shape[0]):
