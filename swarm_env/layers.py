@@ -127,10 +127,10 @@ class ObstacleField:
               "a rectangle within |x|, |y| < 2**29")
         check((self.x[1] - self.x[0] + 1) * (self.y[1] - self.y[0] + 1) <= 2**26,
               "obstacle_field", (self.x, self.y), "a rectangle of at most 2**26 cells")
-        _check_range("obstacle_field.radius", self.radius, 0.0,
-                     "a tuple (lo, hi) of numbers, 0 <= lo <= hi <= 1000 (cells)")
+        _check_range("obstacle_field.radius", self.radius, 1.0,
+                     "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)")
         check(self.radius[1] <= 1000, "obstacle_field.radius", self.radius,
-              "a tuple (lo, hi) of numbers, 0 <= lo <= hi <= 1000 (cells)")
+              "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)")
         check(is_real(self.fraction) and 0 <= self.fraction <= 0.9, "obstacle_field.fraction",
               self.fraction, "a number in 0..0.9")
 
@@ -148,10 +148,10 @@ class TerrainField:
     def __post_init__(self) -> None:
         check(is_real(self.cost) and 1 <= self.cost <= 1e6, "terrain_field.cost", self.cost,
               "a finite number in 1..1e6 (a move succeeds with probability 1 / cost)")
-        _check_range("terrain_field.radius", self.radius, 0.0,
-                     "a tuple (lo, hi) of numbers, 0 <= lo <= hi <= 1000 (cells)")
+        _check_range("terrain_field.radius", self.radius, 1.0,
+                     "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)")
         check(self.radius[1] <= 1000, "terrain_field.radius", self.radius,
-              "a tuple (lo, hi) of numbers, 0 <= lo <= hi <= 1000 (cells)")
+              "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)")
         check(is_real(self.fraction) and 0 <= self.fraction <= 0.9, "terrain_field.fraction",
               self.fraction, "a number in 0..0.9")
 
@@ -409,11 +409,12 @@ class World:
             np.int64(self.obstacles_origin[0]), np.int64(self.obstacles_origin[1])))
 
 
-def _disc_union(rng: np.random.Generator, grid: np.ndarray, origin: tuple[int, int],
-                radius: tuple[float, float], target: int, counted: np.ndarray | None) -> int:
-    """Stamp discs (centre uniform over the grid's cells, radius uniform in ``radius``) into
-    the bool ``grid`` until ``target`` of its cells are set (and not in ``counted``, if
-    given). Returns the number of discs drawn."""
+def _disc_union(rng: np.random.Generator, grid: np.ndarray, radius: tuple[float, float],
+                target: int, counted: np.ndarray | None) -> int:
+    """Stamp discs (centre uniform over the grid's cells, radius uniform in ``radius``, >= 1
+    so that each covers at least the cell under its centre) into the bool ``grid`` until
+    ``target`` of its cells are set (and not in ``counted``, if given). Returns the number
+    of discs drawn."""
     h, w = grid.shape
     count = 0
     have = 0
@@ -428,12 +429,12 @@ def _disc_union(rng: np.random.Generator, grid: np.ndarray, origin: tuple[int, i
             continue
         gy, gx = np.mgrid[lo_y:hi_y, lo_x:hi_x]
         inside = (gx + 0.5 - cx) ** 2 + (gy + 0.5 - cy) ** 2 <= r * r
-        grid[lo_y:hi_y, lo_x:hi_x] |= inside
-        have = int(np.count_nonzero(grid & ~counted)) if counted is not None else int(
-            np.count_nonzero(grid))
-        if count > 10_000_000:  # pragma: no cover - a fraction <= 0.9 is always reached
-            break
-    del origin
+        window = grid[lo_y:hi_y, lo_x:hi_x]
+        new = inside & ~window
+        if counted is not None:
+            new &= ~counted[lo_y:hi_y, lo_x:hi_x]
+        have += int(np.count_nonzero(new))
+        window |= inside
     return count
 
 
@@ -448,12 +449,12 @@ def build_world(config: LayersConfig, arena: tuple[int, int] | None,
         f = config.obstacle_field
         w, h = f.x[1] - f.x[0] + 1, f.y[1] - f.y[0] + 1
         drawn = np.zeros((h, w), dtype=bool)
-        _disc_union(rng, drawn, (f.x[0], f.y[0]), f.radius, math.ceil(f.fraction * w * h), None)
+        _disc_union(rng, drawn, f.radius, math.ceil(f.fraction * w * h), None)
         obstacles = GridLayer(drawn, (f.x[0], f.y[0]))
         if config.terrain_field is not None:
             t = config.terrain_field
             patches = np.zeros((h, w), dtype=bool)
-            _disc_union(rng, patches, (f.x[0], f.y[0]), t.radius,
+            _disc_union(rng, patches, t.radius,
                         math.ceil(t.fraction * w * h), drawn)
             costs = np.where(patches, np.float64(t.cost), 1.0)
             terrain = GridLayer(costs, (f.x[0], f.y[0]))

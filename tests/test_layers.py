@@ -747,3 +747,22 @@ def test_mission_snapshot_restore_continues_identically(name: str) -> None:
     fresh = Swarm(cfg)
     fresh.restore(state)
     assert continue_from(fresh) == first
+
+
+def test_generated_disc_radii_must_cover_a_cell() -> None:
+    """A disc of radius < 1 may cover no cell at all, so the drawing could never reach its
+    fraction: such radii are refused by the config (naming the field)."""
+    from swarm_env.config import ConfigError
+    from swarm_env.layers import ObstacleField, TerrainField
+
+    with pytest.raises(ConfigError, match=r"obstacle_field\.radius=.*1 <= lo"):
+        ObstacleField(radius=(0.0, 0.4))
+    with pytest.raises(ConfigError, match=r"terrain_field\.radius=.*1 <= lo"):
+        TerrainField(radius=(0.5, 2.0))
+    # Radius 1 discs fill a small field quickly (the count is kept as the discs land).
+    config = SwarmConfig(n_agents=10).replace(
+        obstacle_field=ObstacleField(x=(100, 199), y=(100, 199), radius=(1.0, 1.0),
+                                     fraction=0.5))
+    swarm = Swarm(config)
+    swarm.reset(seed=0)
+    assert np.count_nonzero(swarm.world.obstacles) >= 5000
