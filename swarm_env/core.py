@@ -544,34 +544,6 @@ class Swarm:
             **self._mission_metrics(s))
 
     def _mission_metrics(self, s: SwarmState) -> dict[str, float]:
-        """The metrics of ``config.task.metrics`` (``mission_metrics``), by name."""
-        task = self.config.task
-        live = s.active
-        x, y = s.x[live], s.y[live]
-        out: dict[str, float] = {}
-        for name in task.metrics:
-            if name == "cohesion":
-                out[name] = mission_metrics.cohesion(x, y, task.cohesion_link)
-            elif name == "command_efficiency":
-                out[name] = mission_metrics.command_efficiency(s.along_command[live],
-                                                               s.path_length[live])
-            elif name in ("on_contour", "contour_coverage"):
-                px, py, sigma, amplitude = s.world.plumes[0]
-                radius = mission_metrics.contour_radius(sigma, amplitude, task.contour_level)
-                fn = (mission_metrics.on_contour if name == "on_contour"
-                      else mission_metrics.contour_coverage)
-                out[name] = fn(x, y, (px, py), radius, task.contour_band)
-            elif name == "mapped_fraction":
-                out[name] = mission_metrics.mapped_fraction(*self._mapping_cells(s))
-        return out
-
-    def _mapping_cells(self, s: SwarmState) -> tuple[np.ndarray, np.ndarray]:
-        """(contaminated, swept) (H, W) bool over the mapping box; the contaminated cells are
-        computed once per episode (they never change)."""
-        x0, y0, x1, y1 = self.config.task.mapping_box
-        cached = getattr(s.world, "_contaminated_box", None)
-        if cached is None:
-            gy, gx = np.mgrid[y0:y1 + 1, x0:x1 + 1]
-            cached = s.world.contaminated(gx, gy)
-            s.world._contaminated_box = cached  # type: ignore[attr-defined]
-        return cached, s.swept.swept(x0, y0, x1, y1)
+        """The metrics of ``config.task.metrics`` (``mission_metrics.METRICS``), by name."""
+        return {name: mission_metrics.METRICS[name](s, self.config)
+                for name in self.config.task.metrics}

@@ -1,7 +1,8 @@
 """The missions' metrics (SPEC.md, "Missions"), each a function of arrays.
 
-Distances in inches. Every function takes the positions (M,) int64 of the agents alive
-now; ``Swarm.metrics()`` calls those that ``config.task.metrics`` names (``METRICS``).
+Distances in inches. The functions take the positions (M,) int64 of the agents alive now
+(and what else they need); :data:`METRICS` maps each metric's name to its reading of a
+``SwarmState``, and ``Swarm.metrics()`` calls those that ``config.task.metrics`` names.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import numpy as np
 from numba import njit
 
 from . import kernels
+from .config import SwarmConfig
+from .state import SwarmState
 
 
 @njit(cache=True)
@@ -116,4 +119,47 @@ def mapped_fraction(contaminated: np.ndarray, swept: np.ndarray) -> float:
     return float(np.count_nonzero(contaminated & swept)) / total if total else 0.0
 
 
-MetricFunction = Callable[..., float]
+def _cohesion(s: SwarmState, config: SwarmConfig) -> float:
+    return cohesion(s.x[s.active], s.y[s.active], config.task.cohesion_link)
+
+
+def _command_efficiency(s: SwarmState, config: SwarmConfig) -> float:
+    return command_efficiency(s.along_command[s.active], s.path_length[s.active])
+
+
+def _contour(s: SwarmState, config: SwarmConfig) -> tuple[tuple[float, float], float]:
+    px, py, sigma, amplitude = s.world.plumes[0]
+    return (px, py), contour_radius(sigma, amplitude, config.task.contour_level)
+
+
+def _on_contour(s: SwarmState, config: SwarmConfig) -> float:
+    centre, radius = _contour(s, config)
+    return on_contour(s.x[s.active], s.y[s.active], centre, radius, config.task.contour_band)
+
+
+def _contour_coverage(s: SwarmState, config: SwarmConfig) -> float:
+    centre, radius = _contour(s, config)
+    return contour_coverage(s.x[s.active], s.y[s.active], centre, radius,
+                            config.task.contour_band)
+
+
+def _mapped_fraction(s: SwarmState, config: SwarmConfig) -> float:
+    """Over the mapping box; its contaminated cells are computed once per episode (they
+    never change) and kept on the world."""
+    x0, y0, x1, y1 = config.task.mapping_box
+    cached = s.world.__dict__.get("_contaminated_box")
+    if cached is None:
+        gy, gx = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+        cached = s.world.contaminated(gx, gy)
+        s.world.__dict__["_contaminated_box"] = cached
+    return mapped_fraction(cached, s.swept.swept(x0, y0, x1, y1))
+
+
+METRICS: dict[str, Callable[[SwarmState, SwarmConfig], float]] = {
+    "cohesion": _cohesion,
+    "command_efficiency": _command_efficiency,
+    "on_contour": _on_contour,
+    "contour_coverage": _contour_coverage,
+    "mapped_fraction": _mapped_fraction,
+}
+"""Metric name (``config.METRIC_NAMES``, ``SwarmMetrics`` field) -> its value now."""

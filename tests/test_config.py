@@ -266,3 +266,12 @@ def test_readme_lists_the_reward_registry() -> None:
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
     assert describe() in readme
+
+
+def test_name_lists_are_the_registries() -> None:
+    """The names a config validates against are those the components implement."""
+    from swarm_env import config, mission_metrics, missions, sensors
+
+    assert set(config.SENSOR_NAMES) == set(sensors.SENSORS)
+    assert set(config.METRIC_NAMES) == set(mission_metrics.METRICS)
+    assert config.PRESETS == tuple(m.name for m in missions.MISSIONS)
