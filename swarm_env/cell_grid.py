@@ -376,7 +376,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     the cell of move k + 1 (``moves``) occupied by a member or blocked by the world
     (``layers.cell_blocked``: arena_w < 0 unbounded; ``obstacles`` (H, W) uint8 over cells
     obstacles_x0.., obstacles_y0.., (0, 0) for none). ``order``: the observers, in any
-    order (``observer_order`` picks one that reads memory in order). Rows of other agents are left as they are.
+    order (``observer_order`` picks one that reads memory in order). Rows of other agents
+    are left as they are.
     ``vector``: True to scan and compact the candidates and take the sector minima with the
     8-lane steps of ``simd`` (where ``simd.VECTOR_STEPS``), None for the scalar loops (a kernel
     compiled for None has no vector steps); the same results either way. Needs max_range

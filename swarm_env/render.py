@@ -17,8 +17,8 @@ light brown (darker for a higher cost), the grid lines over both, obstacle cells
 grey over the grid. A cell (x, y) is the unit square centred on the world point (x, y),
 where its agent is drawn; each pixel shows the layers at its centre's world point (a
 centre on a cell's edge goes to the cell whose point the pixel holds, so at one pixel
-per inch the pixel ``View.to_pixel(x, y)`` shows cell (x, y)). A world without layers costs nothing: the frame is
-the same as without ``world``, bit for bit.
+per inch the pixel ``View.to_pixel(x, y)`` shows cell (x, y)). A world without layers
+costs nothing: the frame is the same as without ``world``, bit for bit.
 
 :class:`HumanViewer` shows frames in a matplotlib window. Where matplotlib is
 missing, or its backend is non-interactive (a headless machine picks ``agg``),
