@@ -222,12 +222,37 @@ class Swarm:
         """The whole state now, as a value (a deep copy): ``restore`` continues from it."""
         return self._require_reset().copy()
 
-    def restore(self, state: SwarmState) -> None:
-        """Continue from a ``snapshot`` of a swarm of the same config (a copy is taken)."""
+    def restore(self, state: SwarmState, rebuild: bool = False) -> None:
+        """Continue from a ``snapshot`` of a swarm of the same config (a copy is taken).
+
+        ``rebuild``: recompute the state's derived fields (the start-of-step occupancy and
+        the action mask) from its positions and statuses, for a state changed by hand
+        (positions moved, agents killed: keep ``present``/``active``/``dormant`` and the
+        counts consistent); a snapshot restored either way continues bit for bit.
+        """
         if not isinstance(state, SwarmState) or state.x.shape != (self.n_agents,):
             raise ValueError(f"state is invalid: allowed a SwarmState of {self.n_agents} agents "
                              f"(Swarm.snapshot() of a swarm with this config)")
-        self._state = state.copy()
+        state = state.copy()
+        if rebuild:
+            conflict = kernels.first_occupant_conflict(state.x, state.y, state.present,
+                                                       np.int64(kernels.table_bits(self.n_agents)))
+            if conflict >= 0:
+                raise PositionsError(f"state: agent {conflict} shares cell "
+                                     f"({state.x[conflict]}, {state.y[conflict]}) with another")
+            check_not_blocked(np.stack([state.x, state.y], axis=1)[state.present], state.world,
+                              "state")
+            bits = np.int64(kernels.table_bits(self.n_agents))
+            keys, values = kernels.build_occupancy(state.x, state.y, state.present, bits)
+            state.occupancy = (keys, values, bits)
+            state.move_grid = None  # the hash-table path: the same moves as the grid's
+            state.nearest = np.full(self.n_agents, -1, dtype=np.int64)  # not read by it
+            adjacent = np.zeros((self.n_agents, 8), dtype=bool)
+            kernels.adjacent_occupancy_serial(state.x, state.y, state.active, keys, values,
+                                              bits, MOVES, *state.world.blocked_args, adjacent)
+            state.action_mask = np.empty((self.n_agents, N_ACTIONS), dtype=bool)
+            kernels.action_mask(state.active, adjacent, state.action_mask)
+        self._state = state
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, seed: int | None = None,

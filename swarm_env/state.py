@@ -7,7 +7,9 @@ is the convenient stateful object over one. ``Swarm.snapshot()`` returns a deep 
 The last three fields are *derived*: they are functions of the positions and statuses
 (the occupancy at the start of the next step, and each agent's nearest occupant within
 the spacing band), kept because the observation that ends a step has already computed
-them and the next step's moves read them. Nothing else is carried between steps.
+them and the next step's moves read them. Nothing else is carried between steps. A state
+changed by hand is restored with ``Swarm.restore(state, rebuild=True)``, which recomputes
+them (and the action mask) from the positions.
 """
 
 from __future__ import annotations

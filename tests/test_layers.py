@@ -766,3 +766,31 @@ def test_generated_disc_radii_must_cover_a_cell() -> None:
     swarm = Swarm(config)
     swarm.reset(seed=0)
     assert np.count_nonzero(swarm.world.obstacles) >= 5000
+
+
+@pytest.mark.parametrize("name", ["perfect", "obstacles"])
+def test_restore_with_rebuild_continues_bit_for_bit(name: str) -> None:
+    """restore(state, rebuild=True) recomputes the derived fields from the positions (the
+    hash-table move path instead of the grid's): the same rollout, to the bit; a state
+    edited by hand onto an occupied or obstacle cell is refused."""
+    config = SwarmConfig.preset(name, n_agents=80, max_steps=60, side=120)
+    a, b = Swarm(config), Swarm(config)
+    a.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        a.step(rng.integers(0, 9, 80))
+    snap = a.snapshot()
+    b.reset(seed=99)
+    b.restore(snap, rebuild=True)
+    assert np.array_equal(b.action_mask, a.action_mask)
+    for _ in range(30):
+        acts = rng.integers(0, 9, 80)
+        for u, v in zip(a.step(acts), b.step(acts)):
+            if isinstance(u, dict):
+                assert all(np.array_equal(u[k], v[k]) for k in ("moved", "blocked", "alive"))
+            else:
+                assert np.array_equal(u, v)
+    bad = a.snapshot()
+    bad.x[1], bad.y[1] = bad.x[0], bad.y[0]
+    with pytest.raises(PositionsError, match="shares cell"):
+        b.restore(bad, rebuild=True)
