@@ -275,6 +275,12 @@ def segment_hits(x0, y0, x1, y1, grid, gx0, gy0):
     """Whether the supercover of the segment between the centres of cells (x0, y0) and
     (x1, y1) (every cell whose closed unit square the segment touches), both end cells
     excluded, contains a nonzero cell of ``grid`` (H, W) over cells gx0.., gy0..."""
+    h = grid.shape[0]
+    w = grid.shape[1]
+    # A segment whose bounding box misses the grid crosses none of its cells.
+    if (max(x0, x1) < gx0) | (min(x0, x1) >= gx0 + w) | (max(y0, y1) < gy0) \
+            | (min(y0, y1) >= gy0 + h):
+        return False
     dx = x1 - x0
     dy = y1 - y0
     nx = abs(dx)
@@ -285,8 +291,6 @@ def segment_hits(x0, y0, x1, y1, grid, gx0, gy0):
     y = y0
     ix = 0
     iy = 0
-    h = grid.shape[0]
-    w = grid.shape[1]
     while ix < nx or iy < ny:
         # compare (0.5 + ix) / nx with (0.5 + iy) / ny without division
         decision = (1 + 2 * ix) * ny - (1 + 2 * iy) * nx
