@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import splitmix64, wrap_pi, write_sector
-from .layers import cell_blocked
+from .layers import cell_blocked, segment_hits
 from .simd import LANES, pseudo_angles_in_span, scan_run_detected, scan_run_in_range, sector_minima
 
 DELTA_Q = 1e-9
@@ -255,6 +255,14 @@ def _unpack_offset(packed):
     return (packed & LOW32) - OFFSET_BIAS, (packed >> 32) - OFFSET_BIAS
 
 
+@njit(cache=True)
+def _forget(n, keys, best):
+    """Mark the candidate whose packed key is ``best`` as never nearest (its key NONE)."""
+    for k in range(n):
+        if keys[k] == best:
+            keys[k] = NONE
+
+
 @njit(cache=True, inline="always")
 def _keep_detected(n, keys, offsets, ikey, imperfect, thresholds, draws):
     """Compact the candidates in range and (under imperfect sensing) detected to the front
@@ -346,7 +354,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                  width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
                  offsets, edges, imperfect, thresholds, bearings, b_reach, key, out,
                  nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, obstacles,
-                 obstacles_x0, obstacles_y0, adjacent, vector):
+                 obstacles_x0, obstacles_y0, adjacent, occluders, occluders_x0, occluders_y0,
+                 vector):
     """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
 
     Per observer: phase 1 walks the grid rows that cross its sensing disc (each
@@ -377,13 +386,18 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     (``layers.cell_blocked``: arena_w < 0 unbounded; ``obstacles`` (H, W) uint8 over cells
     obstacles_x0.., obstacles_y0.., (0, 0) for none). ``order``: the observers, in any
     order (``observer_order`` picks one that reads memory in order). Rows of other agents
-    are left as they are.
+    are left as they are. ``occluders``: (H, W) uint8 obstacle cells over occluders_x0..,
+    occluders_y0.. that hide the candidates behind them (``layers.segment_hits``; (0, 0):
+    no occlusion): each sector's nearest detected candidate is checked, and while it is
+    hidden it is forgotten and the next nearest taken (the exact rule of
+    ``_nearest_in_sector``), so only a few short segments are walked per observer.
     ``vector``: True to scan and compact the candidates and take the sector minima with the
     8-lane steps of ``simd`` (where ``simd.VECTOR_STEPS``), None for the scalar loops (a kernel
     compiled for None has no vector steps); the same results either way. Needs max_range
     < MAX_RANGE.
     """
     n_sectors = sector_lo.shape[0]
+    occluding = occluders.shape[0] > 0
     r2 = max_range * max_range
     row_height = np.int64(1) << shift_y
     stride = np.int64(1) if edges.shape[0] > 1 else np.int64(0)
@@ -515,6 +529,16 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                 if lanes and wide_of[s] >= best_of[s]:
                     best = best_of[s]  # no candidate near an edge beats the sure ones
                 else:
+                    best = _nearest_in_sector(n, q, keys, own_edges[e, s, 0],
+                                              own_edges[e, s, 1], sector_lo[s] + offset,
+                                              sector_hi[s] + offset, x, y, xi, yi, h_angle,
+                                              bearings, b_reach)
+                # Occlusion, lazily: while the sector's nearest detected candidate is hidden
+                # behind an obstacle, it is forgotten (for every sector) and the next taken.
+                while occluding and best != NONE and segment_hits(
+                        xi, yi, x[best & LOW32], y[best & LOW32], occluders, occluders_x0,
+                        occluders_y0):
+                    _forget(n, keys, best)
                     best = _nearest_in_sector(n, q, keys, own_edges[e, s, 0],
                                               own_edges[e, s, 1], sector_lo[s] + offset,
                                               sector_hi[s] + offset, x, y, xi, yi, h_angle,

@@ -271,10 +271,7 @@ class NeighbourDetector:
         one; both give the same bits. Also fills ``ctx.nearest_sq`` when asked for a
         radius within range and the dense kernel runs.
         """
-        occluded = ctx.world is not None and ctx.world.occlusion and ctx.world.has_obstacles
-        if occluded and self.kernel == "dense":
-            raise ValueError("kernel='dense' cannot run with occlusion on (use kernel='auto')")
-        grid = ctx.dense_grid(self._dense_shifts) if self._dense_ok and not occluded else None
+        grid = ctx.dense_grid(self._dense_shifts) if self._dense_ok else None
         if grid is None and self.kernel == "dense":
             raise ValueError("kernel='dense' cannot run here: the visible agents are too "
                              "spread out for a dense grid (use kernel='auto')")
@@ -300,7 +297,8 @@ class NeighbourDetector:
                HEADING_CS, self.sector_lo, self.sector_hi, state, edges, self.sensing.imperfect,
                thresholds, bearings, b_reach, np.uint64(ctx.key), out,
                float(ctx.nearest_radius if want_nearest else 0.0), nearest, want_adjacent,
-               MOVES, *ctx.blocked_args(), adjacent, True if self.vector_steps else None)
+               MOVES, *ctx.blocked_args(), adjacent, *self._occluders(ctx),
+               True if self.vector_steps else None)
         if want_nearest:
             ctx.nearest_sq = nearest
         if want_adjacent:

@@ -416,7 +416,7 @@ def check_layered_rollout(case) -> list[bool]:
         state = swarm.snapshot()
         dense_path = state.move_grid is not None
         paths.append(dense_path)
-        if state.n_dormant or cfg.layers.occlusion:
+        if state.n_dormant:
             assert not dense_path
         elif cfg.sensing.max_range >= 2.0:
             assert dense_path  # small worlds always fit the dense grid
@@ -794,3 +794,29 @@ def test_restore_with_rebuild_continues_bit_for_bit(name: str) -> None:
     bad.x[1], bad.y[1] = bad.x[0], bad.y[0]
     with pytest.raises(PositionsError, match="shares cell"):
         b.restore(bad, rebuild=True)
+
+
+@pytest.mark.parametrize("imperfect", [False, True])
+def test_occlusion_dense_and_hashed_kernels_agree(imperfect: bool) -> None:
+    """With occlusion on, the dense-grid detector (candidates behind an obstacle dropped
+    after detection) and the hashed one (checked per candidate) give the same rollout, bit
+    for bit, on the obstacles mission at reduced size, and occlusion changes it."""
+    from swarm_env import HeadingSensor, NeighbourDetector, ObjectDetector
+
+    base = SwarmConfig.preset("obstacles", n_agents=150, max_steps=40, side=300,
+                              origin=(500, 100), imperfect=imperfect)
+    runs = {}
+    for occlusion in (True, False):
+        config = base.replace(occlusion=occlusion)
+        for kernel in ("dense", "hashed"):
+            sensors = (NeighbourDetector(config.sensing, 1, kernel=kernel), ObjectDetector(),
+                       HeadingSensor())
+            swarm = Swarm(config, sensors=sensors)
+            obs = [swarm.reset(seed=1)]
+            rng = np.random.default_rng(2)
+            while not swarm.done:
+                obs.append(swarm.step(rng.integers(0, 9, 150))[0])
+            runs[occlusion, kernel] = np.stack(obs)
+    np.testing.assert_array_equal(runs[True, "dense"], runs[True, "hashed"])
+    np.testing.assert_array_equal(runs[False, "dense"], runs[False, "hashed"])
+    assert not np.array_equal(runs[True, "dense"], runs[False, "dense"])
