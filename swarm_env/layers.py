@@ -367,6 +367,18 @@ class World:
             self.__dict__["_blocked_args"] = args
             return args
 
+    @property
+    def occlusion_args(self) -> tuple[np.ndarray, np.int64, np.int64]:
+        """The obstacle grid that hides neighbours, with its origin, as the detector kernels
+        take it: (grid, x0, y0), a (0, 0) grid when occlusion is off; made once."""
+        try:
+            return self.__dict__["_occlusion_args"]
+        except KeyError:
+            grid = self.obstacles if self.occlusion and self.has_obstacles else _EMPTY_U8
+            args = (grid, np.int64(self.obstacles_origin[0]), np.int64(self.obstacles_origin[1]))
+            self.__dict__["_occlusion_args"] = args
+            return args
+
     def blocked(self, cells: Any) -> np.ndarray:
         """(K, 2) int cells -> (K,) bool: True where the arena's walls or an obstacle forbid
         the cell (robots not counted)."""

@@ -48,6 +48,7 @@ HEADING_CS_F32 = HEADING_CS.astype(np.float32)
 
 
 _NO_OBSTACLES = np.zeros((0, 0), dtype=np.uint8)
+_NO_OCCLUSION = (_NO_OBSTACLES, np.int64(0), np.int64(0))
 
 
 @dataclass
@@ -318,11 +319,9 @@ class NeighbourDetector:
     @staticmethod
     def _occluders(ctx: SensingContext) -> tuple[np.ndarray, np.int64, np.int64]:
         """The obstacle grid that hides neighbours, with its origin ((0, 0) grid: none)."""
-        world = ctx.world
-        if world is None or not world.occlusion or not world.has_obstacles:
-            return _NO_OBSTACLES, np.int64(0), np.int64(0)
-        return (world.obstacles, np.int64(world.obstacles_origin[0]),
-                np.int64(world.obstacles_origin[1]))
+        if ctx.world is None:
+            return _NO_OCCLUSION
+        return ctx.world.occlusion_args
 
     def _edges(self, offsets: np.ndarray) -> np.ndarray:
         """Sector edges as pseudo-angles for these offsets (cached while the same array is used)."""
