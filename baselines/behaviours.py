@@ -122,8 +122,8 @@ class GroupFormation:
       clears it; the first call after a reset sizes it to that call's N rows,
       and every later call must pass the same N rows in the same order (the
       Swarm's full (N, obs_dim) batch, dead agents' rows included), else
-      ValueError. A dict-of-present-agents batch (PettingZoo, where the dead
-      drop out) therefore needs ``residual_decay=0``.
+      ValueError. Through PettingZoo's dicts (where the dead drop out) use
+      ``DictPolicy(controller, env.possible_agents)``, which keeps every row.
     - ``angle_gain`` k in [-1, 1]: f(d, theta) = f(d) (1 + k cos theta), theta
       the neighbour's perceived relative bearing (see :func:`net_force`).
     """
