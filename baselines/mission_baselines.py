@@ -25,7 +25,7 @@ from swarm_env.directions import action_of_angle
 from swarm_env.missions import MISSIONS
 
 from .behaviours import NO_ACTION, STAY
-from .controller import PAPER_OPTIONS, SubsumptionController, paper_controller
+from .controller import SubsumptionController, paper_controller
 from .layout import ObsLayout
 
 
@@ -121,10 +121,6 @@ def perimeter(config: SwarmConfig, **options: Any) -> SubsumptionController:
     controller = controller.replaced("wandering", tumble)
     controller.reset(options.get("seed"))
     return controller
-
-
-BASELINE_OPTIONS: tuple[str, ...] = PAPER_OPTIONS
-"""Keyword options every factory takes."""
 
 
 def baseline_for(config: SwarmConfig, mission_name: str | None = None,

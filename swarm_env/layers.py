@@ -77,10 +77,12 @@ class GridLayer:
 
 
 def _check_range(name: str, value: Any, lo_min: float, allowed: str,
-                 integer: bool = False) -> tuple[float, float]:
+                 integer: bool = False, hi_max: float = math.inf) -> tuple[float, float]:
+    """ConfigError naming ``name`` unless ``value`` is a pair (lo, hi) of numbers (ints with
+    ``integer``) with lo_min <= lo <= hi <= hi_max."""
     ok = (isinstance(value, tuple) and len(value) == 2
           and all((is_int(v) if integer else is_real(v)) for v in value)
-          and lo_min <= value[0] <= value[1])
+          and lo_min <= value[0] <= value[1] <= hi_max)
     check(ok, name, value, allowed)
     return value
 
@@ -128,9 +130,7 @@ class ObstacleField:
         check((self.x[1] - self.x[0] + 1) * (self.y[1] - self.y[0] + 1) <= 2**26,
               "obstacle_field", (self.x, self.y), "a rectangle of at most 2**26 cells")
         _check_range("obstacle_field.radius", self.radius, 1.0,
-                     "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)")
-        check(self.radius[1] <= 1000, "obstacle_field.radius", self.radius,
-              "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)")
+                     "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)", hi_max=1000)
         check(is_real(self.fraction) and 0 <= self.fraction <= 0.9, "obstacle_field.fraction",
               self.fraction, "a number in 0..0.9")
 
@@ -149,9 +149,7 @@ class TerrainField:
         check(is_real(self.cost) and 1 <= self.cost <= 1e6, "terrain_field.cost", self.cost,
               "a finite number in 1..1e6 (a move succeeds with probability 1 / cost)")
         _check_range("terrain_field.radius", self.radius, 1.0,
-                     "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)")
-        check(self.radius[1] <= 1000, "terrain_field.radius", self.radius,
-              "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)")
+                     "a tuple (lo, hi) of numbers, 1 <= lo <= hi <= 1000 (cells)", hi_max=1000)
         check(is_real(self.fraction) and 0 <= self.fraction <= 0.9, "terrain_field.fraction",
               self.fraction, "a number in 0..0.9")
 
@@ -392,17 +390,6 @@ class World:
         _blocked_cells(x, y, *self.blocked_args, out)
         return out
 
-    def move_success(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """(N,) float32 probability that a move into cell (x, y) succeeds (1 / terrain cost)."""
-        out = np.ones(len(x), dtype=np.float32)
-        if self.has_terrain:
-            ox = x - self.terrain_origin[0]
-            oy = y - self.terrain_origin[1]
-            h, w = self.terrain.shape
-            inside = (ox >= 0) & (oy >= 0) & (ox < w) & (oy < h)
-            out[inside] = self.terrain[oy[inside], ox[inside]]
-        return out
-
     def concentration(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """c at cell centres (x, y), float64 of their shape (0 without plumes)."""
         x = np.asarray(x, dtype=np.float64)
@@ -417,12 +404,6 @@ class World:
         if not len(self.plumes):
             return np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape, dtype=bool)
         return self.concentration(x, y) >= self.contamination_threshold
-
-    def occluded(self, x0: int, y0: int, x1: int, y1: int) -> bool:
-        """Whether an obstacle cell lies on the segment between two cells (ends excluded)."""
-        return bool(self.has_obstacles and segment_hits(
-            np.int64(x0), np.int64(y0), np.int64(x1), np.int64(y1), self.obstacles,
-            np.int64(self.obstacles_origin[0]), np.int64(self.obstacles_origin[1])))
 
 
 def _disc_union(rng: np.random.Generator, grid: np.ndarray, radius: tuple[float, float],

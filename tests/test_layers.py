@@ -151,16 +151,23 @@ def expected_obs(swarm: Swarm, sensors: tuple[RecordingSensor, ...], observer: n
 
 
 # -- the obstacle predicate in the move kernels and the object detector ------------------------
+def walled_world(x: np.ndarray, y: np.ndarray, side: int, origin: tuple[int, int], walled: bool
+                 ) -> tuple[np.ndarray, np.ndarray, tuple[int, int], tuple[int, int] | None]:
+    """(x, y, obstacle origin, arena): with ``walled``, the world shifted so that its square
+    is the walled arena 0..side-1 (obstacles shifted with it); else as it is, unbounded."""
+    if not walled:
+        return x, y, origin, None
+    dx, dy = int(x.min()), int(y.min())
+    return x - dx, y - dy, (origin[0] - dx, origin[1] - dy), (side, side)
+
+
 @FAST
 @given(obstacle_worlds(max_agents=60), st.data(), st.integers(0, MAX_U64), st.booleans())
 def test_hashed_moves_with_obstacles_match_reference(world, data, key: int,
                                                      walled: bool) -> None:
     x, y, side, grid, origin = world
     n = len(x)
-    arena = None
-    if walled:
-        x, y, origin = x - x.min(), y - y.min(), (origin[0] - int(x.min()), origin[1] - int(y.min()))
-        arena = (side, side)
+    x, y, origin, arena = walled_world(x, y, side, origin, walled)
     actions = np.array(data.draw(st.lists(st.integers(0, 8), min_size=n, max_size=n)), np.int64)
     present = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n))) | (
         np.arange(n) % 3 != 0)
@@ -181,10 +188,7 @@ def test_dense_grid_moves_with_obstacles_match_reference(world, data, key: int, 
     (they must still ask the obstacle grid)."""
     x, y, side, grid, origin = world
     n = len(x)
-    arena = None
-    if walled:
-        x, y, origin = x - x.min(), y - y.min(), (origin[0] - int(x.min()), origin[1] - int(y.min()))
-        arena = (side, side)
+    x, y, origin, arena = walled_world(x, y, side, origin, walled)
     actions = np.array(data.draw(st.lists(st.integers(0, 8), min_size=n, max_size=n)), np.int64)
     got = dense_moves(x, y, actions, arena, grid, origin, key, shifts, nearest_r2)
     on = np.ones(n, bool)
@@ -216,10 +220,7 @@ def test_a_lone_agent_is_blocked_by_every_obstacle_around_it() -> None:
 def test_object_detector_reports_obstacles(world, data, walled: bool) -> None:
     x, y, side, grid, origin = world
     n = len(x)
-    arena = None
-    if walled:
-        x, y, origin = x - x.min(), y - y.min(), (origin[0] - int(x.min()), origin[1] - int(y.min()))
-        arena = (side, side)
+    x, y, origin, arena = walled_world(x, y, side, origin, walled)
     observer = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)))
     present = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)))
     bits = np.int64(kernels.table_bits(n))
