@@ -252,6 +252,8 @@ class Swarm:
                                               bits, MOVES, *state.world.blocked_args, adjacent)
             state.action_mask = np.empty((self.n_agents, N_ACTIONS), dtype=bool)
             kernels.action_mask(state.active, adjacent, state.action_mask)
+            if self.config.track_coverage:  # the steps stamp crescents: every active
+                state.swept.add(state.x, state.y, state.active)  # agent's disc must be in
         self._state = state
 
     # -- reset ------------------------------------------------------------------------------
@@ -396,8 +398,9 @@ class Swarm:
         s.blocked_total += int(np.count_nonzero(blocked))
         died, woke, n_died = self._age(s, acted)
         new_cells = 0
-        if cfg.track_coverage:
-            new_cells = s.swept.add(s.x, s.y, s.active & (moved | woke))
+        if cfg.track_coverage:  # a mover adds the crescent its move uncovered, a waker its disc
+            came_by = np.where(woke, 0, np.where(moved & s.active, acts, -1))
+            new_cells = s.swept.add_arrivals(s.x, s.y, came_by, self._stamp_order(s, woke))
         observers = s.active | died if n_died else s.active
         obs, nearest = self._observe(observers, self._next_key())
         rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest)
@@ -437,6 +440,16 @@ class Swarm:
                                        np.int64(world.terrain_origin[0]),
                                        np.int64(world.terrain_origin[1]), self._next_key())
         return new_x, new_y, moved, blocked
+
+    @staticmethod
+    def _stamp_order(s: SwarmState, woke: np.ndarray) -> np.ndarray | None:
+        """The agents to stamp coverage for in spatial order (the start-of-step grid's, which
+        holds every agent active then, plus those that woke), or None (by index)."""
+        if s.move_grid is None:
+            return None
+        starts, ids = s.move_grid[1][4], s.move_grid[1][5]
+        members = ids[:starts[-1]]
+        return np.concatenate([members, np.flatnonzero(woke)]) if woke.any() else members
 
     def _track_command(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray,
                        moved: np.ndarray) -> None:

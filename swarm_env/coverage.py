@@ -2,21 +2,41 @@
 
 Each agent covers the cells whose centres are within ``radius`` of its own
 (SPEC.md: radius 15 inches, half the desired spacing); in a walled arena only
-cells inside the arena count. ``SweptArea`` keeps a bitmap of every cell
-covered at any step so far; it grows with the bounding box of the area swept
-(one byte a cell, at most ``MAX_BITMAP_CELLS``), so a swarm spread very far
-apart needs ``track_coverage=False``.
+cells inside the arena count.
+
+``SweptArea`` keeps a bitmap of every cell covered at any step so far, one bit a cell
+in tiles of 8 x 8 cells (one uint64 a tile, bit ``8 * row + column``). Every active
+agent's disc is in it, so an agent that moves one cell adds only the crescent its move
+uncovers (``arrival_offsets``: 31 to 43 of the 709 cells of a disc of radius 15, in 5 to
+8 tiles), and only an agent that appears (at reset, on waking) stamps a whole disc. The
+stamps are precomputed per kind of arrival and position within a tile as (tile offset,
+bit mask) pairs (``TileStamps``), so a stamp is a few word operations. Cells outside
+the arena are set when a tile is made, so they are never counted. The bitmap grows with
+the bounding box of the area swept (at most ``MAX_BITMAP_CELLS`` cells), so a swarm
+spread very far apart needs ``track_coverage=False``.
 """
 
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass
+
 import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import config
+from numba.extending import intrinsic
 
-from .kernels import stamp_discs
+from .cell_grid import bounding_cells
+from .directions import MOVES
 
-MAX_BITMAP_CELLS = 2**30
-"""Largest bitmap (cells = bytes) coverage will allocate: 1 GiB."""
+MAX_BITMAP_CELLS = 2**33
+"""Largest bitmap coverage will allocate, in cells (one bit each): 1 GiB."""
 
+TILE = 8
+"""Cells a tile is wide and tall (a tile is one uint64)."""
+_SHIFT = 3  # log2(TILE)
+_BIAS = 1 << 20  # keeps tile offsets non-negative inside tile_stamps' keys
 _UNBOUNDED = (-(2**62), -(2**62), 2**62, 2**62)
 
 
@@ -31,8 +51,8 @@ def _clip_box(arena: tuple[int, int] | None) -> tuple[int, int, int, int]:
 
 def _refuse(width: int, height: int) -> CoverageError:
     return CoverageError(
-        f"coverage would need a {width} x {height} cell bitmap ({width * height / 2**30:.1f} "
-        f"GiB > {MAX_BITMAP_CELLS / 2**30:.0f} GiB): the agents are spread too far apart; set "
+        f"coverage would need a {width} x {height} cell bitmap ({width * height / 2**33:.1f} "
+        f"GiB > {MAX_BITMAP_CELLS / 2**33:.0f} GiB): the agents are spread too far apart; set "
         "track_coverage=False (SwarmConfig) to run without coverage metrics")
 
 
@@ -45,24 +65,226 @@ def disc_offsets(radius: float) -> np.ndarray:
     return np.stack([dx[inside], dy[inside]], axis=1)
 
 
-def _disc_box(xs: np.ndarray, ys: np.ndarray, r: int,
-              clip: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
-    """Half-open box [x0, x1) x [y0, y1) of the discs around (xs, ys), clipped."""
-    return (max(int(xs.min()) - r, clip[0]), max(int(ys.min()) - r, clip[1]),
-            min(int(xs.max()) + r + 1, clip[2]), min(int(ys.max()) + r + 1, clip[3]))
+def arrival_offsets(disc: np.ndarray, moves: np.ndarray = MOVES) -> list[np.ndarray]:
+    """The cells an agent newly covers when it arrives at a cell, by how it came there:
+    one (K_k, 2) int64 array of offsets per kind k.
+
+    Kind 0 (it appeared there: placed or woke) is the whole ``disc``; kind k >= 1 (it
+    moved by ``moves[k]``) the disc's offsets o whose cell was outside the disc around
+    the cell it came from (o + moves[k] not in the disc).
+    """
+    inside = {(int(dx), int(dy)) for dx, dy in disc}
+    kinds = [np.asarray(disc, dtype=np.int64).reshape(-1, 2)]
+    for dx, dy in moves[1:]:
+        kinds.append(np.array([o for o in kinds[0].tolist()
+                               if (o[0] + int(dx), o[1] + int(dy)) not in inside],
+                              dtype=np.int64).reshape(-1, 2))
+    return kinds
+
+
+@dataclass(frozen=True)
+class TileStamps:
+    """Per kind of arrival k and position (sx, sy) in its tile (g = 64 k + 8 sy + sx), the
+    words ``starts[g]:starts[g + 1]`` to set: tile offsets ``tile_dx``, ``tile_dy`` (E,)
+    int64 from the agent's tile and bit masks ``masks`` (E,) uint64."""
+
+    starts: np.ndarray
+    tile_dx: np.ndarray
+    tile_dy: np.ndarray
+    masks: np.ndarray
+    reach: int
+    """The largest |offset| of a stamped cell, in cells."""
+
+
+def tile_stamps(kinds: list[np.ndarray]) -> TileStamps:
+    """``TileStamps`` of the offsets of each kind (``arrival_offsets``)."""
+    starts = [0]
+    tile_dx: list[np.ndarray] = []
+    tile_dy: list[np.ndarray] = []
+    masks: list[np.ndarray] = []
+    for offsets in kinds:
+        for sy in range(TILE):
+            for sx in range(TILE):
+                cx = offsets[:, 0] + sx
+                cy = offsets[:, 1] + sy
+                tiles = (((cy >> _SHIFT) + _BIAS) << 32) + ((cx >> _SHIFT) + _BIAS)  # a tile
+                bits = np.left_shift(np.uint64(1),
+                                     ((cy & (TILE - 1)) * TILE + (cx & (TILE - 1))).astype(np.uint64))
+                keys, inverse = np.unique(tiles, return_inverse=True)
+                word = np.zeros(len(keys), dtype=np.uint64)
+                np.bitwise_or.at(word, inverse, bits)
+                tile_dy.append((keys >> 32) - _BIAS)
+                tile_dx.append((keys & 0xFFFFFFFF) - _BIAS)
+                masks.append(word)
+                starts.append(starts[-1] + len(keys))
+    reach = max((int(np.abs(k).max(initial=0)) for k in kinds), default=0)
+    return TileStamps(starts=np.array(starts, dtype=np.int64),
+                      tile_dx=np.concatenate(tile_dx).astype(np.int64),
+                      tile_dy=np.concatenate(tile_dy).astype(np.int64),
+                      masks=np.concatenate(masks), reach=reach)
+
+
+@functools.lru_cache(maxsize=16)
+def _stamps_of_radius(radius: float) -> TileStamps:
+    return tile_stamps(arrival_offsets(disc_offsets(radius)))
+
+
+@intrinsic
+def _ctpop(typingctx, v):
+    """LLVM's population count of a uint64 (one instruction where the CPU has POPCNT)."""
+    def codegen(context, builder, signature, args):
+        fn = builder.module.declare_intrinsic("llvm.ctpop", [ir.IntType(64)])
+        return builder.call(fn, [args[0]])
+
+    return types.int64(types.uint64), codegen
+
+
+def _swar_popcount(v: np.uint64) -> int:
+    """Set bits of a uint64, as plain Python (NUMBA_DISABLE_JIT=1: intrinsics cannot run)."""
+    return int(v).bit_count()
+
+
+_popcount = njit(inline="always")(_swar_popcount) if config.DISABLE_JIT else _ctpop
+
+
+@njit(cache=True)
+def stamp_tiles(words, tile_x0, tile_y0, x, y, order, came_by, starts, tile_dx, tile_dy,
+                masks):
+    """Set the cells each agent i of ``order`` with ``k = came_by[i] >= 0`` newly covers
+    (``TileStamps`` of kind k at (x[i], y[i])); agents with came_by < 0 stamp nothing. Any
+    order gives the same bits; one that visits neighbours together reads fewer cache lines.
+
+    ``words``: (TH, TW) uint64, tile (r, c) covering cells x in 8 (tile_x0 + c) .. + 7,
+    y in 8 (tile_y0 + r) .. + 7; it must hold every stamped tile. Returns the number of
+    bits that went from 0 to 1.
+    """
+    width = words.shape[1]
+    flat = words.reshape(-1)
+    new = np.int64(0)
+    for u in range(order.shape[0]):
+        i = order[u]
+        k = came_by[i]
+        if k < 0:
+            continue
+        xi = x[i]
+        yi = y[i]
+        base = ((yi >> 3) - tile_y0) * width + (xi >> 3) - tile_x0
+        g = k * 64 + (yi & 7) * 8 + (xi & 7)
+        for e in range(starts[g], starts[g + 1]):
+            p = np.uint64(base + tile_dy[e] * width + tile_dx[e])  # unsigned: no wraparound
+            w = flat[p]
+            m = masks[e]
+            new += _popcount(m & ~w)
+            flat[p] = w | m
+    return new
+
+
+class _TiledBitmap:
+    """Cells as bits in 8 x 8 tiles over a box of whole tiles; the cells outside the clip
+    box are set from the start (so stamping never counts them)."""
+
+    def __init__(self, clip: tuple[int, int, int, int]) -> None:
+        self.clip = clip
+        self.words = np.zeros((0, 0), dtype=np.uint64)
+        self.tiles = (0, 0, 0, 0)  # tile box [tx0, tx1) x [ty0, ty1)
+
+    def holds(self, tiles: tuple[int, int, int, int]) -> bool:
+        held = self.tiles
+        return bool(self.words.size) and (tiles[0] >= held[0] and tiles[1] >= held[1]
+                                          and tiles[2] <= held[2] and tiles[3] <= held[3])
+
+    def grow(self, tiles: tuple[int, int, int, int]) -> None:
+        """Make the bitmap hold this tile box (and what it held)."""
+        tx0, ty0, tx1, ty1 = tiles
+        grown = self._outside_words(tiles)
+        if self.words.size:
+            ox, oy = self.tiles[0] - tx0, self.tiles[1] - ty0
+            height, width = self.words.shape
+            grown[oy:oy + height, ox:ox + width] = self.words
+        self.words = grown
+        self.tiles = tiles
+
+    def _outside_words(self, tiles: tuple[int, int, int, int]) -> np.ndarray:
+        """(TH, TW) uint64 of the tile box: the bits of the cells outside the clip box set."""
+        tx0, ty0, tx1, ty1 = tiles
+        lo_x, lo_y, hi_x, hi_y = self.clip
+        xs = (np.arange(tx0 * TILE, tx1 * TILE, dtype=np.int64))
+        ys = (np.arange(ty0 * TILE, ty1 * TILE, dtype=np.int64))
+        out_x = (xs < lo_x) | (xs >= hi_x)
+        out_y = (ys < lo_y) | (ys >= hi_y)
+        if not (out_x.any() or out_y.any()):
+            return np.zeros((ty1 - ty0, tx1 - tx0), dtype=np.uint64)
+        outside = out_y[:, None] | out_x[None, :]  # (rows, columns) of cells
+        return _pack(outside, ty1 - ty0, tx1 - tx0)
+
+    def cells(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        """(y1 - y0 + 1, x1 - x0 + 1) bool of the bits of cells x0..x1, y0..y1 (inclusive);
+        False outside the bitmap and outside the clip box."""
+        out = np.zeros((y1 - y0 + 1, x1 - x0 + 1), dtype=bool)
+        if not self.words.size:
+            return out
+        tx0, ty0, tx1, ty1 = self.tiles
+        lo_x = max(x0, tx0 * TILE, self.clip[0])
+        lo_y = max(y0, ty0 * TILE, self.clip[1])
+        hi_x = min(x1 + 1, tx1 * TILE, self.clip[2])
+        hi_y = min(y1 + 1, ty1 * TILE, self.clip[3])
+        if lo_x >= hi_x or lo_y >= hi_y:
+            return out
+        a_x, a_y = lo_x // TILE, lo_y // TILE
+        b_x, b_y = -(-hi_x // TILE), -(-hi_y // TILE)
+        block = self.words[a_y - ty0:b_y - ty0, a_x - tx0:b_x - tx0]
+        bits = _unpack(block)  # (rows, columns) of cells from (a_x * 8, a_y * 8)
+        out[lo_y - y0:hi_y - y0, lo_x - x0:hi_x - x0] = bits[
+            lo_y - a_y * TILE:hi_y - a_y * TILE, lo_x - a_x * TILE:hi_x - a_x * TILE]
+        return out
+
+
+def _pack(cells: np.ndarray, height: int, width: int) -> np.ndarray:
+    """(8 height, 8 width) bool cells as (height, width) uint64 tiles."""
+    tiles = cells.reshape(height, TILE, width, TILE).transpose(0, 2, 1, 3)
+    packed = np.packbits(tiles, axis=-1, bitorder="little")  # (h, w, 8 rows, 1) bytes
+    rows = np.ascontiguousarray(packed.reshape(height, width, TILE))
+    return rows.view("<u8").reshape(height, width).astype(np.uint64)
+
+
+def _unpack(words: np.ndarray) -> np.ndarray:
+    """(h, w) uint64 tiles as (8 h, 8 w) bool cells."""
+    h, w = words.shape
+    rows = np.ascontiguousarray(words, dtype="<u8").view(np.uint8).reshape(h, w, TILE)
+    bits = np.unpackbits(rows, axis=-1, bitorder="little").reshape(h, w, TILE, TILE)
+    return bits.transpose(0, 2, 1, 3).reshape(h * TILE, w * TILE).astype(bool)
+
+
+def _tile_box(x: np.ndarray, y: np.ndarray, member: np.ndarray,
+              reach: int) -> tuple[int, int, int, int] | None:
+    """Tile box [tx0, tx1) x [ty0, ty1) of every cell within ``reach`` of a member agent
+    (a stamp writes whole words, so the tiles of clipped cells must exist too); None if
+    there is no member."""
+    min_x, min_y, max_x, max_y, count = bounding_cells(x, y, member, np.int64(0), np.int64(0))
+    if count == 0:
+        return None
+    return ((int(min_x) - reach) >> _SHIFT, (int(min_y) - reach) >> _SHIFT,
+            ((int(max_x) + reach) >> _SHIFT) + 1, ((int(max_y) + reach) >> _SHIFT) + 1)
+
+
+def _cells_of(tiles: tuple[int, int, int, int]) -> int:
+    return (tiles[2] - tiles[0]) * (tiles[3] - tiles[1]) * TILE * TILE
 
 
 def covered_area(x: np.ndarray, y: np.ndarray, member: np.ndarray, disc: np.ndarray,
                  arena: tuple[int, int] | None = None) -> int:
     """Cells covered now: the area of the union of discs around the member agents."""
-    if not member.any():
+    stamps = tile_stamps([np.asarray(disc, dtype=np.int64).reshape(-1, 2)])
+    tiles = _tile_box(x, y, member, stamps.reach)
+    if tiles is None:
         return 0
-    clip = _clip_box(arena)
-    x0, y0, x1, y1 = _disc_box(x[member], y[member], int(np.abs(disc).max(initial=0)), clip)
-    if (x1 - x0) * (y1 - y0) > MAX_BITMAP_CELLS:
-        raise _refuse(x1 - x0, y1 - y0)
-    bitmap = np.zeros((max(y1 - y0, 0), max(x1 - x0, 0)), dtype=np.uint8)
-    return int(stamp_discs(bitmap, x0, y0, x, y, member, disc, *clip))
+    if _cells_of(tiles) > MAX_BITMAP_CELLS:
+        raise _refuse((tiles[2] - tiles[0]) * TILE, (tiles[3] - tiles[1]) * TILE)
+    bitmap = _TiledBitmap(_clip_box(arena))
+    bitmap.grow(tiles)
+    return int(stamp_tiles(bitmap.words, tiles[0], tiles[1], x, y, np.flatnonzero(member),
+                           np.where(member, 0, -1).astype(np.int64), stamps.starts,
+                           stamps.tile_dx, stamps.tile_dy, stamps.masks))
 
 
 class SweptArea:
@@ -70,68 +292,70 @@ class SweptArea:
 
     def __init__(self, radius: float, arena: tuple[int, int] | None = None) -> None:
         self.disc = disc_offsets(radius)
-        self._r = int(np.abs(self.disc).max(initial=0))
+        self._stamps = _stamps_of_radius(float(radius))
         self._clip = _clip_box(arena)
-        self._bitmap = np.zeros((0, 0), dtype=np.uint8)
-        self._box = (0, 0, 0, 0)  # [x0, x1) x [y0, y1) held by the bitmap
+        self._bitmap = _TiledBitmap(self._clip)
         self.total = 0
         """Cells swept so far (square inches)."""
 
     def swept(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
         """(y1 - y0 + 1, x1 - x0 + 1) bool: which cells of the box x0..x1, y0..y1 (inclusive)
         were swept so far (row = y - y0)."""
-        out = np.zeros((y1 - y0 + 1, x1 - x0 + 1), dtype=bool)
-        bx0, by0, bx1, by1 = self._box
-        lo_x, lo_y = max(x0, bx0), max(y0, by0)
-        hi_x, hi_y = min(x1 + 1, bx1), min(y1 + 1, by1)
-        if self._bitmap.size and lo_x < hi_x and lo_y < hi_y:
-            out[lo_y - y0:hi_y - y0, lo_x - x0:hi_x - x0] = (
-                self._bitmap[lo_y - by0:hi_y - by0, lo_x - bx0:hi_x - bx0] != 0)
-        return out
+        return self._bitmap.cells(x0, y0, x1, y1)
 
     def check(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> None:
         """Raise ``CoverageError`` if adding these agents would need too big a bitmap."""
-        if member.any():
-            self._plan(x[member], y[member])
+        self._plan(x, y, member)
 
     def add(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> int:
-        """Stamp the discs of the member agents; returns the number of newly swept cells."""
-        if not member.any():
+        """Stamp the whole discs of the member agents; returns the number of newly swept
+        cells."""
+        return self.add_arrivals(x, y, np.where(member, 0, -1).astype(np.int64))
+
+    def add_arrivals(self, x: np.ndarray, y: np.ndarray, came_by: np.ndarray,
+                     order: np.ndarray | None = None) -> int:
+        """Stamp what each agent with ``came_by`` (N,) int64 >= 0 newly covers at (x, y):
+        0 its whole disc (it appeared there), k in 1..8 the crescent of its move ``MOVES[k]``
+        (its disc at the cell it came from must be stamped already). Agents with
+        came_by < 0 stamp nothing. ``order``: (K,) int64 agent indices that include every
+        agent with came_by >= 0, best in spatial order (default: all, by index). Returns
+        the number of newly swept cells."""
+        member = came_by >= 0
+        if not self._bitmap.words.size and not member.any():
             return 0
-        box = self._plan(x[member], y[member])
-        if box is not None:
-            self._grow(box)
-        x0, y0 = self._box[0], self._box[1]
-        new = int(stamp_discs(self._bitmap, x0, y0, x, y, member, self.disc, *self._clip))
+        tiles = self._plan(x, y, member)
+        if tiles is not None:
+            self._bitmap.grow(tiles)
+        st = self._stamps
+        held = self._bitmap.tiles
+        if order is None:
+            order = np.arange(x.shape[0], dtype=np.int64)
+        new = int(stamp_tiles(self._bitmap.words, held[0], held[1], x, y, order, came_by,
+                              st.starts, st.tile_dx, st.tile_dy, st.masks))
         self.total += new
         return new
 
-    def _plan(self, xs: np.ndarray, ys: np.ndarray) -> tuple[int, int, int, int] | None:
-        """The box the bitmap must grow to (None: it holds these discs already)."""
-        need = _disc_box(xs, ys, self._r, self._clip)
-        held = self._box
-        if self._bitmap.size and (need[0] >= held[0] and need[1] >= held[1]
-                                  and need[2] <= held[2] and need[3] <= held[3]):
+    def _plan(self, x: np.ndarray, y: np.ndarray,
+              member: np.ndarray) -> tuple[int, int, int, int] | None:
+        """The tile box the bitmap must grow to (None: it holds the members' discs already)."""
+        need = _tile_box(x, y, member, self._stamps.reach)
+        bitmap = self._bitmap
+        if need is None or bitmap.holds(need):
             return None
-        if self._bitmap.size:
+        if bitmap.words.size:
+            held = bitmap.tiles
             need = (min(need[0], held[0]), min(need[1], held[1]),
                     max(need[2], held[2]), max(need[3], held[3]))
-        # Grow with a margin, so that a drifting swarm does not reallocate every step.
-        mx = max(64, (need[2] - need[0]) // 2)
-        my = max(64, (need[3] - need[1]) // 2)
-        clip = self._clip
-        roomy = (max(need[0] - mx, clip[0]), max(need[1] - my, clip[1]),
-                 min(need[2] + mx, clip[2]), min(need[3] + my, clip[3]))
-        for box in (roomy, need):
-            if (box[2] - box[0]) * (box[3] - box[1]) <= MAX_BITMAP_CELLS:
-                return box
-        raise _refuse(need[2] - need[0], need[3] - need[1])
-
-    def _grow(self, box: tuple[int, int, int, int]) -> None:
-        grown = np.zeros((box[3] - box[1], box[2] - box[0]), dtype=np.uint8)
-        if self._bitmap.size:
-            ox, oy = self._box[0] - box[0], self._box[1] - box[1]
-            height, width = self._bitmap.shape
-            grown[oy:oy + height, ox:ox + width] = self._bitmap
-        self._bitmap = grown
-        self._box = box
+        # Grow with a margin, so that a drifting swarm does not reallocate every step, but
+        # not beyond the arena's tiles.
+        mx = max(8, (need[2] - need[0]) // 2)
+        my = max(8, (need[3] - need[1]) // 2)
+        lo_x, lo_y, hi_x, hi_y = self._clip
+        roomy = (max(need[0] - mx, min(need[0], lo_x >> _SHIFT)),
+                 max(need[1] - my, min(need[1], lo_y >> _SHIFT)),
+                 min(need[2] + mx, max(need[2], ((hi_x - 1) >> _SHIFT) + 1)),
+                 min(need[3] + my, max(need[3], ((hi_y - 1) >> _SHIFT) + 1)))
+        for tiles in (roomy, need):
+            if _cells_of(tiles) <= MAX_BITMAP_CELLS:
+                return tiles
+        raise _refuse((need[2] - need[0]) * TILE, (need[3] - need[1]) * TILE)

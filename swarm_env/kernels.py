@@ -499,30 +499,3 @@ def _nearest_distance_sq(x, y, observer, starts, items, cell, bits, radius, out)
 
 nearest_distance_sq_serial = njit(cache=True)(_nearest_distance_sq)
 nearest_distance_sq = njit(cache=True, parallel=True)(_nearest_distance_sq)
-
-
-# -- coverage -----------------------------------------------------------------------------
-@njit(cache=True)
-def stamp_discs(bitmap, origin_x, origin_y, x, y, member, disc, lo_x, lo_y, hi_x, hi_y):
-    """Set the cells of a disc (offsets ``disc``, (K, 2)) around each member agent.
-
-    ``bitmap``: (H, W) uint8 over cells [origin_x, origin_x + W) x [origin_y, origin_y + H),
-    which must hold every disc cell inside the clip box [lo_x, hi_x) x [lo_y, hi_y)
-    (the arena; cells outside it are not counted). Returns the number of cells
-    that went from 0 to 1.
-    """
-    new = 0
-    for i in range(x.shape[0]):
-        if not member[i]:
-            continue
-        for k in range(disc.shape[0]):
-            cx = x[i] + disc[k, 0]
-            cy = y[i] + disc[k, 1]
-            if cx < lo_x or cx >= hi_x or cy < lo_y or cy >= hi_y:
-                continue
-            r = cy - origin_y
-            c = cx - origin_x
-            if bitmap[r, c] == 0:
-                bitmap[r, c] = 1
-                new += 1
-    return new

@@ -139,3 +139,37 @@ def test_too_spread_is_refused_before_the_world_changes(monkeypatch) -> None:
     with pytest.raises(CoverageError):
         swarm.reset(seed=1, options={"positions": [[0, 0], [0, 5000]]})
     np.testing.assert_array_equal(swarm.state(), before)
+
+
+@pytest.mark.parametrize("arena", [None, (70, 60)])
+def test_crescent_stamps_sweep_what_whole_discs_would(arena) -> None:
+    """A step stamps only the crescent a move uncovers (a waking agent its whole disc): the
+    swept area and the reward's new cells equal the reference union of whole discs, with
+    walls, deaths, agents waking at different steps, and a state moved by hand
+    (``restore(rebuild=True)`` stamps the discs of the agents where they now stand)."""
+    n, radius = 14, 5.0
+    cfg = SwarmConfig(n_agents=n, max_steps=120, arena=arena).replace(
+        kind="uniform", spread_side=40, coverage_radius=radius, enabled=True,
+        mean_lifetime=60.0, coverage=1.0)
+    swarm = Swarm(cfg)
+    swarm.reset(seed=2, options={"activation_step": np.arange(n) % 4 * 15})
+    want = ref.covered_cells(map(tuple, swarm.positions[swarm.alive].tolist()), radius, arena)
+    assert swarm.metrics().swept_area == len(want)
+    rng = np.random.default_rng(1)
+    while not swarm.done:
+        before = len(want)
+        _, _, _, _, info = swarm.step(rng.integers(0, 9, n))
+        want |= ref.covered_cells(map(tuple, swarm.positions[swarm.alive].tolist()), radius,
+                                  arena)
+        assert swarm.metrics().swept_area == len(want)
+        terms = info["reward_terms"]["coverage"]
+        acted = info["alive"] | info["died"]
+        assert np.isclose(terms[acted].sum(), len(want) - before, atol=1e-3) or not acted.any()
+        if swarm.t == 50:  # move an agent by hand, far from where it stood
+            state = swarm.snapshot()
+            i = int(np.flatnonzero(state.active)[0])
+            state.x[i], state.y[i] = 3, 55
+            swarm.restore(state, rebuild=True)
+            want |= ref.covered_cells([(3, 55)], radius, arena)
+            assert swarm.metrics().swept_area == len(want)
+    assert swarm.metrics().deaths > 0 and not swarm.dormant.any()
