@@ -195,7 +195,7 @@ class _TiledBitmap:
 
     def grow(self, tiles: tuple[int, int, int, int]) -> None:
         """Make the bitmap hold this tile box (and what it held)."""
-        tx0, ty0, tx1, ty1 = tiles
+        tx0, ty0 = tiles[0], tiles[1]
         grown = self._outside_words(tiles)
         if self.words.size:
             ox, oy = self.tiles[0] - tx0, self.tiles[1] - ty0
