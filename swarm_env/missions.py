@@ -29,6 +29,7 @@ mapping         the HAZMAT scenario: 2000 agents dropped in 1400 x 1400, three p
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -64,8 +65,20 @@ class Mission:
     headline: tuple[str, ...]
 
     def config(self, **overrides: Any) -> SwarmConfig:
-        """The mission's SwarmConfig with ``overrides`` (any field, by its flat name)."""
-        return self.base.replace(**overrides) if overrides else self.base
+        """The mission's SwarmConfig with ``overrides`` (any field, by its flat name).
+
+        Asked for another ``n_agents`` and not for a drop square (``side`` or a whole
+        ``dispersion``), the square scales with the swarm so that the density stays the
+        mission's: side = round(base side * sqrt(n_agents / base n_agents)) (the paper's
+        runs: 400 * sqrt(N / 350); ``density_side``).
+        """
+        if not overrides:
+            return self.base
+        n = overrides.get("n_agents", self.base.n_agents)
+        if n != self.base.n_agents and not {"side", "dispersion"} & set(overrides):
+            config = self.base.replace(**overrides)  # checks n_agents first
+            return config.replace(side=density_side(self.base, config.n_agents))
+        return self.base.replace(**overrides)
 
     def baseline_factory(self) -> Any:
         """The scripted baseline's factory, ``factory(config, **options) -> Policy``."""
@@ -73,6 +86,12 @@ class Mission:
 
         module, _, attr = self.baseline.partition(":")
         return getattr(importlib.import_module(module), attr)
+
+
+def density_side(base: SwarmConfig, n_agents: int) -> int:
+    """The side of the drop square that holds ``n_agents`` at ``base``'s density (its
+    ``n_agents`` in a square of its ``side``), inches, at least 1."""
+    return max(1, round(base.dispersion.side * math.sqrt(n_agents / base.n_agents)))
 
 
 def _paper(name: str) -> SwarmConfig:

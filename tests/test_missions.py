@@ -3,6 +3,7 @@ hand-built cases computed by hand."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -269,3 +270,24 @@ def test_set_command_changes_the_mission_while_it_runs() -> None:
         plain = Swarm(SwarmConfig(n_agents=3))
         plain.reset(seed=0)
         plain.set_command("N")
+
+
+@pytest.mark.parametrize("name", ["perfect", "death+imperfect", "obstacles", "perimeter",
+                                  "mapping"])
+@pytest.mark.parametrize("n", [10, 2_000, 100_000])
+def test_a_preset_keeps_its_density_at_any_size(name: str, n: int) -> None:
+    """Asked for n agents, a preset's drop square scales to keep the mission's density
+    (the paper's: 400 x sqrt(N / 350)), unless the side or the dispersion is given."""
+    base = SwarmConfig.preset(name)
+    config = SwarmConfig.preset(name, n_agents=n)
+    density = base.n_agents / base.dispersion.side ** 2
+    assert config.dispersion.side == round(base.dispersion.side * math.sqrt(n / base.n_agents))
+    assert config.n_agents / config.dispersion.side ** 2 == pytest.approx(density, rel=0.05)
+    assert SwarmConfig.preset(name, n_agents=n, side=333).dispersion.side == 333
+    given = dataclasses.replace(base.dispersion, side=77)
+    assert SwarmConfig.preset(name, n_agents=n, dispersion=given).dispersion.side == 77
+    assert SwarmConfig.preset(name, max_steps=5).dispersion.side == base.dispersion.side
+
+
+def test_paper_density_side_at_2000_agents() -> None:
+    assert SwarmConfig.preset("imperfect", n_agents=2000).dispersion.side == 956  # 400 sqrt(40/7)

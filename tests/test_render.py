@@ -250,7 +250,8 @@ def test_a_world_without_layers_gives_the_open_plane_bit_for_bit() -> None:
 
 
 def test_env_frames_show_the_missions_layers() -> None:
-    e = parallel_env("perimeter", n_agents=20, render_mode="rgb_array", render_size=(120, 120))
+    e = parallel_env("perimeter", n_agents=20, side=200, render_mode="rgb_array",
+                     render_size=(120, 120))
     e.reset(seed=0)
     assert (palette_index(e.render(), HEAT_COLOURS) >= 0).mean() > 0.5
     e = parallel_env(n_agents=20, render_mode="rgb_array", render_size=(120, 120))
