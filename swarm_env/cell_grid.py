@@ -266,26 +266,27 @@ def _forget(n, keys, best):
 @njit(cache=True, inline="always")
 def _keep_detected(n, keys, offsets, ikey, imperfect, thresholds, draws):
     """Compact the candidates in range and (under imperfect sensing) detected to the front
-    of keys and offsets and return how many (the scalar path: the detection draws first,
-    in a loop the compiler vectorises, into ``draws``; ``simd.scan_run_detected`` does
-    this in the scan)."""
+    of keys and offsets and return how many (the scalar path: those in range first, then
+    their detection draws, in a loop the compiler vectorises, into ``draws``, then those
+    detected; ``simd.scan_run_detected`` does this in the scan)."""
     kept = np.int64(0)
-    if not imperfect:
-        for m in range(n):
-            k = keys[m]
-            keys[kept] = k
-            offsets[kept] = offsets[m]
-            kept += np.int64(k != NONE)
-        return kept
-    t_max = np.int64(thresholds.shape[0] - 1)  # the table covers the range (MAX_RANGE)
-    for m in range(n):
-        draws[m] = np.int64(splitmix64(ikey ^ np.uint64(keys[m] & LOW32)) >> _S11)
     for m in range(n):
         k = keys[m]
         keys[kept] = k
         offsets[kept] = offsets[m]
-        kept += np.int64((k != NONE) & (draws[m] < thresholds[min(k >> 32, t_max)]))
-    return kept
+        kept += np.int64(k != NONE)
+    if not imperfect:
+        return kept
+    t_max = np.int64(thresholds.shape[0] - 1)  # the table covers the range (MAX_RANGE)
+    for m in range(kept):
+        draws[m] = np.int64(splitmix64(ikey ^ np.uint64(keys[m] & LOW32)) >> _S11)
+    detected = np.int64(0)
+    for m in range(kept):
+        k = keys[m]
+        keys[detected] = k
+        offsets[detected] = offsets[m]
+        detected += np.int64(draws[m] < thresholds[min(k >> 32, t_max)])
+    return detected
 
 
 @njit(cache=True, inline="always")
