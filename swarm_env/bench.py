@@ -1,12 +1,15 @@
 """``swarm bench``: throughput of the world step, the scripted decision and the env round trip.
 
-Scenario (issue 4): the paper's density of about one agent per 900 square
-inches (a uniform spread, ``uniform_spacing`` 30), R = 100, imperfect sensing
-and death on, random actions. Each N runs in a fresh subprocess so that its
-peak resident memory is its own; compilation is warmed up before timing.
-Prints agent-steps per second; ``--json PATH`` (or ``-``) writes the same figures.
-``--repeats K`` times every figure K times and keeps the fastest (the least disturbed
-by whatever else the machine runs, as ``timeit`` does).
+Scenario: each preset as it comes (``--presets``, default ``imperfect``) at N agents, so
+at the preset's own density (the paper's runs: 350 agents per 400 x 400 inches, the drop
+square scaled as 400 sqrt(N / 350)) with coverage tracking on, random actions; a second
+column times the same world with ``track_coverage=False``. Each (preset, N) runs in a
+fresh subprocess so that its peak resident memory is its own; compilation is warmed up
+before timing. The table's header names the CPU, the vector extensions numba compiles for
+and the threads. ``--against magent2`` times MAgent2 in the same child, beside ours
+(:mod:`swarm_env.bench_magent2`). Prints agent-steps per second; ``--json PATH`` (or ``-``)
+writes the same figures. ``--repeats K`` times every figure K times and keeps the fastest
+(the least disturbed by whatever else the machine runs, as ``timeit`` does).
 """
 
 from __future__ import annotations
@@ -18,14 +21,28 @@ import resource
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 HELP = "Benchmark agent-steps/s of Swarm.step, the scripted decision and the ParallelEnv."
 
 DEFAULT_SIZES = (350, 2_000, 10_000, 100_000, 1_000_000)
+DEFAULT_PRESETS = ("imperfect",)
+MEASUREMENTS = ("coverage_off", "scripted", "parallel_env")
+"""What ``--skip`` can leave out (the step as the preset comes is always timed)."""
+AGAINST = ("magent2",)
+
+EPISODE_STEPS = 100
+"""Timed steps between two (untimed) resets, so the swarm stays near its drop density."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from .config import PRESETS
+
+    parser.add_argument("--presets", nargs="+", default=list(DEFAULT_PRESETS), choices=PRESETS,
+                        metavar="PRESET",
+                        help=f"worlds to measure, as they come (default: %(default)s; any of "
+                             f"{', '.join(PRESETS)})")
     parser.add_argument("--sizes", type=int, nargs="+", default=list(DEFAULT_SIZES),
                         help="agent counts N to measure (default: %(default)s)")
     parser.add_argument("--agent-steps", type=float, default=4e6,
@@ -37,24 +54,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default: %(default)s)")
     parser.add_argument("--threads", type=int, default=None,
                         help="numba threads (default: numba's default, all cores)")
-    parser.add_argument("--skip", nargs="*", default=[], choices=["scripted", "parallel_env"],
+    parser.add_argument("--skip", nargs="*", default=[], choices=MEASUREMENTS,
                         help="measurements to leave out")
+    parser.add_argument("--against", nargs="*", default=[], choices=AGAINST,
+                        help="also time these engines beside ours, in the same process "
+                             "(magent2: install it with 'pip install --no-deps "
+                             "magent2==0.3.4')")
     parser.add_argument("--json", metavar="PATH", help="write the figures as JSON ('-': stdout)")
-    parser.add_argument("--_child", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--_child", nargs=2, metavar=("PRESET", "N"), help=argparse.SUPPRESS)
 
 
-def _config(n: int) -> Any:
+def bench_config(preset: str, n: int, track_coverage: bool | None = None) -> Any:
+    """The world measured: ``preset`` as it comes at ``n`` agents (its density), with an
+    episode long enough never to end while timed."""
     from .config import SwarmConfig
 
-    return SwarmConfig.preset("death+imperfect", n_agents=n, kind="uniform",
-                              uniform_spacing=30.0, max_steps=10**9, track_coverage=False)
+    overrides: dict[str, Any] = {"n_agents": n, "max_steps": 10**9}
+    if track_coverage is not None:
+        overrides["track_coverage"] = track_coverage
+    return SwarmConfig.preset(preset, **overrides)
 
 
-EPISODE_STEPS = 100
-"""Timed steps between two (untimed) resets, so death thins the swarm by at most ~10 %."""
-
-
-def _best_time(step, n_steps: int, repeats: int, reset=None) -> float:
+def _best_time(step: Callable[[], Any], n_steps: int, repeats: int,
+               reset: Callable[[], Any] | None = None) -> float:
     """The least wall time, over ``repeats`` tries, of ``n_steps`` calls of ``step``;
     each try after the first starts from a fresh episode (``reset``, untimed)."""
     times = []
@@ -65,7 +87,8 @@ def _best_time(step, n_steps: int, repeats: int, reset=None) -> float:
     return min(times)
 
 
-def _time_steps(step, n_steps: int, reset=None) -> float:
+def _time_steps(step: Callable[[], Any], n_steps: int,
+                reset: Callable[[], Any] | None = None) -> float:
     elapsed = 0.0
     done = 0
     while done < n_steps:
@@ -80,46 +103,61 @@ def _time_steps(step, n_steps: int, reset=None) -> float:
     return elapsed
 
 
-def measure(n: int, agent_steps: float, min_steps: int, skip: list[str],
-            repeats: int = 1) -> dict[str, Any]:
-    """Run the measurements for one N in this process; returns the figures."""
+def _time_world(config: Any, n: int, n_steps: int, repeats: int) -> tuple[float, float, Any]:
+    """(seconds a step, reset seconds, the swarm) of ``Swarm.step`` with random actions."""
     import numpy as np
 
     from .core import Swarm
 
-    n_steps = max(min_steps, int(agent_steps // n))
-    config = _config(n)
-    rng = np.random.default_rng(0)
     swarm = Swarm(config)
     t0 = time.perf_counter()
     swarm.reset(seed=0)
     reset_s = time.perf_counter() - t0
-    actions = rng.integers(0, 9, size=(8, n)).astype(np.int64)
+    actions = np.random.default_rng(0).integers(0, 9, size=(8, n)).astype(np.int64)
     counter = iter(range(10**12))
 
     def world_step() -> None:
         swarm.step(actions[next(counter) % 8])
 
     world_step()  # warm-up (compilation)
-    result: dict[str, Any] = {"n_agents": n, "steps": n_steps, "repeats": repeats,
-                              "reset_s": reset_s}
     elapsed = _best_time(world_step, n_steps, repeats, reset=lambda: swarm.reset(seed=0))
-    result["step_s"] = elapsed / n_steps
-    result["swarm_step_agent_steps_per_s"] = n * n_steps / elapsed
+    return elapsed / n_steps, reset_s, swarm
+
+
+def measure(preset: str, n: int, agent_steps: float, min_steps: int, skip: list[str],
+            repeats: int = 1, against: list[str] | None = None) -> dict[str, Any]:
+    """Run the measurements for one (preset, N) in this process; returns the figures."""
+    n_steps = max(min_steps, int(agent_steps // n))
+    config = bench_config(preset, n)
+    step_s, reset_s, swarm = _time_world(config, n, n_steps, repeats)
+    result: dict[str, Any] = {
+        "preset": preset, "n_agents": n, "steps": n_steps, "repeats": repeats,
+        "track_coverage": config.track_coverage, "side": config.dispersion.side,
+        "reset_s": reset_s, "step_s": step_s, "swarm_step_agent_steps_per_s": n / step_s}
+    if "coverage_off" not in skip and config.track_coverage:
+        off_s = _time_world(bench_config(preset, n, track_coverage=False), n, n_steps,
+                            repeats)[0]
+        result["coverage_off_agent_steps_per_s"] = n / off_s
+        result["coverage_share"] = 1.0 - off_s / step_s
     if "scripted" not in skip:
-        result.update(_measure_scripted(swarm, n, n_steps, repeats))
+        result.update(_measure_scripted(swarm, preset, n, n_steps, repeats))
+    del swarm
     if "parallel_env" not in skip:
         result.update(_measure_parallel_env(config, n, n_steps, repeats))
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    if "magent2" in (against or []):
+        from . import bench_magent2
+
+        result.update(bench_magent2.measure(n, n_steps, repeats, skip))
     return result
 
 
-def _measure_scripted(swarm: Any, n: int, n_steps: int, repeats: int) -> dict[str, Any]:
+def _measure_scripted(swarm: Any, preset: str, n: int, n_steps: int, repeats: int) -> dict[str, Any]:
     try:
-        from baselines import paper_controller
+        from baselines.mission_baselines import baseline_for
     except ImportError:
         return {}
-    policy = paper_controller(swarm.config)
+    policy = baseline_for(swarm.config, preset)
     policy.reset(seed=0)
     obs = swarm.reset(seed=1)
     policy(obs)  # warm-up
@@ -136,8 +174,7 @@ def _measure_parallel_env(config: Any, n: int, n_steps: int, repeats: int) -> di
 
     env = parallel_env(config)
     env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    table = rng.integers(0, 9, size=(8, n))
+    table = np.random.default_rng(0).integers(0, 9, size=(8, n))
     counter = iter(range(10**12))
 
     def round_trip() -> None:
@@ -149,12 +186,14 @@ def _measure_parallel_env(config: Any, n: int, n_steps: int, repeats: int) -> di
     return {"parallel_env_agent_steps_per_s": n * n_steps / elapsed}
 
 
-def _child_command(args: argparse.Namespace, n: int) -> list[str]:
-    cmd = [sys.executable, "-m", "swarm_env.cli", "bench", "--_child", str(n),
+def _child_command(args: argparse.Namespace, preset: str, n: int) -> list[str]:
+    cmd = [sys.executable, "-m", "swarm_env.cli", "bench", "--_child", preset, str(n),
            "--agent-steps", str(args.agent_steps), "--min-steps", str(args.min_steps),
            "--repeats", str(args.repeats)]
     if args.skip:
         cmd += ["--skip", *args.skip]
+    if args.against:
+        cmd += ["--against", *args.against]
     return cmd
 
 
@@ -165,16 +204,53 @@ def _check_args(args: argparse.Namespace) -> str | None:
     top = numba.config.NUMBA_NUM_THREADS
     if args.threads is not None and not 1 <= args.threads <= top:
         return f"--threads={args.threads} is invalid: allowed 1..{top}"
-    bad = [n for n in args.sizes if n < 1]
-    if bad:
-        return f"--sizes {bad[0]} is invalid: allowed agent counts >= 1"
+    for n in args.sizes:  # each world measured must be one the config takes
+        for preset in args.presets:
+            try:
+                bench_config(preset, n)
+            except ValueError as err:
+                return f"--sizes {n} is invalid: {err}"
     if not args.agent_steps > 0:
         return f"--agent-steps={args.agent_steps} is invalid: allowed a number > 0"
     if args.min_steps < 1:
         return f"--min-steps={args.min_steps} is invalid: allowed an int >= 1"
     if args.repeats < 1:
         return f"--repeats={args.repeats} is invalid: allowed an int >= 1"
+    if "magent2" in args.against:
+        from . import bench_magent2
+
+        if not bench_magent2.available():
+            return ("--against magent2: MAgent2 is not installed (install it beside the "
+                    f"project with '{bench_magent2.INSTALL}')")
+    if args.json not in (None, "-"):
+        folder = os.path.dirname(os.path.abspath(args.json))
+        if not os.path.isdir(folder) or not os.access(folder, os.W_OK) or os.path.isdir(
+                args.json):
+            return (f"--json {args.json!r} is invalid: allowed a file in an existing folder "
+                    "this user can write, or '-' for stdout")
     return None
+
+
+COLUMNS: tuple[tuple[str, str], ...] = (
+    ("swarm_step_agent_steps_per_s", "Swarm.step"),
+    ("coverage_off_agent_steps_per_s", "coverage off"),
+    ("scripted_agent_steps_per_s", "scripted"),
+    ("parallel_env_agent_steps_per_s", "ParallelEnv"),
+    ("magent2_raw_agent_steps_per_s", "MAgent2 raw"),
+    ("magent2_parallel_env_agent_steps_per_s", "battle_v4 env"),
+)
+"""The table's agent-steps/s columns (key, heading); MAgent2's only with --against."""
+
+
+def _columns(args: argparse.Namespace) -> list[tuple[str, str]]:
+    return [(key, title) for key, title in COLUMNS
+            if not key.startswith("magent2") or "magent2" in args.against]
+
+
+def _row_text(row: dict[str, Any], columns: list[tuple[str, str]]) -> str:
+    cells = [f"{row[key]:14,.0f}" if key in row else f"{'-':>14}" for key, _ in columns]
+    return (f"{row['preset']:>16} {row['n_agents']:>9,} {row['steps']:>6} {' '.join(cells)} "
+            f"{row['step_s']:8.4f} {row['peak_rss_mib']:9.0f}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -183,35 +259,36 @@ def run(args: argparse.Namespace) -> int:
         print(f"swarm bench: {problem}", file=sys.stderr)
         return 2
     if args._child is not None:
-        print(json.dumps(measure(args._child, args.agent_steps, args.min_steps, args.skip,
-                                 args.repeats)))
+        preset, n = args._child[0], int(args._child[1])
+        print(json.dumps(measure(preset, n, args.agent_steps, args.min_steps, args.skip,
+                                 args.repeats, args.against)))
         return 0
-    rows = []
-    header = (f"{'N':>9} {'steps':>6} {'Swarm.step':>14} {'scripted':>14} {'ParallelEnv':>14}"
-              f" {'s/step':>8} {'peak MiB':>9}")
-    print("agent-steps per second (death + imperfect sensing, R = 100, ~1 agent / 900 sq in)")
-    print(header)
+    from . import machine
+
+    description = machine.describe(args.threads)
+    columns = _columns(args)
+    print(f"agent-steps per second, random actions, each preset as it comes at its own "
+          f"density (coverage on), on {machine.summary(description)}")
+    print(f"{'preset':>16} {'N':>9} {'steps':>6} "
+          + " ".join(f"{title:>14}" for _, title in columns) + f" {'s/step':>8} {'peak MiB':>9}")
     child_env = os.environ.copy()  # this process's own numba settings stay as they are
     if args.threads is not None:
         child_env["NUMBA_NUM_THREADS"] = str(args.threads)
-    for n in args.sizes:
-        proc = subprocess.run(_child_command(args, n), capture_output=True, text=True,
-                              env=child_env, check=False)
-        if proc.returncode != 0:
-            print(proc.stderr, file=sys.stderr)
-            return proc.returncode
-        row = json.loads(proc.stdout.strip().splitlines()[-1])
-        rows.append(row)
-
-        def fmt(key: str, row: dict = row) -> str:
-            return f"{row[key]:14,.0f}" if key in row else f"{'-':>14}"
-
-        print(f"{n:>9,} {row['steps']:>6} {fmt('swarm_step_agent_steps_per_s')} "
-              f"{fmt('scripted_agent_steps_per_s')} {fmt('parallel_env_agent_steps_per_s')} "
-              f"{row['step_s']:8.4f} {row['peak_rss_mib']:9.0f}", flush=True)
+        child_env["OMP_NUM_THREADS"] = str(args.threads)  # MAgent2's threads, the same
+    rows = []
+    for preset in args.presets:
+        for n in args.sizes:
+            proc = subprocess.run(_child_command(args, preset, n), capture_output=True,
+                                  text=True, env=child_env, check=False)
+            if proc.returncode != 0:
+                print(proc.stderr, file=sys.stderr)
+                return proc.returncode
+            row = json.loads(proc.stdout.strip().splitlines()[-1])
+            rows.append(row)
+            print(_row_text(row, columns), flush=True)
     if args.json:
-        text = json.dumps({"threads": args.threads, "repeats": args.repeats, "rows": rows},
-                          indent=2)
+        text = json.dumps({"machine": description, "threads": args.threads,
+                           "repeats": args.repeats, "rows": rows}, indent=2)
         if args.json == "-":
             print(text)
         else:

@@ -15,23 +15,54 @@ def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture
     environ = dict(os.environ)
     out = tmp_path / "bench.json"
     assert main(["bench", "--sizes", "40", "120", "--agent-steps", "400", "--min-steps", "2",
-                 "--threads", "1", "--repeats", "2", "--json", str(out)]) == 0
+                 "--threads", "1", "--repeats", "2", "--presets", "imperfect", "retask",
+                 "--json", str(out)]) == 0
     written = json.loads(out.read_text())
     rows = written["rows"]
     assert written["repeats"] == 2 and all(r["repeats"] == 2 for r in rows)
-    assert [r["n_agents"] for r in rows] == [40, 120]
+    assert [(r["preset"], r["n_agents"]) for r in rows] == [
+        ("imperfect", 40), ("imperfect", 120), ("retask", 40), ("retask", 120)]
     for row in rows:
-        for key in ("swarm_step_agent_steps_per_s", "scripted_agent_steps_per_s",
-                    "parallel_env_agent_steps_per_s", "peak_rss_mib", "step_s"):
+        assert row["track_coverage"], "the presets come with coverage on"
+        for key in ("swarm_step_agent_steps_per_s", "coverage_off_agent_steps_per_s",
+                    "scripted_agent_steps_per_s", "parallel_env_agent_steps_per_s",
+                    "peak_rss_mib", "step_s"):
             assert row[key] > 0, key
+        assert row["coverage_share"] < 1.0
+    # the drop square keeps the paper's density: 400 sqrt(N / 350)
+    assert [r["side"] for r in rows[:2]] == [135, 234]
+    assert written["machine"]["cpu"] and written["machine"]["threads"] == 1
     assert dict(os.environ) == environ, "bench must leave this process's environment alone"
     printed = capsys.readouterr().out
-    assert "Swarm.step" in printed and "\n      120 " in printed
+    assert "Swarm.step" in printed and "coverage off" in printed and " 120 " in printed
+    assert written["machine"]["cpu"] in printed.splitlines()[0]
+    assert "MAgent2" not in printed
+
+
+def test_bench_against_magent2(capsys: pytest.CaptureFixture) -> None:
+    """With MAgent2 installed its raw world and battle_v4 env are timed beside ours; without
+    it, the error says how to install it."""
+    from swarm_env import bench_magent2
+
+    argv = ["bench", "--sizes", "60", "--agent-steps", "300", "--min-steps", "2", "--threads",
+            "1", "--skip", "scripted", "coverage_off", "--against", "magent2", "--json", "-"]
+    if not bench_magent2.available():
+        assert main(argv) == 2
+        assert bench_magent2.INSTALL in capsys.readouterr().err
+        return
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    row = json.loads(printed[printed.index("{"):])["rows"][0]
+    assert row["magent2_agents"] == 60 and row["magent2_raw_agent_steps_per_s"] > 0
+    assert row["magent2_parallel_env_agent_steps_per_s"] > 0
+    assert "MAgent2 raw" in printed and "battle_v4 env" in printed
 
 
 @pytest.mark.parametrize("argv,pattern", [
     (["--threads", "0"], "--threads=0 is invalid"),
     (["--sizes", "0"], "--sizes 0 is invalid"),
+    (["--sizes", "100000000"], "--sizes 100000000 is invalid: n_agents"),
+    (["--json", "/nonexistent/dir/x.json"], "--json '/nonexistent/dir/x.json' is invalid"),
     (["--agent-steps", "-1"], "--agent-steps=-1.0 is invalid"),
     (["--repeats", "0"], "--repeats=0 is invalid"),
 ])
