@@ -39,7 +39,7 @@ import numpy as np
 
 from . import grid_moves, kernels, mission_metrics, simd
 from .config import COMPASS, SwarmConfig, direction_degrees
-from .coverage import SweptArea, covered_area
+from .coverage import SweptArea, arrival_kinds, covered_area
 from .directions import EAST, MOVES, N_ACTIONS
 from .dispersions import (
     PositionsError,
@@ -388,7 +388,7 @@ class Swarm:
         new_x, new_y, moved, blocked = self._move(s, acts, acted)
         if cfg.track_coverage:  # may refuse a swarm spread too far: before anything changes
             waking = s.dormant & (s.activation <= s.t + 1)
-            s.swept.check(new_x, new_y, s.present & (moved | waking))
+            s.swept.reserve(new_x, new_y, s.present & (moved | waking))
         if self._tracks_command:
             self._track_command(s, new_x, new_y, moved)
         dx = np.empty_like(s.x)
@@ -399,8 +399,9 @@ class Swarm:
         died, woke, n_died = self._age(s, acted)
         new_cells = 0
         if cfg.track_coverage:  # a mover adds the crescent its move uncovered, a waker its disc
-            came_by = np.where(woke, 0, np.where(moved & s.active, acts, -1))
-            new_cells = s.swept.add_arrivals(s.x, s.y, came_by, self._stamp_order(s, woke))
+            came_by = arrival_kinds(woke, moved, s.active, acts)
+            new_cells = s.swept.add_arrivals(s.x, s.y, came_by, self._stamp_order(s, woke),
+                                             reserved=True)
         observers = s.active | died if n_died else s.active
         obs, nearest = self._observe(observers, self._next_key())
         rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest)

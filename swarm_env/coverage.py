@@ -179,6 +179,17 @@ def stamp_tiles(words, tile_x0, tile_y0, x, y, order, came_by, starts, tile_dx, 
     return new
 
 
+@njit(cache=True)
+def arrival_kinds(woke, moved, active, actions):
+    """(N,) int64 ``came_by`` of a step (``SweptArea.add_arrivals``): 0 for an agent that
+    woke (its whole disc), its action 1..8 for an active agent that moved (the crescent),
+    -1 for the others."""
+    out = np.empty(woke.shape[0], np.int64)
+    for i in range(woke.shape[0]):
+        out[i] = 0 if woke[i] else (actions[i] if moved[i] and active[i] else -1)
+    return out
+
+
 class _TiledBitmap:
     """Cells as bits in 8 x 8 tiles over a box of whole tiles; the cells outside the clip
     box are set from the start (so stamping never counts them)."""
@@ -307,25 +318,35 @@ class SweptArea:
         """Raise ``CoverageError`` if adding these agents would need too big a bitmap."""
         self._plan(x, y, member)
 
+    def reserve(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> None:
+        """Grow the bitmap to hold the member agents' discs now (``CoverageError``, and
+        nothing changed, if too big), so that stamping them later need not plan
+        (``add_arrivals(..., reserved=True)``); the swept cells stay as they are."""
+        tiles = self._plan(x, y, member)
+        if tiles is not None:
+            self._bitmap.grow(tiles)
+
     def add(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> int:
         """Stamp the whole discs of the member agents; returns the number of newly swept
         cells."""
         return self.add_arrivals(x, y, np.where(member, 0, -1).astype(np.int64))
 
     def add_arrivals(self, x: np.ndarray, y: np.ndarray, came_by: np.ndarray,
-                     order: np.ndarray | None = None) -> int:
+                     order: np.ndarray | None = None, reserved: bool = False) -> int:
         """Stamp what each agent with ``came_by`` (N,) int64 >= 0 newly covers at (x, y):
         0 its whole disc (it appeared there), k in 1..8 the crescent of its move ``MOVES[k]``
         (its disc at the cell it came from must be stamped already). Agents with
         came_by < 0 stamp nothing. ``order``: (K,) int64 agent indices that include every
-        agent with came_by >= 0, best in spatial order (default: all, by index). Returns
-        the number of newly swept cells."""
-        member = came_by >= 0
-        if not self._bitmap.words.size and not member.any():
+        agent with came_by >= 0, best in spatial order (default: all, by index).
+        ``reserved``: ``reserve`` was called for (a superset of) these agents at these
+        cells, so the bitmap holds them already. Returns the number of newly swept cells."""
+        if not reserved:
+            member = came_by >= 0
+            if not self._bitmap.words.size and not member.any():
+                return 0
+            self.reserve(x, y, member)
+        if not self._bitmap.words.size:
             return 0
-        tiles = self._plan(x, y, member)
-        if tiles is not None:
-            self._bitmap.grow(tiles)
         st = self._stamps
         held = self._bitmap.tiles
         if order is None:
