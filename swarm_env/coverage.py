@@ -367,10 +367,11 @@ class SweptArea:
             held = bitmap.tiles
             need = (min(need[0], held[0]), min(need[1], held[1]),
                     max(need[2], held[2]), max(need[3], held[3]))
-        # Grow with a margin, so that a drifting swarm does not reallocate every step, but
-        # not beyond the arena's tiles.
-        mx = max(8, (need[2] - need[0]) // 2)
-        my = max(8, (need[3] - need[1]) // 2)
+        # Grow with a margin (64 cells, or an eighth of the box: a million agents' box
+        # grows by half its area, not four-fold), so that a drifting swarm does not
+        # reallocate every step, but not beyond the arena's tiles.
+        mx = max(8, (need[2] - need[0]) // 8)
+        my = max(8, (need[3] - need[1]) // 8)
         lo_x, lo_y, hi_x, hi_y = self._clip
         roomy = (max(need[0] - mx, min(need[0], lo_x >> _SHIFT)),
                  max(need[1] - my, min(need[1], lo_y >> _SHIFT)),
