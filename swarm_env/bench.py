@@ -134,7 +134,7 @@ def measure(preset: str, n: int, agent_steps: float, min_steps: int, skip: list[
         "preset": preset, "n_agents": n, "steps": n_steps, "repeats": repeats,
         "track_coverage": config.track_coverage, "side": config.dispersion.side,
         "reset_s": reset_s, "step_s": step_s, "swarm_step_agent_steps_per_s": n / step_s}
-    if "coverage_off" not in skip and config.track_coverage:
+    if "coverage_off" not in skip and config.track_coverage and _can_turn_off_coverage(config):
         off_s = _time_world(bench_config(preset, n, track_coverage=False), n, n_steps,
                             repeats)[0]
         result["coverage_off_agent_steps_per_s"] = n / off_s
@@ -150,6 +150,15 @@ def measure(preset: str, n: int, agent_steps: float, min_steps: int, skip: list[
 
         result.update(bench_magent2.measure(n, n_steps, repeats, skip))
     return result
+
+
+def _can_turn_off_coverage(config: Any) -> bool:
+    """Whether the world runs without coverage (``mapping``'s metric needs the swept area)."""
+    try:
+        config.replace(track_coverage=False)
+    except ValueError:
+        return False
+    return True
 
 
 def _measure_scripted(swarm: Any, preset: str, n: int, n_steps: int, repeats: int) -> dict[str, Any]:
