@@ -16,6 +16,7 @@ import dataclasses
 import json
 import os
 import sys
+import tempfile
 from collections.abc import Sequence
 from typing import Any
 
@@ -120,18 +121,66 @@ def build_controller_options(args: argparse.Namespace) -> dict[str, Any]:
     return split_sets(parse_sets(args.overrides))[1]
 
 
-def check_output_path(path: str | None, flag: str = "--json") -> None:
+def _probe_folder(folder: str) -> str | None:
+    """Why no file can be created in the existing ``folder`` (None: one can): a file is
+    created there and removed again."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        return err.strerror or str(err)
+    return None
+
+
+def check_output_path(path: str | None, flag: str = "--json", make_folder: bool = False
+                      ) -> None:
     """ValueError unless ``path`` (a file to write; None or '-' pass) could be written: its
-    folder exists and it is not itself a folder. Call before running any episode."""
+    folder exists and takes new files (``make_folder``: or can be made, its nearest
+    existing ancestor taking new folders; nothing is made now), and it is not itself a
+    folder nor a file that cannot be written. Call before running any episode."""
     if path is None or path == "-":
         return
     folder = os.path.dirname(os.path.abspath(path))
+    if make_folder and not os.path.isdir(folder):
+        ancestor = folder
+        while not os.path.exists(ancestor):
+            ancestor = os.path.dirname(ancestor)
+        why = (_probe_folder(ancestor) if os.path.isdir(ancestor)
+               else f"{ancestor!r} is a file")
+        if why is not None:
+            raise ValueError(f"{flag} {path!r} is invalid: its folder {folder!r} cannot be made "
+                             f"({why}); allowed a path this user can write")
+        return
     if not os.path.isdir(folder):
         raise ValueError(f"{flag} {path!r} is invalid: its folder {folder!r} does not exist "
                          f"(allowed a file in an existing folder, or '-' for stdout)")
     if os.path.isdir(path):
         raise ValueError(f"{flag} {path!r} is invalid: it is a folder (allowed a file path, "
                          f"or '-' for stdout)")
+    why = _probe_folder(folder)
+    if why is None and os.path.exists(path) and not os.access(path, os.W_OK):
+        why = "the file exists and cannot be written"
+    if why is not None:
+        raise ValueError(f"{flag} {path!r} is invalid: it cannot be written ({why}); allowed "
+                         "a file in a folder this user can write")
+
+
+def check_output_folder(path: str | os.PathLike[str], flag: str = "--out") -> None:
+    """Create the folder ``path`` (and its parents) if needed, and check that files can be
+    created in it; ValueError naming ``flag`` otherwise. Call before running any episode."""
+    path = os.fspath(path)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ValueError(f"{flag} {path!r} is invalid: it is a file (allowed a folder)")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as err:
+        raise ValueError(f"{flag} {path!r} is invalid: the folder cannot be made "
+                         f"({err.strerror or err}); allowed a folder this user can write"
+                         ) from err
+    why = _probe_folder(path)
+    if why is not None:
+        raise ValueError(f"{flag} {path!r} is invalid: files cannot be written in it ({why}); "
+                         "allowed a folder this user can write")
 
 
 def add_seed_arguments(parser: argparse.ArgumentParser) -> None:

@@ -60,6 +60,7 @@ from .cli_common import (
     add_world_arguments,
     build_configs,
     build_controller_options,
+    check_output_folder,
     fail,
 )
 from .forces import ForceFunction
@@ -470,9 +471,9 @@ def run(args: argparse.Namespace) -> int:
             if value < (0 if name == "seed" else 1):
                 raise ValueError(f"--{name.replace('_', '-')}={value} is invalid: allowed an int "
                                  f">= {0 if name == 'seed' else 1}")
+        check_output_folder(args.out, "--out")  # made and writable, before any episode
     except ValueError as err:
         return fail("figures", err)
-    os.makedirs(args.out, exist_ok=True)
     progress = Progress(len(configs), enabled=not args.quiet)
     results: dict[str, EpisodeResult] = {}
     traces: dict[str, MissionTrace] = {}

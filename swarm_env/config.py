@@ -40,6 +40,12 @@ COMPASS: dict[str, float] = {"E": 0.0, "NE": 45.0, "N": 90.0, "NW": 135.0, "W": 
 """Command directions by name, degrees counter-clockwise from east."""
 
 
+COORD_BOUND: int = 2**30
+"""Bound of coordinates and distances, inches: the core keeps |x|, |y| < 2**30, so a
+range, a spacing or a dispersion's size beyond it cannot be used."""
+MAX_REWARD_WEIGHT: float = 1e6
+"""Bound of a reward weight's magnitude (rewards stay finite float32)."""
+
 _check = check
 _is_int = is_int
 _is_real = is_real
@@ -53,7 +59,7 @@ class SensingConfig:
     """
 
     max_range: float = 100.0
-    """R: the farthest a neighbour can be seen, inches (> 0)."""
+    """R: the farthest a neighbour can be seen, inches (0 < R <= 2**30)."""
     n_sectors: int = 5
     """Number of neighbour sensors (1..8)."""
     sector_width_deg: float = 45.0
@@ -70,8 +76,8 @@ class SensingConfig:
     """Standard deviation of the chemical sensor's relative error (>= 0)."""
 
     def __post_init__(self) -> None:
-        _check(_is_real(self.max_range) and self.max_range > 0, "max_range", self.max_range,
-               "a finite number > 0 (inches)")
+        _check(_is_real(self.max_range) and 0 < self.max_range <= COORD_BOUND, "max_range",
+               self.max_range, "a number in (0, 2**30] (inches)")
         _check(_is_int(self.n_sectors) and 1 <= self.n_sectors <= 8, "n_sectors", self.n_sectors,
                "an int in 1..8")
         _check(_is_real(self.sector_width_deg) and self.sector_width_deg > 0
@@ -118,36 +124,39 @@ class DispersionConfig:
 
     kind: str = "batch"
     side: int = 400
-    """Side of the batch-drop square, inches (>= 1)."""
+    """Side of the batch-drop square, inches (1..2**30)."""
     spread_side: int | None = None
     """Side of the uniform square, inches; None: derived from ``uniform_spacing``."""
     uniform_spacing: float = 30.0
     """Sizes the uniform square when spread_side is None: one agent per uniform_spacing**2, inches."""
     line_spacing: int = 30
-    """Distance between neighbours on the line, inches (>= 1)."""
+    """Distance between neighbours on the line, inches (1..2**30)."""
     origin: tuple[int, int] = (0, 0)
-    """South-west corner of the square, or the first cell of the line."""
+    """South-west corner of the square, or the first cell of the line (|x|, |y| < 2**30)."""
 
     def __post_init__(self) -> None:
         _check(self.kind in DISPERSIONS, "kind", self.kind, f"one of {DISPERSIONS}")
-        _check(_is_int(self.side) and self.side >= 1, "side", self.side, "an int >= 1 (inches)")
-        _check(self.spread_side is None or (_is_int(self.spread_side) and self.spread_side >= 1),
-               "spread_side", self.spread_side, "None or an int >= 1 (inches)")
-        _check(_is_real(self.uniform_spacing) and self.uniform_spacing > 0, "uniform_spacing",
-               self.uniform_spacing, "a finite number > 0 (inches)")
-        _check(_is_int(self.line_spacing) and self.line_spacing >= 1, "line_spacing",
-               self.line_spacing, "an int >= 1 (inches)")
+        _check(_is_int(self.side) and 1 <= self.side <= COORD_BOUND, "side", self.side,
+               "an int in 1..2**30 (inches)")
+        _check(self.spread_side is None or (_is_int(self.spread_side)
+                                            and 1 <= self.spread_side <= COORD_BOUND),
+               "spread_side", self.spread_side, "None or an int in 1..2**30 (inches)")
+        _check(_is_real(self.uniform_spacing) and 0 < self.uniform_spacing <= COORD_BOUND,
+               "uniform_spacing", self.uniform_spacing, "a number in (0, 2**30] (inches)")
+        _check(_is_int(self.line_spacing) and 1 <= self.line_spacing <= COORD_BOUND,
+               "line_spacing", self.line_spacing, "an int in 1..2**30 (inches)")
         _check(isinstance(self.origin, tuple) and len(self.origin) == 2
-               and all(_is_int(v) for v in self.origin), "origin", self.origin,
-               "a tuple of two ints (x, y)")
+               and all(_is_int(v) and abs(v) < COORD_BOUND for v in self.origin), "origin",
+               self.origin, "a tuple of two ints (x, y), |x|, |y| < 2**30")
 
 
 def _check_rewards(self: Any) -> None:
     for term in REWARD_TERMS:
-        _check(_is_real(getattr(self, term.name)), term.name, getattr(self, term.name),
-               "a finite number")
-    _check(_is_real(self.spacing_target) and self.spacing_target > 0, "spacing_target",
-           self.spacing_target, "a finite number > 0 (inches)")
+        weight = getattr(self, term.name)
+        _check(_is_real(weight) and abs(weight) <= MAX_REWARD_WEIGHT, term.name, weight,
+               "a number in [-1e6, 1e6]")
+    _check(_is_real(self.spacing_target) and 0 < self.spacing_target <= COORD_BOUND,
+           "spacing_target", self.spacing_target, "a number in (0, 2**30] (inches)")
     _check(_is_real(self.spacing_tolerance) and 0 <= self.spacing_tolerance < self.spacing_target,
            "spacing_tolerance", self.spacing_tolerance,
            f"a number in [0, spacing_target={self.spacing_target}) (inches)")
@@ -166,7 +175,7 @@ RewardConfig = dataclasses.make_dataclass(
         "Reward weights, one field per term of ``rewards.REWARD_TERMS`` (made from it: a "
         "term is named once); reward = sum of weight * term.\n\n"
         + describe() + "\n\n"
-        "Also: ``spacing_target`` (desired spacing, inches, > 0, default 30), "
+        "Also: ``spacing_target`` (desired spacing, inches, (0, 2**30], default 30), "
         "``spacing_tolerance`` (half-width of the spacing band, inches, 0 <= tol < target, "
         "default 6), ``coverage_radius`` (radius of the disc each agent's sensors cover, "
         "inches, (0, 1000], default 15). A non-zero coverage weight needs "
@@ -205,10 +214,10 @@ class TaskConfig:
     def __post_init__(self) -> None:
         commands = self.commands
         ok = isinstance(commands, tuple) and all(
-            isinstance(c, tuple) and len(c) == 2 and _is_int(c[0]) and c[0] >= 0
+            isinstance(c, tuple) and len(c) == 2 and _is_int(c[0]) and 0 <= c[0] <= 2**62
             for c in commands)
         _check(ok, "commands", commands, "a tuple of (start_step, direction) pairs, "
-               "start_step an int >= 0")
+               "start_step an int in 0..2**62")
         for start, direction in commands:
             _check(direction_degrees(direction) is not None, "commands", commands,
                    f"directions that are one of {list(COMPASS)} or a finite number of degrees "

@@ -11,8 +11,8 @@ or part field names: ``parallel_env(n_agents=50, imperfect=True)``).
 agent; it becomes the world's ``max_steps`` (setting ``env.max_cycles`` applies from
 the next reset). Two more keywords: ``sensors`` (the core's sensor components) and
 ``render_size`` ((height, width) pixels of a frame). ``env(...)`` takes the same arguments
-and returns the AEC form (``parallel_to_aec``, which adds PettingZoo's
-order-enforcing wrapper). Both are registered in PettingZoo 1.27's registry as
+and returns the AEC form (:class:`SwarmAECEnv`, PettingZoo's ``parallel_to_aec`` wrapper
+checking each action when it is given, under PettingZoo's order-enforcing wrapper). Both are registered in PettingZoo 1.27's registry as
 ``"swarm_v0"`` when this module is imported (``import swarm_env`` does it), so
 ``pettingzoo.make("parallel", "swarm_v0", n_agents=50)`` and
 ``pettingzoo.make("aec", "swarm_v0")`` work; on a PettingZoo without a registry
@@ -58,6 +58,9 @@ Bad input (everything is checked before the world changes)
   Accepted: Python ints, numpy integer scalars, 0-d integer arrays. An action for
   an agent that is not live (dead, or still dormant) is ignored, whatever it is.
   A live agent with no action stays put (action 0).
+- AEC ``step(action)``: the same check for the selected agent, at once; a done agent's
+  action must be None. A bad one raises ``ValueError`` naming the agent and changes
+  nothing (``agent_selection`` stays; the next ``step`` goes on).
 - ``step`` after the episode ended (no agents left and nothing to wake) warns
   and returns five empty dicts, as PettingZoo envs do; ``step`` before ``reset``
   raises ``RuntimeError``.
@@ -95,8 +98,9 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.env import AECEnv
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from .config import PRESETS, SwarmConfig
 from .core import RESET_OPTIONS, STATE_COLUMNS, Swarm
@@ -354,6 +358,13 @@ class SwarmParallelEnv(ParallelEnv):
             out[j] = number
         return out
 
+    def check_action(self, agent: str, action: Any) -> int:
+        """The move ``step`` would take for ``agent`` given ``action`` (an int in 0..8);
+        ValueError naming the agent (unknown) or the agent and the value (not an action).
+        Only checks: the env does not change."""
+        self._agent_index(agent)
+        return int(self._values_one_by_one({agent: action}, np.ones(1, dtype=bool))[0])
+
     def step(self, actions: Mapping[str, Any]) -> tuple[
             dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool],
             dict[str, dict[str, Any]]]:
@@ -466,15 +477,41 @@ def parallel_env(config: SwarmConfig | str | None = None, render_mode: str | Non
     return SwarmParallelEnv(config, render_mode=render_mode, max_cycles=max_cycles, **overrides)
 
 
+class SwarmAECEnv(parallel_to_aec_wrapper):
+    """The AEC form of :class:`SwarmParallelEnv`: PettingZoo's ``parallel_to_aec`` wrapper,
+    with every action checked at the moment it is given.
+
+    ``step(action)`` for the selected agent: a live agent's action must be one
+    :meth:`SwarmParallelEnv.check_action` takes, a done agent's (terminated or truncated,
+    awaiting its last step) must be None. Otherwise ``ValueError`` naming the agent and the
+    value, and nothing changes: ``agent_selection`` and the actions gathered so far in the
+    cycle stay as they were, and the env goes on with the next ``step``. (PettingZoo's
+    wrapper checks only when the last agent of the cycle acts, then stays stuck on the bad
+    action; for a done agent it raises a bare ``AssertionError``.)
+    """
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if self.terminations[agent] or self.truncations[agent]:
+            if action is not None:
+                raise ValueError(f"action for agent {agent!r} is invalid: {action!r:.80}; the "
+                                 "agent is done (terminated or truncated) and takes its last "
+                                 "step: allowed None (step(None) removes it from env.agents)")
+        else:
+            self.env.check_action(agent, action)
+        super().step(action)
+
+
 def env(config: SwarmConfig | str | None = None, render_mode: str | None = None,
         max_cycles: int | None = None, **overrides: Any) -> AECEnv:
-    """The AEC form: ``parallel_to_aec(parallel_env(...))`` (order-enforcing wrapper included).
+    """The AEC form: :class:`SwarmAECEnv` over ``parallel_env(...)``, under PettingZoo's
+    order-enforcing wrapper (as ``parallel_to_aec`` builds it).
 
-    No out-of-bounds assertion wrapper: the parallel env already raises a
-    ``ValueError`` naming the agent for a bad action.
+    No out-of-bounds assertion wrapper: :class:`SwarmAECEnv` raises a ``ValueError``
+    naming the agent for a bad action, when it is given, with nothing changed.
     """
-    return parallel_to_aec(parallel_env(config, render_mode=render_mode, max_cycles=max_cycles,
-                                        **overrides))
+    return OrderEnforcingWrapper(SwarmAECEnv(parallel_env(
+        config, render_mode=render_mode, max_cycles=max_cycles, **overrides)))
 
 
 def _register() -> None:

@@ -22,6 +22,8 @@
 
 from __future__ import annotations
 
+import io
+import pickle
 import time
 from pathlib import Path
 from typing import Any
@@ -33,8 +35,9 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from swarm_env.config import SwarmConfig
 
+from .atomic_files import write_files
 from .hparams import HyperParams
-from .run_files import sidecar_paths, write_metadata
+from .run_files import metadata_text, read_metadata, sidecar_paths
 
 LOGGED_METRICS: tuple[str, ...] = (
     "spacing_in_tolerance", "efficiency", "easterly", "x_motion", "y_motion",
@@ -48,20 +51,28 @@ def save_model(model: BaseAlgorithm, path: str | Path, config: SwarmConfig,
     """Save ``model`` at ``path`` (.zip) with its sidecars; returns the .zip path. The
     metadata also records the training env's reward weights as they are now
     (``reward_weights``: ProgressWeightCallback adapts the progress one, and a resumed run
-    restores it)."""
-    zip_path, _, norm_path = sidecar_paths(path)
-    zip_path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(zip_path)
+    restores it).
+
+    Every file is written under a temporary name first, then renamed into place, the
+    ``.json`` sidecar last (:mod:`training.atomic_files`): a process killed at any moment
+    leaves the previous save or the new one, never part of a file.
+    """
+    zip_path, meta_path, norm_path = sidecar_paths(path)
+    archive = io.BytesIO()
+    model.save(archive)
+    files: dict[Path, bytes] = {}
     norm = model.get_vec_normalize_env()
-    if isinstance(norm, VecNormalize):
-        norm.save(str(norm_path))
-    elif norm_path.exists():  # an earlier run's statistics, which do not belong to this model
-        norm_path.unlink()
+    if isinstance(norm, VecNormalize):  # as VecNormalize.save writes it
+        files[norm_path] = pickle.dumps(norm)
+    files[zip_path] = archive.getvalue()
     env = model.get_env()
     weights = getattr(env, "reward_weights", None) if env is not None else None
     if isinstance(weights, dict):
         extra = {"reward_weights": weights, **(extra or {})}
-    write_metadata(zip_path, config, hparams, model.num_timesteps, extra)
+    files[meta_path] = metadata_text(config, hparams, model.num_timesteps, extra).encode()
+    write_files(files)
+    if not isinstance(norm, VecNormalize) and norm_path.exists():
+        norm_path.unlink()  # an earlier run's statistics, which do not belong to this model
     return zip_path
 
 
@@ -171,12 +182,15 @@ class HeldOutEvalCallback(BaseCallback):
     Logs the means over ``seeds`` of the final metrics. With ``best_path``, it also keeps
     the best policy so far there (:func:`save_model`): the one with the highest spacing
     within tolerance among those whose mean easterly motion is at least ``min_easterly``
-    inches (early stopping on validation seeds; the test seeds stay untouched).
+    inches (early stopping on validation seeds; the test seeds stay untouched). ``best``:
+    the row to beat at the start (a resumed run's :func:`previous_best`), so a resumed run
+    replaces ``best.zip`` only with a better validated policy.
     """
 
     def __init__(self, config: SwarmConfig, hparams: HyperParams, every: int,
                  seeds: tuple[int, ...] = EVAL_SEEDS, best_path: str | Path | None = None,
-                 min_easterly: float = 300.0, verbose: int = 0) -> None:
+                 min_easterly: float = 300.0, best: dict[str, float] | None = None,
+                 verbose: int = 0) -> None:
         super().__init__(verbose)
         if not (isinstance(every, int) and every >= 1):
             raise ValueError(f"eval every={every!r} is invalid: allowed an int >= 1")
@@ -188,8 +202,9 @@ class HeldOutEvalCallback(BaseCallback):
         self.seeds = tuple(int(s) for s in seeds)
         self.best_path = Path(best_path) if best_path is not None else None
         self.min_easterly = float(min_easterly)
-        self.best: dict[str, float] | None = None
-        """The row of the best evaluation so far (None: none qualified yet)."""
+        self.best: dict[str, float] | None = best
+        """The row of the best evaluation so far (None: none qualified yet); a resumed run
+        starts from the one of the ``best.zip`` already there (:func:`previous_best`)."""
         self._next = 0
         self.history: list[dict[str, float]] = []
         """One row per evaluation: timesteps, then the LOGGED_METRICS means over the seeds."""
@@ -229,6 +244,27 @@ class HeldOutEvalCallback(BaseCallback):
         if self.model.num_timesteps >= self._next:
             self.evaluate()
             self._next = (self.model.num_timesteps // self.every + 1) * self.every
+
+
+def previous_best(best_path: str | Path, seeds: tuple[int, ...] = EVAL_SEEDS,
+                  min_easterly: float = 300.0) -> dict[str, float] | None:
+    """The evaluation row of the ``best.zip`` at ``best_path`` (its sidecar's
+    ``selected_by``), when it was selected on the same ``seeds`` and still qualifies
+    (easterly >= ``min_easterly``); None otherwise (no best.zip, an unreadable one, or one
+    chosen by another rule: the first qualifying evaluation then replaces it)."""
+    try:
+        meta = read_metadata(best_path)
+    except (FileNotFoundError, ValueError):
+        return None
+    chosen = meta.get("selected_by")
+    if not isinstance(chosen, dict) or list(chosen.get("seeds", ())) != list(seeds):
+        return None
+    try:
+        row = {"timesteps": float(chosen["timesteps"]),
+               **{name: float(chosen[name]) for name in LOGGED_METRICS}}
+    except (KeyError, TypeError, ValueError):
+        return None
+    return row if row["easterly"] >= min_easterly else None
 
 
 class SaveCallback(BaseCallback):

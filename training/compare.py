@@ -52,7 +52,30 @@ def compare(config: SwarmConfig, policies: Sequence[str], seeds: Sequence[int],
     if len(policies) == 0:
         raise ValueError("policies is empty: allowed one or more policy specs")
     factories = _distinct_names(policies, [policy_factory(s, deterministic) for s in policies])
-    return [run_policy(name, factory, config, seeds, record_every) for name, factory in factories]
+    built = [(name, factory(config)) for name, factory in factories]  # every model loads,
+    return [run_policy(name, lambda _config, p=policy: p, config, seeds, record_every)
+            for name, policy in built]  # or fails, before the first episode
+
+
+def check_inputs(args: argparse.Namespace, policies: Sequence[str]) -> None:
+    """Every model file (``model:PATH``, ``--model``) whole and readable, every output
+    path writable; ValueError / FileNotFoundError naming the first that is not. Before
+    any episode runs."""
+    from baselines.cli_common import check_output_path
+
+    from .run_files import check_model_files, sidecar_paths
+
+    for spec in policies:
+        policy_factory(spec)  # a known name, model:PATH or module:function
+        if spec.startswith("model:"):
+            path = spec[len("model:"):]
+            if not sidecar_paths(path)[0].exists():
+                raise FileNotFoundError(f"--model {path!r}: {sidecar_paths(path)[0]} not found")
+            check_model_files(path)
+    check_output_path(args.json, "--json", make_folder=True)
+    if not args.no_figure:
+        for preset in args.presets:
+            check_output_path(str(_figure_path(args, preset)), "--figure", make_folder=True)
 
 
 def _distinct_names(specs: Sequence[str], factories: list[tuple[str, Any]]
@@ -142,6 +165,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         set_threads(args.threads)
         configs = {p: SwarmConfig.preset(p, **overrides) for p in args.presets}
+        check_inputs(args, policies)
         results = {p: compare(c, policies, args.seeds, args.deterministic)
                    for p, c in configs.items()}
     except (ValueError, FileNotFoundError) as err:

@@ -28,10 +28,20 @@ SOURCES: tuple[tuple[str, str], ...] = (
 
 def read_curve(csv_path: str | Path, source: str = "swarm") -> dict[str, np.ndarray]:
     """``time/total_timesteps`` and ``<source>/<metric>`` -> (T,) float arrays, over the rows
-    that have that source's metrics (``source``: "swarm" or "eval")."""
+    that have that source's metrics (``source``: "swarm" or "eval"). Where a resumed run's
+    rows go back in timesteps (it went on from a checkpoint older than the last rows),
+    the curve follows the resumed run: the earlier rows past that point are left out of
+    the curve (the file keeps them)."""
     key = f"{source}/{CURVE_METRICS[0][0]}"
+    rows: list[dict[str, str]] = []
     with open(csv_path, newline="") as handle:
-        rows = [r for r in csv.DictReader(handle) if r.get(key)]
+        for row in csv.DictReader(handle):
+            if not row.get(key):
+                continue
+            steps = float(row["time/total_timesteps"])
+            while rows and float(rows[-1]["time/total_timesteps"]) >= steps:
+                rows.pop()  # a resumed run went on from an earlier checkpoint: its rows win
+            rows.append(row)
     names = ["time/total_timesteps"] + [f"{source}/{m}" for m, _ in CURVE_METRICS]
     return {name: np.array([float(r[name]) if r.get(name) else np.nan for r in rows])
             for name in names}

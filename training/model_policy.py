@@ -30,7 +30,7 @@ from swarm_env.directions import N_ACTIONS
 
 from .features import FeaturePipeline
 from .hparams import HyperParams
-from .run_files import read_metadata, sidecar_paths
+from .run_files import ModelFileError, check_model_files, sidecar_paths
 
 OCCUPANCY_COLUMNS: tuple[str, ...] = tuple(
     f"occupied_{d}" for d in ("E", "NE", "N", "NW", "W", "SW", "S", "SE"))
@@ -137,18 +137,24 @@ class ModelPolicy(LearnedPolicy):
         zip_path, _, norm_path = sidecar_paths(path)
         if not zip_path.exists():
             raise FileNotFoundError(f"model path={str(path)!r}: {zip_path} not found")
-        meta = read_metadata(zip_path)
+        meta = check_model_files(zip_path)  # whole files, before torch reads them
         hparams: HyperParams = meta["hparams"]
         self.trained_config: SwarmConfig = meta["config"]
         normalizer = None
         if hparams.normalize_obs or hparams.normalize_reward:  # as the run says, not as
-            if not norm_path.exists():  # whatever file an earlier run left there
-                raise FileNotFoundError(f"model path={str(path)!r}: {norm_path} not found "
-                                        "(the run used VecNormalize)")
-            with open(norm_path, "rb") as handle:
-                normalizer = pickle.load(handle)
-            normalizer.training = False
-        model = algorithm_class(hparams).load(zip_path, device="cpu")
+            try:  # whatever file an earlier run left there
+                with open(norm_path, "rb") as handle:
+                    normalizer = pickle.load(handle)
+                normalizer.training = False
+            except (EOFError, OSError, pickle.UnpicklingError, AttributeError, ImportError,
+                    IndexError, TypeError, ValueError) as err:
+                raise ModelFileError(f"{norm_path} is invalid: not VecNormalize statistics "
+                                     f"({type(err).__name__}: {err})") from err
+        try:
+            model = algorithm_class(hparams).load(zip_path, device="cpu")
+        except Exception as err:  # SB3 and torch raise many kinds for a damaged archive
+            raise ModelFileError(f"{zip_path} is invalid: stable-baselines3 cannot load it "
+                                 f"({type(err).__name__}: {err})") from err
         super().__init__(model, hparams, config if config is not None else self.trained_config,
                          normalizer, deterministic,
                          name or f"model:{zip_path.parent.name}/{zip_path.stem}")

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import numbers
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +69,9 @@ class TrainResult:
     """Validation episodes' means (see HeldOutEvalCallback); empty without eval_every."""
     best: dict[str, float] | None
     """The evaluation row of ``best.zip`` (None: no evaluation qualified, or none run)."""
+    stopped_by: str | None = None
+    """"SIGINT" or "SIGTERM" when a signal ended training early (``model.zip`` then holds
+    the model where it stopped), None when it ran to ``total_timesteps``."""
 
 
 # -- the world ---------------------------------------------------------------------------------
@@ -184,24 +188,48 @@ RESUME_MUST_MATCH: tuple[str, ...] = ("frame", "n_stack", "band", "normalize_obs
 reads, their normalisation, the algorithm and the network)."""
 
 
-def load_for_resume(path: str | Path, config: SwarmConfig, hparams: HyperParams) -> Any:
-    """A saved model (checkpoint .zip or run directory) on a fresh training env; its
-    ``RESUME_MUST_MATCH`` settings must equal ``hparams``' (else ValueError naming one)."""
-    from .run_files import read_metadata, sidecar_paths
+def check_resume(path: str | Path, hparams: HyperParams,
+                 total_timesteps: int | None = None) -> Path:
+    """The checkpoint ``--resume PATH`` continues from (a run directory: its newest
+    checkpoint, :func:`~training.run_files.newest_checkpoint`), once its files are whole
+    and its ``RESUME_MUST_MATCH`` settings equal ``hparams``' and it has fewer than
+    ``total_timesteps`` done. FileNotFoundError or ValueError (``ModelFileError`` for a
+    bad file) naming the file or setting otherwise; nothing is loaded."""
+    from .run_files import check_model_files, resume_source
 
-    zip_path, _, norm_path = sidecar_paths(path)
-    if not zip_path.exists():
-        raise FileNotFoundError(f"resume={str(path)!r}: {zip_path} not found")
-    saved = read_metadata(zip_path)["hparams"]
+    zip_path = resume_source(path)
+    meta = check_model_files(zip_path)
+    saved: HyperParams = meta["hparams"]
     for name in RESUME_MUST_MATCH:  # what the network was trained on, and how
         if getattr(saved, name) != getattr(hparams, name):
-            raise ValueError(f"resume: {name}={getattr(hparams, name)!r} is invalid for this "
-                             f"checkpoint: allowed {getattr(saved, name)!r}, as it was trained")
+            raise ValueError(f"resume: {name}={getattr(hparams, name)!r} is invalid for "
+                             f"{zip_path}: allowed {getattr(saved, name)!r}, as it was trained")
+    if total_timesteps is not None and total_timesteps <= meta["timesteps"]:
+        raise ValueError(f"total_timesteps={total_timesteps} is invalid: {zip_path} has "
+                         f"{meta['timesteps']} already; allowed more than that")
+    return zip_path
+
+
+def load_for_resume(path: str | Path, config: SwarmConfig, hparams: HyperParams) -> Any:
+    """A saved model (checkpoint .zip or run directory: its newest checkpoint) on a fresh
+    training env, its random generators seeded with :func:`resume_seed`; checked first
+    (:func:`check_resume`). A file SB3 cannot load raises ModelFileError naming it."""
+    from .run_files import ModelFileError, sidecar_paths
+
+    zip_path = check_resume(path, hparams)
+    _, _, norm_path = sidecar_paths(zip_path)
     normalized = hparams.normalize_obs or hparams.normalize_reward
-    if normalized and not norm_path.exists():
-        raise FileNotFoundError(f"resume: {norm_path} not found (the run used VecNormalize)")
-    env = make_env(config, hparams, None, normalize_path=norm_path if normalized else None)
-    return algorithm_class(hparams).load(zip_path, env=env, device="cpu")
+    try:
+        env = make_env(config, hparams, None, normalize_path=norm_path if normalized else None)
+    except (EOFError, OSError, ValueError, TypeError, AttributeError, KeyError) as err:
+        raise ModelFileError(f"{norm_path} is invalid: not VecNormalize statistics this "
+                             f"world can use ({type(err).__name__}: {err})") from err
+    try:
+        model = algorithm_class(hparams).load(zip_path, env=env, device="cpu")
+    except Exception as err:  # SB3 and torch raise many kinds for a damaged archive
+        raise ModelFileError(f"{zip_path} is invalid: stable-baselines3 cannot load it "
+                             f"({type(err).__name__}: {err})") from err
+    return model
 
 
 RESUME_SEED_BASE = 10**9
@@ -231,11 +259,11 @@ def restore_progress_weight(env: Any, path: str | Path) -> float | None:
 
 # -- training ----------------------------------------------------------------------------------
 def check_train_inputs(total_timesteps: Any, seed: Any, checkpoint_every: Any,
-                       resume: str | Path | None) -> None:
-    """The arguments of :func:`train` other than the config and hyper-parameters; raises
-    ValueError (or FileNotFoundError for resume) naming the bad one."""
-    from .run_files import sidecar_paths
-
+                       resume: str | Path | None, hparams: HyperParams) -> Path | None:
+    """The arguments of :func:`train` other than the config; raises ValueError
+    (FileNotFoundError, or ModelFileError for a bad file to resume from) naming the bad
+    one, before any work. Returns the checkpoint a resume continues from
+    (:func:`check_resume`), None without resume."""
     if not (isinstance(total_timesteps, int) and total_timesteps >= 1):
         raise ValueError(f"total_timesteps={total_timesteps!r} is invalid: allowed an int >= 1")
     if not (isinstance(seed, int) and seed >= 0):
@@ -244,8 +272,9 @@ def check_train_inputs(total_timesteps: Any, seed: Any, checkpoint_every: Any,
                                              and checkpoint_every >= 0):
         raise ValueError(f"checkpoint_every={checkpoint_every!r} is invalid: allowed an int "
                          ">= 1, or 0 / None for none")
-    if resume is not None and not sidecar_paths(resume)[0].exists():
-        raise FileNotFoundError(f"resume={str(resume)!r}: {sidecar_paths(resume)[0]} not found")
+    if resume is None:
+        return None
+    return check_resume(resume, hparams, total_timesteps)
 
 
 def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
@@ -256,37 +285,40 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
           min_easterly: float = 300.0) -> TrainResult:
     """Train, save and return a :class:`TrainResult` (module docstring for the files)."""
     from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.logger import configure
 
+    from .atomic_files import remove_stale_temps
     from .callbacks import (
+        EVAL_SEEDS,
         EntropyScheduleCallback,
         HeldOutEvalCallback,
         ProgressWeightCallback,
         SaveCallback,
         SwarmMetricsCallback,
+        previous_best,
         save_model,
     )
+    from .interrupt import StopOnSignal, StopTrainingCallback
     from .live_slots import LiveSlotCallback
+    from .progress_log import make_logger
 
-    check_train_inputs(total_timesteps, seed, checkpoint_every, resume)
+    source = check_train_inputs(total_timesteps, seed, checkpoint_every, resume, hparams)
     set_threads(hparams.threads)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if resume is not None:
-        model = load_for_resume(resume, config, hparams)
+    for folder in (out, out / "checkpoints"):  # what a killed run was writing
+        remove_stale_temps(folder)
+    if source is not None:
+        model = load_for_resume(source, config, hparams)
+        model.set_random_seed(resume_seed(seed, model.num_timesteps))  # torch, and the swarms
         env = model.get_env()
-        env.seed(resume_seed(seed, model.num_timesteps))
         if hparams.easterly_target is not None:  # the adapted weight, where it had got to
-            restore_progress_weight(env, resume)
+            restore_progress_weight(env, source)
         remaining = total_timesteps - model.num_timesteps
-        if remaining <= 0:
-            raise ValueError(f"total_timesteps={total_timesteps} is invalid: the resumed model "
-                             f"has {model.num_timesteps} already; allowed more than that")
     else:
         env = make_env(config, hparams, seed)
         model = make_model(env, hparams, seed)
         remaining = total_timesteps
-    model.set_logger(configure(str(out), list(log_formats)))
+    model.set_logger(make_logger(out, log_formats, append=source is not None))
     metrics = SwarmMetricsCallback()
     callbacks = [LiveSlotCallback(), metrics]
     if hparams.easterly_target is not None:
@@ -296,23 +328,30 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
         callbacks.append(EntropyScheduleCallback(hparams.ent_coef))
     evaluator = None
     if eval_every:
+        best = (previous_best(out / "best.zip", EVAL_SEEDS, min_easterly)
+                if source is not None else None)  # a resumed run keeps what it had found
         evaluator = HeldOutEvalCallback(config, hparams, eval_every, best_path=out / "best.zip",
-                                        min_easterly=min_easterly)
+                                        min_easterly=min_easterly, best=best)
         callbacks.append(evaluator)
     if checkpoint_every:
         callbacks.append(SaveCallback(out / "checkpoints", checkpoint_every, config, hparams))
     start = time.perf_counter()
-    model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress_bar,
-                reset_num_timesteps=resume is None)
-    seconds = time.perf_counter() - start
-    if evaluator is not None:  # the final policy, logged at the final timestep
-        evaluator.evaluate()
-        model.logger.record("time/total_timesteps", model.num_timesteps)
-        model.logger.dump(model.num_timesteps)
-    done = model.num_timesteps - (total_timesteps - remaining)
-    rate = done / seconds if seconds > 0 else 0.0
-    path = save_model(model, out / "model.zip", config, hparams,
-                      extra={"seed": seed, "samples_per_second": round(rate, 1)})
+    with StopOnSignal() as stop:
+        callbacks.append(StopTrainingCallback(stop))
+        model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress_bar,
+                    reset_num_timesteps=source is None)
+        seconds = time.perf_counter() - start
+        if evaluator is not None and stop.received is None:  # the final policy, logged at
+            evaluator.evaluate()  # the final timestep
+            model.logger.record("time/total_timesteps", model.num_timesteps)
+            model.logger.dump(model.num_timesteps)
+        done = model.num_timesteps - (total_timesteps - remaining)
+        rate = done / seconds if seconds > 0 else 0.0
+        extra: dict[str, Any] = {"seed": seed, "samples_per_second": round(rate, 1)}
+        if stop.received is not None:
+            extra["stopped_by"] = stop.received
+        path = save_model(model, out / "model.zip", config, hparams, extra=extra)
+    model.logger.close()
     env.close()
     if plot and metrics.history:
         from .curves import plot_learning_curve
@@ -320,7 +359,7 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
         plot_learning_curve(out / "progress.csv", out / "learning_curve.png")
     return TrainResult(path, model.num_timesteps, seconds, rate, metrics.history,
                        evaluator.history if evaluator is not None else [],
-                       evaluator.best if evaluator is not None else None)
+                       evaluator.best if evaluator is not None else None, stop.received)
 
 
 # -- the sub-command ---------------------------------------------------------------------------
@@ -367,15 +406,40 @@ def run(args: argparse.Namespace) -> int:
         print(format_throughput(compare_throughput(config, hparams, args.total_timesteps,
                                                    args.seed)))
         return 0
-    out = args.out or f"runs/train-{args.preset}-seed{args.seed}"
+    from baselines.cli_common import check_output_folder
+
+    from .interrupt import EXIT_CODES
+    from .run_files import run_dir_of
+
+    if args.out is not None:
+        out = args.out
+    elif args.resume is not None:  # continue the run where it is
+        out = str(run_dir_of(args.resume))
+    else:
+        out = f"runs/train-{args.preset}-seed{args.seed}"
     try:
-        check_train_inputs(args.total_timesteps, args.seed, args.checkpoint_every, args.resume)
+        source = check_train_inputs(args.total_timesteps, args.seed, args.checkpoint_every,
+                                    args.resume, hparams)
+        check_output_folder(out, "--out")
     except (ValueError, FileNotFoundError) as err:
         print(f"swarm train: {err}")
         return 2
-    result = train(config, hparams, args.total_timesteps, args.seed, out, resume=args.resume,
-                   checkpoint_every=args.checkpoint_every or None, progress_bar=args.progress,
-                   eval_every=args.eval_every or None, min_easterly=args.min_easterly)
+    if source is not None:
+        print(f"resuming from {source}")
+    try:
+        result = train(config, hparams, args.total_timesteps, args.seed, out,
+                       resume=source, checkpoint_every=args.checkpoint_every or None,
+                       progress_bar=args.progress, eval_every=args.eval_every or None,
+                       min_easterly=args.min_easterly)
+    except KeyboardInterrupt:
+        print(f"swarm train: interrupted before the model could be saved; {out} keeps its "
+              f"checkpoints (continue with: swarm train --resume {out} ...)", file=sys.stderr)
+        return EXIT_CODES["SIGINT"]
+    if result.stopped_by is not None:
+        print(f"swarm train: stopped by {result.stopped_by} at {result.timesteps:,} "
+              f"agent-samples; saved {result.model_path} (continue with: swarm train --resume "
+              f"{out} and the same options)", file=sys.stderr)
+        return EXIT_CODES[result.stopped_by]
     last = result.history[-1] if result.history else {}
     print(f"trained {result.timesteps:,} agent-samples in {result.seconds:.1f} s: "
           f"{result.samples_per_second:,.0f} agent-samples/s")
