@@ -113,8 +113,9 @@ def check_model_zip(zip_path: str | Path) -> Path:
             names = archive.namelist()
             absent = [m for m in MODEL_ZIP_MEMBERS if m not in names]
             if absent:
-                raise ModelFileError(f"{path} is invalid: a zip without {absent[0]!r} is not a "
-                                     "model saved by 'swarm train' (stable-baselines3)")
+                raise ModelFileError(f"{path} is invalid: it has no {absent[0]!r} member, so "
+                                     "it is truncated or not a model saved by 'swarm train' "
+                                     "(stable-baselines3)")
             broken = archive.testzip()
     except (zipfile.BadZipFile, EOFError, OSError) as err:
         raise ModelFileError(f"{path} is invalid: not a whole zip file ({err}); truncated or "
