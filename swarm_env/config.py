@@ -342,7 +342,9 @@ class SwarmConfig:
         for part, changes in parts.items():
             if changes and part not in top:
                 top[part] = dataclasses.replace(getattr(self, part), **changes)
-            elif changes:
+            elif changes:  # the part given whole, and some of its fields: both applied
+                cls = _PART_TYPES[_PARTS.index(part)]
+                _check(isinstance(top[part], cls), part, top[part], f"a {cls.__name__}")
                 top[part] = dataclasses.replace(top[part], **changes)
 
         return dataclasses.replace(self, **top)

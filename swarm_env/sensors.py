@@ -262,7 +262,7 @@ class NeighbourDetector:
         """Offsets (N, n_sectors) float64 radians; zero under perfect sensing."""
         if not self.sensing.imperfect:
             return np.zeros((n_agents, self.n_sectors))
-        limit = self.sensing.max_offset_deg
+        limit = abs(self.sensing.max_offset_deg)  # -0.0 passes 0..45; uniform needs high >= low
         return np.radians(rng.uniform(-limit, limit, size=(n_agents, self.n_sectors)))
 
     def observe(self, ctx: SensingContext, state: np.ndarray, out: np.ndarray) -> None:

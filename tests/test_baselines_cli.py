@@ -73,6 +73,9 @@ def test_table1_json_to_stdout(capsys: pytest.CaptureFixture) -> None:
     (["--seeds", "-1"], "seeds=[-1]"),
     (["--n-seeds", "0"], "seeds=[]"),
     (["--threads", "0"], "--threads=0"),
+    (["--set", "max_range=1e19"], "max_range=1e+19 is invalid: allowed a number in (0, 2**30]"),
+    (["--json", "/nonexistent/dir/x.json"], "its folder '/nonexistent/dir' does not exist"),
+    (["--json", "/proc/x.json"], "--json '/proc/x.json' is invalid: it cannot be written"),
 ])
 def test_table1_bad_input(args: list[str], message: str, capsys: pytest.CaptureFixture) -> None:
     assert main(["table1", *SMALL, *args]) == 2
@@ -119,3 +122,11 @@ def test_figures_writes_the_pngs_and_the_animation(tmp_path: Path,
 def test_figures_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert main(["figures", "--out", str(tmp_path), "--frame-every", "0", *SMALL]) == 2
     assert "--frame-every=0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("out", ["/proc/x", "/proc/x/y"])
+def test_figures_refuses_an_out_folder_it_cannot_make(out: str,
+                                                     capsys: pytest.CaptureFixture) -> None:
+    assert main(["figures", "--out", out, *SMALL]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out!r} is invalid: the folder cannot be made" in err, err

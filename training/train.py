@@ -17,12 +17,23 @@ live-slot buffer, and writes to ``out_dir``:
   motion against timesteps, of the training episodes and of a held-out
   deterministic episode every ``eval_every`` timesteps (``eval/...``).
 
-Resume: ``--resume PATH`` (a checkpoint ``.zip`` or a run directory) loads the
-model (and VecNormalize statistics) and trains until ``total_timesteps`` in
-all; the swarms restart fresh episodes seeded with ``resume_seed(seed, timesteps done)``
-(apart from every validation and test seed), so a resumed run is reproducible but not
-bit-identical to an uninterrupted one. With an easterly target, the progress weight
-resumes where the checkpoint's run had adapted it (its metadata's ``reward_weights``).
+Every model and sidecar is written under a temporary name, then renamed
+(:mod:`training.atomic_files`): a kill at any moment leaves whole files. SIGINT or
+SIGTERM stops training at the next step and saves ``model.zip`` there
+(``TrainResult.stopped_by``; ``swarm train`` then exits 130 / 143 with one line).
+
+Resume: ``--resume PATH`` (a checkpoint ``.zip``, or a run directory: its newest complete
+save, :func:`~training.run_files.newest_checkpoint`) loads the model (and VecNormalize
+statistics) and trains until ``total_timesteps`` in all, by default into the run
+directory it came from; ``progress.csv`` is appended to (:mod:`training.progress_log`)
+and ``best.zip`` is replaced only by a better validation
+(:func:`~training.callbacks.previous_best`). Reproduced exactly: the weights, the
+optimiser, VecNormalize's statistics, the timesteps done (hence the schedules), the
+adapted progress weight (the metadata's ``reward_weights``) and the best so far. Not
+reproduced: the episodes under way, since the swarms restart fresh ones seeded with
+``resume_seed(seed, timesteps done)`` (apart from every validation and test seed; torch
+is seeded with it too), so a resumed run is not bit-identical to an uninterrupted one,
+but the same checkpoint resumed with the same options trains the same weights.
 
 Throughput: the agent-samples per second of the whole loop (collection and
 updates) are printed at the end. ``--compare-supersuit`` instead measures ours
@@ -374,7 +385,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--out", default=None,
                      help="Run directory (default: runs/train-<preset>-seed<seed>).")
     run.add_argument("--resume", default=None, metavar="PATH",
-                     help="Continue from a checkpoint .zip or a run directory.")
+                     help="Continue from a checkpoint .zip, or a run directory (its newest "
+                          "checkpoint; --out defaults to it).")
     run.add_argument("--checkpoint-every", type=int, default=4_000_000,
                      help="Timesteps between checkpoints (0: none; default: 4,000,000).")
     run.add_argument("--eval-every", type=int, default=1_000_000,
