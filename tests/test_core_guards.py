@@ -61,7 +61,7 @@ def test_dispersion_outside_the_arena_fails_for_every_seed_and_keeps_the_generat
 
 
 @pytest.mark.parametrize("overrides,pattern", [
-    ({"origin": (2**31, 0), "kind": "line"}, "origin"),
+    ({"origin": (0, 2**30 - 100), "kind": "line"}, "origin"),  # the line runs past 2**30
     ({"side": 10}, "side=10 is too small"),
     ({"kind": "uniform", "spread_side": 3}, "spread_side=3 is too small"),
 ])
