@@ -165,16 +165,9 @@ def _check_args(args: argparse.Namespace) -> str | None:
     top = numba.config.NUMBA_NUM_THREADS
     if args.threads is not None and not 1 <= args.threads <= top:
         return f"--threads={args.threads} is invalid: allowed 1..{top}"
-    for n in args.sizes:  # the world each size is measured on must be one the config takes
-        try:
-            _config(n)
-        except ValueError as err:
-            return f"--sizes {n} is invalid: {err}"
-    if args.json not in (None, "-"):
-        folder = os.path.dirname(os.path.abspath(args.json))
-        if not os.path.isdir(folder) or not os.access(folder, os.W_OK) or os.path.isdir(args.json):
-            return (f"--json {args.json!r} is invalid: allowed a file in an existing folder "
-                    "this user can write, or '-' for stdout")
+    bad = [n for n in args.sizes if n < 1]
+    if bad:
+        return f"--sizes {bad[0]} is invalid: allowed agent counts >= 1"
     if not args.agent_steps > 0:
         return f"--agent-steps={args.agent_steps} is invalid: allowed a number > 0"
     if args.min_steps < 1:

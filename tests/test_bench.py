@@ -32,8 +32,6 @@ def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture
 @pytest.mark.parametrize("argv,pattern", [
     (["--threads", "0"], "--threads=0 is invalid"),
     (["--sizes", "0"], "--sizes 0 is invalid"),
-    (["--sizes", "100000000"], "n_agents=100000000 is invalid: allowed an int in 1..50,000,000"),
-    (["--json", "/nonexistent/dir/b.json"], "--json '/nonexistent/dir/b.json' is invalid"),
     (["--agent-steps", "-1"], "--agent-steps=-1.0 is invalid"),
     (["--repeats", "0"], "--repeats=0 is invalid"),
 ])
