@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .avx2 import (COMPRESS_4, COMPRESS_8, angles_in_span_narrow, detect_narrow,
+                   narrow_grid, nearest_narrow, scan_run_narrow, sector_minima_narrow)
 from .kernels import splitmix64, wrap_pi, write_sector
 from .layers import cell_blocked, segment_hits
 from .simd import LANES, pseudo_angles_in_span, scan_run_detected, scan_run_in_range, sector_minima
@@ -61,6 +63,9 @@ the extra entries it reads are members of the following cells, out of range or c
 of another run (a min-reduction does not mind a duplicate), or these sentinels, far away."""
 SENTINEL_GAP = 4 * 1024
 """Sentinels lie this far (inches, > MAX_RANGE) beyond every member in x and y."""
+NARROW_SHIFT_MAX = 12
+"""The int32 steps (``avx2``) take cells up to 2**this inches (a run's members then lie
+within 2**12 + MAX_RANGE inches of the observer each way: their d2 fits in int32)."""
 
 
 @njit(cache=True)
@@ -356,7 +361,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                  offsets, edges, imperfect, thresholds, bearings, b_reach, key, out,
                  nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, obstacles,
                  obstacles_x0, obstacles_y0, adjacent, occluders, occluders_x0, occluders_y0,
-                 vector):
+                 vector, narrow):
     """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
 
     Per observer: phase 1 walks the grid rows that cross its sensing disc (each
@@ -411,6 +416,14 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     half_width = np.empty(reach + 1, np.int64)  # of the disc, at each distance from its centre
     for gap in range(reach + 1):
         half_width[gap] = np.int64(math.floor(math.sqrt(r2 - np.float64(gap * gap))))
+    origin_x = min_cx << shift_x
+    origin_y = min_cy << shift_y
+    narrow_x = narrow_y = narrow_ids = np.empty(0, np.int32)
+    if narrow is not None and vector is None and max(shift_x, shift_y) <= NARROW_SHIFT_MAX:
+        narrow_x, narrow_y, narrow_ids = narrow_grid(xs, ys, ids, origin_x, origin_y)
+    narrowed = narrow_ids.shape[0] > 0  # else (too far apart for int32): the scalar loops
+    nn_r2_narrow = min(nn_r2_cells, r2_cells)
+    t_max = np.int64(thresholds.shape[0] - 1)
     for chunk in prange(n_chunks):
         first = chunk * OBSERVERS_PER_CHUNK
         count = min(n_obs, first + OBSERVERS_PER_CHUNK) - first
@@ -443,6 +456,10 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
         keys = np.empty(capacity, np.int64)
         deltas = np.empty(capacity, np.int64)
         draws = np.empty(capacity if vector is None and imperfect else 0, np.int64)
+        d2s = np.empty(capacity if narrowed else 0, np.int32)  # the narrow scan's outputs
+        js = np.empty(capacity if narrowed else 0, np.int32)
+        deltas32 = np.empty(capacity if narrowed else 0, np.int32)
+        nn_lanes = np.empty(4, np.int64)
         acc = np.empty(2 * LANES, np.int64)  # the fused scan's running lanes: nearest, adjacency
         for u in range(count):
             i = order[first + u]
@@ -456,7 +473,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
             nn_best = NONE
             adjacent_bits = np.int64(0)
             n = np.int64(0)
-            if vector is not None:
+            if vector is not None or narrowed:
                 acc[:LANES] = NONE
                 acc[LANES:] = 0
             row_lo = max(((yi - reach) >> shift_y) - min_cy, np.int64(0))
@@ -473,6 +490,11 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     continue
                 a = starts[row * width + col_lo]
                 b = starts[row * width + col_hi + 1]
+                if narrowed:  # int32 lanes: scan and compact those in range
+                    n = scan_run_narrow(narrow_x, narrow_y, narrow_ids, a, b - a, xi - origin_x,
+                                        yi - origin_y, r2_cells, COMPRESS_8, d2s, js, deltas32,
+                                        n, acc[LANES:])
+                    continue
                 if vector is not None:  # scan, draw and compact in one pass
                     if imperfect:
                         n = scan_run_detected(xs, ys, ids, a, b - a, xi, yi, r2_cells,
@@ -488,11 +510,10 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     xs[a:c], ys[a:c], ids[a:c], xi, yi, r2_cells, nn_r2_cells, nn_best,
                     adjacent_bits, keys[n:n + c - a], deltas[n:n + c - a])
                 n += b - a  # the block's tail is overwritten by the next run, or left out
-            if vector is not None:
+            if vector is not None or narrowed:
                 for k in range(LANES):
                     nn_best = min(nn_best, acc[k])
                     adjacent_bits |= acc[LANES + k]
-            nn_out[i] = nn_best >> 32 if nn_best != NONE else np.int64(-1)
             if want_adjacent:
                 for d in range(8):
                     tx = xi + moves[d + 1, 0]
@@ -500,10 +521,11 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     wall = cell_blocked(tx, ty, arena_w, arena_h, obstacles, obstacles_x0,
                                         obstacles_y0)
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
-            if vector is None:
+            if vector is None and not narrowed:
                 n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, draws)
             lanes = vector is not None and imperfect  # few candidates kept: one loop
-            if lanes:
+            minima = lanes or narrowed
+            if minima:
                 span_lo = np.inf  # where any sector may reach: the candidates elsewhere
                 span_hi = -np.inf  # (behind the observer) are dropped before the minima
                 seam = False
@@ -521,13 +543,28 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                 if seam:  # some sector reaches straight behind: keep every candidate
                     span_lo = -np.inf
                     span_hi = np.inf
-                n = pseudo_angles_in_span(deltas, keys, n, hc, hs, span_lo, span_hi, q)
-                sector_minima(q, keys, n, bounds, EDGE_Q, best_of, wide_of)
+                if narrowed:  # the nearest and the draws, then the pseudo-angles of those kept
+                    if imperfect:
+                        n = detect_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
+                                          thresholds, COMPRESS_8, nn_lanes)
+                    else:
+                        n = nearest_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
+                                           thresholds, COMPRESS_8, nn_lanes)
+                    n = angles_in_span_narrow(d2s, js, deltas32, n, hc, hs, span_lo, span_hi,
+                                              COMPRESS_4, keys, q)
+                    for k in range(4):
+                        nn_best = min(nn_best, nn_lanes[k])
+                    sector_minima_narrow(q, keys, n, bounds, n_sectors, EDGE_Q, best_of,
+                                         wide_of)
+                else:
+                    n = pseudo_angles_in_span(deltas, keys, n, hc, hs, span_lo, span_hi, q)
+                    sector_minima(q, keys, n, bounds, EDGE_Q, best_of, wide_of)
             else:
                 _pseudo_angles(n, deltas, hc, hs, q)  # the kept only (never the observer itself)
+            nn_out[i] = nn_best >> 32 if nn_best != NONE else np.int64(-1)
             for s in range(n_sectors):
                 offset = own_offsets[u, s]
-                if lanes and wide_of[s] >= best_of[s]:
+                if minima and wide_of[s] >= best_of[s]:
                     best = best_of[s]  # no candidate near an edge beats the sure ones
                 else:
                     best = _nearest_in_sector(n, q, keys, own_edges[e, s, 0],

@@ -36,7 +36,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import cell_grid, kernels, simd
+from . import avx2, cell_grid, kernels, simd
 from .config import SensingConfig, SwarmConfig
 from .directions import HEADING_ANGLES, MOVES
 from .layers import World
@@ -230,6 +230,9 @@ class NeighbourDetector:
         self.vector_steps = simd.VECTOR_STEPS
         """Whether the dense kernel takes the 8-lane steps of ``simd`` (default: where the
         CPU has AVX-512); the same bits either way."""
+        self.narrow_steps = avx2.AVX2_STEPS
+        """Whether, without those, it takes the int32 steps of ``avx2`` (default: where the
+        CPU has AVX2); the same bits either way."""
         dense_possible = sensing.max_range < cell_grid.MAX_RANGE
         if kernel == "dense" and not dense_possible:
             raise ValueError(f"kernel='dense' needs max_range < {cell_grid.MAX_RANGE:g}, got "
@@ -299,7 +302,7 @@ class NeighbourDetector:
                thresholds, bearings, b_reach, np.uint64(ctx.key), out,
                float(ctx.nearest_radius if want_nearest else 0.0), nearest, want_adjacent,
                MOVES, *ctx.blocked_args(), adjacent, *self._occluders(ctx),
-               True if self.vector_steps else None)
+               True if self.vector_steps else None, True if self.narrow_steps else None)
         if want_nearest:
             ctx.nearest_sq = nearest
         if want_adjacent:

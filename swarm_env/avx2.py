@@ -1,0 +1,524 @@
+"""AVX2 steps of the dense sensing kernel: int32 lanes and table-driven compaction.
+
+On CPUs without AVX-512 (``simd.VECTOR_STEPS`` off) the scalar loops of
+:mod:`swarm_env.cell_grid` spend most of their time in three places LLVM's loop
+vectoriser leaves poor or scalar: the scan of the candidates (int64 lanes, whose
+multiplies and minima AVX2 lacks and emulates), the compaction of those in range and
+detected (a loop with a dependent store index never vectorises) and the pseudo-angles
+and per-sector minima over the few candidates kept (short loops). These intrinsics
+write those steps as LLVM vector IR that maps onto AVX2:
+
+* ``scan_run_narrow``: the scan over int32 copies of the grid's coordinates and ids
+  (``narrow_grid``: 8 lanes a register, native multiplies and compares), the range
+  test and the compaction of the candidates in range in the same pass. The compress is
+  ``vpermd`` with a permutation from a table (``COMPRESS_8``: for each 8-bit mask, the
+  lanes kept, in order), then a full-width store: unselected lanes land after the kept
+  ones and are overwritten by the next block.
+* ``keep_narrow``: over the candidates in range (4 int64 lanes): the packed key
+  (d2 << 32 | id), the nearest-neighbour minimum, under imperfect sensing the
+  counter-based detection draw (``kernels.splitmix64``, the same bits) against the
+  threshold table (a gather), the pseudo-angle (the same IEEE operations as
+  ``cell_grid.pseudo_angle``), and the compaction (``COMPRESS_4``: ``vpermd`` over the
+  int32 halves) of those detected and within reach of some sector.
+* ``sector_minima_narrow``: per sector, the least key surely inside and maybe inside
+  (``cell_grid._nearest_in_sector``'s two min-reductions), 4 candidates a step.
+
+The lanes past a run's end (the blocks are whole) are masked (their int32 arithmetic
+may wrap: they are members of other cells or the grid's far sentinels). Only the
+compress needs an x86 instruction (``llvm.x86.avx2.permd``); ``AVX2_STEPS`` says
+whether the CPU numba compiles for has it (elsewhere, and under NUMBA_DISABLE_JIT,
+the scalar loops run, with the same results). These steps would also run on AVX-512
+CPUs, but there ``simd`` is used.
+"""
+
+from __future__ import annotations
+
+import llvmlite.binding as llvm
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils, config
+from numba.extending import intrinsic
+
+from .simd import _ADJACENT_DIRECTION, _NONE, _data, _declare
+
+
+def _target_has_avx2() -> bool:
+    """Whether the CPU numba compiles for has AVX2 (numba's own configuration first)."""
+    if config.CPU_FEATURES:
+        return "+avx2" in config.CPU_FEATURES.split(",")
+    if config.CPU_NAME and config.CPU_NAME != "host":
+        return config.CPU_NAME in _AVX2_CPU_NAMES
+    return bool(llvm.get_host_cpu_features().get("avx2", False))
+
+
+_AVX2_CPU_NAMES = {"haswell", "broadwell", "skylake", "skylake-avx512", "cascadelake",
+                   "icelake-client", "icelake-server", "znver1", "znver2", "znver3", "znver4",
+                   "alderlake", "sapphirerapids", "x86-64-v3", "x86-64-v4"}
+
+AVX2_STEPS = _target_has_avx2() and not config.DISABLE_JIT
+"""Whether these intrinsics can run here (AVX2 target, JIT on)."""
+
+OFFSET_BIAS32 = 1024
+"""Added to each half of a narrow packed offset (dx + b) | (dy + b) << 16 (|dx|, |dy| <= the
+range < 1024 for the candidates kept)."""
+NARROW_LIMIT = 1 << 29
+"""Coordinates relative to the grid's origin below this (with the range and sentinels)
+keep every int32 difference the scan forms exact; ``narrow_grid`` checks."""
+
+_I1 = ir.IntType(1)
+_I4 = ir.IntType(4)
+_I8 = ir.IntType(8)
+_I32 = ir.IntType(32)
+_I64 = ir.IntType(64)
+_F64 = ir.DoubleType()
+_V8_I32 = ir.VectorType(_I32, 8)
+_V8_I1 = ir.VectorType(_I1, 8)
+_V8_I64 = ir.VectorType(_I64, 8)
+_V4_I32 = ir.VectorType(_I32, 4)
+_V4_I64 = ir.VectorType(_I64, 4)
+_V4_F64 = ir.VectorType(_F64, 4)
+_V4_I1 = ir.VectorType(_I1, 4)
+_ONE_BITS = 0x3FF0000000000000
+"""Bits of 1.0: key | this, as a double, is 1 + key / 2**52 (keys < 2**52), so the double
+minimum (one instruction on AVX2, where the int64 one takes two) orders keys, in normal
+numbers (denormals would be flushed where a library set the FTZ/DAZ flags)."""
+_NONE_F = 2.0
+"""The double of "no candidate" (above every key's)."""
+
+
+def compress_table(lanes: int) -> np.ndarray:
+    """(2**lanes, 8) int32: row m lists, in order, the int32 lanes of the elements selected
+    by mask m (8 int32 lanes: 8 elements, or 4 int64 ones as lane pairs), then zeros."""
+    width = 8 // lanes
+    table = np.zeros((2**lanes, 8), np.int32)
+    for m in range(2**lanes):
+        k = 0
+        for lane in range(lanes):
+            if m >> lane & 1:
+                for part in range(width):
+                    table[m, k] = lane * width + part
+                    k += 1
+    return table
+
+
+COMPRESS_8 = compress_table(8)
+"""``vpermd`` indices compressing 8 int32 lanes by an 8-bit mask."""
+COMPRESS_4 = compress_table(4)
+"""``vpermd`` indices compressing 4 int64 lanes (as int32 pairs) by a 4-bit mask."""
+
+
+def _const(vector_type: ir.VectorType, value) -> ir.Constant:
+    return ir.Constant(vector_type, [value] * vector_type.count)
+
+
+def _splat(builder: ir.IRBuilder, value: ir.Value, vector_type: ir.VectorType) -> ir.Value:
+    one = builder.insert_element(ir.Constant(vector_type, ir.Undefined), value,
+                                 ir.Constant(_I32, 0))
+    return builder.shuffle_vector(one, ir.Constant(vector_type, ir.Undefined),
+                                  ir.Constant(ir.VectorType(_I32, vector_type.count),
+                                              [0] * vector_type.count))
+
+
+def _vload(builder: ir.IRBuilder, base: ir.Value, index: ir.Value, vector_type: ir.Type,
+           align: int) -> ir.Value:
+    pointer = builder.bitcast(builder.gep(base, [index]), vector_type.as_pointer())
+    return builder.load(pointer, align=align)
+
+
+def _vstore(builder: ir.IRBuilder, value: ir.Value, base: ir.Value, index: ir.Value,
+            align: int) -> None:
+    pointer = builder.bitcast(builder.gep(base, [index]), value.type.as_pointer())
+    builder.store(value, pointer, align=align)
+
+
+def _permd(builder: ir.IRBuilder, value: ir.Value, indices: ir.Value) -> ir.Value:
+    """``vpermd``: lane k of the result is lane indices[k] of value (8 x int32); elsewhere
+    (no AVX2: the kernels compile but do not take these steps) lane by lane."""
+    if AVX2_STEPS:
+        permd = _declare(builder, "llvm.x86.avx2.permd", _V8_I32, [_V8_I32, _V8_I32])
+        return builder.call(permd, [value, indices])
+    result = ir.Constant(_V8_I32, ir.Undefined)
+    for k in range(8):
+        lane = builder.extract_element(indices, ir.Constant(_I32, k))
+        result = builder.insert_element(result, builder.extract_element(value, lane),
+                                        ir.Constant(_I32, k))
+    return result
+
+
+def _gather(builder: ir.IRBuilder, table: ir.Value, index: ir.Value) -> ir.Value:
+    """table[index[k]] for 4 int32 indices into an int64 table (``vpgatherdq``: LLVM
+    would split it into scalar loads on AMD CPUs; elsewhere, LLVM's generic gather)."""
+    if AVX2_STEPS:
+        gather = _declare(builder, "llvm.x86.avx2.gather.d.q.256", _V4_I64,
+                          [_V4_I64, ir.PointerType(_I8), _V4_I32, _V4_I64, _I8])
+        return builder.call(gather, [_const(_V4_I64, 0), builder.bitcast(table, ir.PointerType(
+            _I8)), index, _const(_V4_I64, -1), ir.Constant(_I8, 8)])
+    base = _splat(builder, builder.ptrtoint(table, _I64), _V4_I64)
+    pointers = builder.inttoptr(builder.add(base, builder.shl(builder.zext(index, _V4_I64),
+                                                              _const(_V4_I64, 3))),
+                                ir.VectorType(table.type, 4))
+    name = f"llvm.masked.gather.v4i64.v4{table.type.intrinsic_name}"
+    gather = _declare(builder, name, _V4_I64, [pointers.type, _I32, _V4_I1, _V4_I64])
+    return builder.call(gather, [pointers, ir.Constant(_I32, 8), _const(_V4_I1, 1),
+                                 _const(_V4_I64, 0)])
+
+
+def _mask_bits(builder: ir.IRBuilder, mask: ir.Value, bits: ir.IntType) -> ir.Value:
+    """A vector of i1 as an int64 bit mask (a ``vmovmskps``)."""
+    return builder.zext(builder.bitcast(mask, bits), _I64)
+
+
+def _popcount(builder: ir.IRBuilder, value: ir.Value) -> ir.Value:
+    popcount = _declare(builder, "llvm.ctpop.i64", _I64, [_I64])
+    return builder.call(popcount, [value])
+
+
+def _splitmix64(builder: ir.IRBuilder, z: ir.Value) -> ir.Value:
+    """``kernels.splitmix64`` over 4 int64 lanes (wrapping 64-bit arithmetic)."""
+    z = builder.add(z, _const(_V4_I64, 0x9E3779B97F4A7C15 - 2**64))
+    z = builder.mul(builder.xor(z, builder.lshr(z, _const(_V4_I64, 30))),
+                    _const(_V4_I64, 0xBF58476D1CE4E5B9 - 2**64))
+    z = builder.mul(builder.xor(z, builder.lshr(z, _const(_V4_I64, 27))),
+                    _const(_V4_I64, 0x94D049BB133111EB - 2**64))
+    return builder.xor(z, builder.lshr(z, _const(_V4_I64, 31)))
+
+
+def _fmin(builder: ir.IRBuilder, a: ir.Value, b: ir.Value) -> ir.Value:
+    """a < b ? a : b over doubles (``vminpd``)."""
+    return builder.select(builder.fcmp_ordered("<", a, b), a, b)
+
+
+@intrinsic
+def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, table, d2_out, id_out,
+                    offset_out, kept, adjacency):
+    """Scan the run of grid members ``first .. first + length - 1`` (int32 copies, read in
+    whole blocks of 8): append at ``kept`` the squared distance, id and narrow packed offset
+    (``OFFSET_BIAS32``) of each member in range (0 < d2 <= r2, int32); returns the new count.
+
+    ``xi``, ``yi``: the observer's coordinates relative to the grid's origin (int64, within
+    int32); ``table``: ``COMPRESS_8``; ``adjacency``: (8,) int64 running lanes of the
+    adjacency bits (``cell_grid._scan_run``). The outputs need room for kept + 8.
+    """
+    i64 = types.int64
+    sig = i64(xs, ys, ids, i64, i64, i64, i64, i64, table, d2_out, id_out, offset_out, i64,
+              adjacency)
+
+    def codegen(context, builder, signature, args):
+        xs_p, ys_p, ids_p = (_data(context, builder, signature.args[k], args[k])
+                             for k in range(3))
+        first, length, xi, yi, r2 = args[3:8]
+        table_p, d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k])
+                                      for k in range(8, 12))
+        kept_in = args[12]
+        adj_p = _data(context, builder, signature.args[13], args[13])
+        xi_v = _splat(builder, builder.trunc(xi, _I32), _V8_I32)
+        yi_v = _splat(builder, builder.trunc(yi, _I32), _V8_I32)
+        r2_v = _splat(builder, builder.trunc(r2, _I32), _V8_I32)
+        length_v = _splat(builder, builder.trunc(length, _I32), _V8_I32)
+        iota = ir.Constant(_V8_I32, list(range(8)))
+        zero = _const(_V8_I32, 0)
+        bias = _const(_V8_I32, OFFSET_BIAS32)
+        adj_slot = cgutils.alloca_once_value(builder, _vload(builder, adj_p, ir.Constant(
+            _I64, 0), _V8_I64, 8))
+        kept_slot = cgutils.alloca_once_value(builder, kept_in)
+        blocks = builder.ashr(builder.add(length, ir.Constant(_I64, 7)), ir.Constant(_I64, 3))
+        with cgutils.for_range(builder, blocks) as loop:
+            skip = builder.shl(loop.index, ir.Constant(_I64, 3))
+            start = builder.add(first, skip)
+            dx = builder.sub(_vload(builder, xs_p, start, _V8_I32, 4), xi_v)
+            dy = builder.sub(_vload(builder, ys_p, start, _V8_I32, 4), yi_v)
+            agent = _vload(builder, ids_p, start, _V8_I32, 4)
+            d2 = builder.add(builder.mul(dx, dx), builder.mul(dy, dy))
+            in_run = builder.icmp_signed("<", builder.add(
+                _splat(builder, builder.trunc(skip, _I32), _V8_I32), iota), length_v)
+            real = builder.and_(in_run, builder.icmp_signed(">", d2, zero))
+            valid = builder.and_(real, builder.icmp_signed("<=", d2, r2_v))
+            adjacent = builder.and_(real, builder.icmp_signed("<=", d2, _const(_V8_I32, 2)))
+            any_adjacent = builder.icmp_unsigned("!=", builder.bitcast(adjacent, _I8),
+                                                 ir.Constant(_I8, 0))
+            with builder.if_then(any_adjacent, likely=False):  # rare: neighbours 1 cell away
+                dx64 = builder.sext(dx, _V8_I64)
+                dy64 = builder.sext(dy, _V8_I64)
+                code = builder.and_(builder.shl(builder.add(builder.add(dx64, builder.mul(
+                    dy64, _const(_V8_I64, 3))), _const(_V8_I64, 4)), _const(_V8_I64, 2)),
+                    _const(_V8_I64, 63))
+                direction = builder.and_(builder.lshr(_const(_V8_I64, _ADJACENT_DIRECTION),
+                                                      code), _const(_V8_I64, 15))
+                bit = builder.select(adjacent, builder.shl(_const(_V8_I64, 1), direction),
+                                     _const(_V8_I64, 0))
+                builder.store(builder.or_(builder.load(adj_slot), bit), adj_slot)
+            offset = builder.or_(builder.add(dx, bias), builder.shl(builder.add(dy, bias),
+                                                                     _const(_V8_I32, 16)))
+            mask = _mask_bits(builder, valid, _I8)
+            order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32,
+                           4)
+            kept = builder.load(kept_slot)
+            _vstore(builder, _permd(builder, d2, order), d2_p, kept, 4)
+            _vstore(builder, _permd(builder, agent, order), id_p, kept, 4)
+            _vstore(builder, _permd(builder, offset, order), off_p, kept, 4)
+            builder.store(builder.add(kept, _popcount(builder, mask)), kept_slot)
+        _vstore(builder, builder.load(adj_slot), adj_p, ir.Constant(_I64, 0), 8)
+        return builder.load(kept_slot)
+
+    return sig, codegen
+
+
+def _half(builder: ir.IRBuilder, value: ir.Value, high: bool) -> ir.Value:
+    """Lanes 0-3 (or 4-7) of 8 x int32, as 4 x int32."""
+    lanes = [4, 5, 6, 7] if high else [0, 1, 2, 3]
+    return builder.shuffle_vector(value, ir.Constant(value.type, ir.Undefined),
+                                  ir.Constant(_V4_I32, lanes))
+
+
+def _join(builder: ir.IRBuilder, low: ir.Value, high: ir.Value) -> ir.Value:
+    """Two 4-lane vectors as one of 8 lanes."""
+    return builder.shuffle_vector(low, high, ir.Constant(_V8_I32, list(range(8))))
+
+
+def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value:
+    d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k]) for k in range(3))
+    n, ikey, nn_r2, t_max = args[3:7]
+    thresholds_p, table_p, nn_p = (_data(context, builder, signature.args[k], args[k])
+                                   for k in (7, 8, 9))
+    n_v = _splat(builder, builder.trunc(n, _I32), _V8_I32)
+    ikey_v = _splat(builder, ikey, _V4_I64)
+    nn_r2_v = _splat(builder, builder.trunc(nn_r2, _I32), _V8_I32)
+    t_max_v = _splat(builder, builder.trunc(t_max, _I32), _V4_I32)
+    iota = ir.Constant(_V8_I32, list(range(8)))
+    none = _const(_V4_I64, _NONE)
+    smin = _declare(builder, "llvm.smin.v4i64", _V4_I64, [_V4_I64, _V4_I64])
+    nn_slot = cgutils.alloca_once_value(builder, none)
+    kept_slot = cgutils.alloca_once_value(builder, ir.Constant(_I64, 0))
+    blocks = builder.ashr(builder.add(n, ir.Constant(_I64, 7)), ir.Constant(_I64, 3))
+    with cgutils.for_range(builder, blocks) as loop:
+        start = builder.shl(loop.index, ir.Constant(_I64, 3))
+        d2 = _vload(builder, d2_p, start, _V8_I32, 4)
+        agent = _vload(builder, id_p, start, _V8_I32, 4)
+        valid = builder.icmp_signed("<", builder.add(_splat(builder, builder.trunc(
+            start, _I32), _V8_I32), iota), n_v)
+        near = builder.and_(valid, builder.icmp_signed("<=", d2, nn_r2_v))
+        detected = []
+        for high in (False, True):
+            d2_h = _half(builder, d2, high)
+            id_h = builder.zext(_half(builder, agent, high), _V4_I64)
+            key = builder.or_(builder.shl(builder.zext(d2_h, _V4_I64), _const(_V4_I64, 32)),
+                              id_h)
+            near_h = builder.shuffle_vector(near, ir.Constant(near.type, ir.Undefined),
+                                            ir.Constant(_V4_I32, [4, 5, 6, 7] if high
+                                                        else [0, 1, 2, 3]))
+            builder.store(builder.call(smin, [builder.load(nn_slot),
+                                              builder.select(near_h, key, none)]), nn_slot)
+            if detect:
+                draw = builder.lshr(_splitmix64(builder, builder.xor(ikey_v, id_h)),
+                                    _const(_V4_I64, 11))
+                # lanes past n hold anything: unsigned min keeps every index in the table
+                index = builder.select(builder.icmp_unsigned("<", d2_h, t_max_v), d2_h,
+                                       t_max_v)
+                threshold = _gather(builder, thresholds_p, index)
+                detected.append(builder.icmp_signed("<", draw, threshold))
+        if detect:  # compact those detected
+            keep = builder.and_(valid, builder.shuffle_vector(detected[0], detected[1], ir.Constant(
+                _V8_I32, list(range(8)))))
+            mask = _mask_bits(builder, keep, _I8)
+            order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32, 4)
+            kept = builder.load(kept_slot)
+            for base_p, value in ((d2_p, d2), (id_p, agent),
+                                  (off_p, _vload(builder, off_p, start, _V8_I32, 4))):
+                _vstore(builder, _permd(builder, value, order), base_p, kept, 4)
+            builder.store(builder.add(kept, _popcount(builder, mask)), kept_slot)
+    _vstore(builder, builder.load(nn_slot), nn_p, ir.Constant(_I64, 0), 8)
+    return builder.load(kept_slot) if detect else n
+
+
+def _detect_signature(d2s, ids, offsets, thresholds, table, nearest):
+    i64 = types.int64
+    return i64(d2s, ids, offsets, i64, types.uint64, i64, i64, thresholds, table, nearest)
+
+
+@intrinsic
+def detect_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, thresholds, table,
+                  nearest):
+    """Over the n candidates in range of ``scan_run_narrow`` (8 a step): keep, compacted in
+    place and in order, those detected ((splitmix64(ikey ^ id) >> 11) < thresholds[min(d2,
+    t_max)], the draw of ``cell_grid._keep_detected``); returns how many.
+
+    ``table``: ``COMPRESS_8``; ``nearest``: (4,) int64, set to the lanes' least packed key
+    (d2 << 32 | id) with d2 <= nn_r2 among all n (detected or not). Room for n + 8.
+    """
+    sig = _detect_signature(d2s, ids, offsets, thresholds, table, nearest)
+
+    def codegen(context, builder, signature, args):
+        return _detect_codegen(context, builder, signature, args, detect=True)
+
+    return sig, codegen
+
+
+@intrinsic
+def nearest_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, thresholds, table,
+                   nearest):
+    """``detect_narrow``'s ``nearest`` alone (perfect sensing: every candidate kept; returns
+    n; ``ikey``, ``t_max``, ``thresholds``, ``table`` unused)."""
+    sig = _detect_signature(d2s, ids, offsets, thresholds, table, nearest)
+
+    def codegen(context, builder, signature, args):
+        return _detect_codegen(context, builder, signature, args, detect=False)
+
+    return sig, codegen
+
+
+@intrinsic
+def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span_hi, table,
+                          keys, q):
+    """Packed keys (d2 << 32 | id) and pseudo-angles (narrow offsets turned by the heading,
+    cos hc, sin hs, with the IEEE operations of ``cell_grid.pseudo_angle``) of the n
+    candidates, keeping, compacted in order, those with span_lo <= q < span_hi (4 a
+    step); returns how many, with 4 NaN in q after them (in no sector).
+
+    ``table``: ``COMPRESS_4``; ``keys``, ``q``: room for n + 4.
+    """
+    f64 = types.float64
+    sig = types.int64(d2s, ids, offsets, types.int64, f64, f64, f64, f64, table, keys, q)
+
+    def codegen(context, builder, signature, args):
+        d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k])
+                             for k in range(3))
+        n = args[3]
+        hc, hs, span_lo, span_hi = args[4:8]
+        table_p, keys_p, q_p = (_data(context, builder, signature.args[k], args[k])
+                                for k in range(8, 11))
+        q_bits_p = builder.bitcast(q_p, _I64.as_pointer())
+        n_v = _splat(builder, builder.trunc(n, _I32), _V4_I32)
+        hc_v, hs_v, lo_v, hi_v = (_splat(builder, v, _V4_F64)
+                                  for v in (hc, hs, span_lo, span_hi))
+        iota = ir.Constant(_V4_I32, list(range(4)))
+        zero_f = _const(_V4_F64, 0.0)
+        two = _const(_V4_F64, 2.0)
+        four = _const(_V4_F64, 4.0)
+        bias = _const(_V4_I32, OFFSET_BIAS32)
+        fabs = _declare(builder, "llvm.fabs.v4f64", _V4_F64, [_V4_F64])
+        copysign = _declare(builder, "llvm.copysign.v4f64", _V4_F64, [_V4_F64, _V4_F64])
+        kept_slot = cgutils.alloca_once_value(builder, ir.Constant(_I64, 0))
+        blocks = builder.ashr(builder.add(n, ir.Constant(_I64, 3)), ir.Constant(_I64, 2))
+        with cgutils.for_range(builder, blocks) as loop:
+            start = builder.shl(loop.index, ir.Constant(_I64, 2))
+            d2 = _vload(builder, d2_p, start, _V4_I32, 4)
+            agent = _vload(builder, id_p, start, _V4_I32, 4)
+            packed = _vload(builder, off_p, start, _V4_I32, 4)
+            valid = builder.icmp_signed("<", builder.add(_splat(builder, builder.trunc(
+                start, _I32), _V4_I32), iota), n_v)
+            key = builder.or_(builder.shl(builder.zext(d2, _V4_I64), _const(_V4_I64, 32)),
+                              builder.zext(agent, _V4_I64))
+            dx = builder.sub(builder.and_(packed, _const(_V4_I32, 0xFFFF)), bias)
+            dy = builder.sub(builder.lshr(packed, _const(_V4_I32, 16)), bias)
+            fdx = builder.sitofp(dx, _V4_F64)
+            fdy = builder.sitofp(dy, _V4_F64)
+            x = builder.fadd(builder.fmul(fdx, hc_v), builder.fmul(fdy, hs_v))
+            y = builder.fsub(builder.fmul(fdy, hc_v), builder.fmul(fdx, hs_v))
+            p = builder.fdiv(y, builder.fadd(builder.call(fabs, [x]), builder.call(fabs, [y])))
+            left = builder.fsub(builder.call(copysign, [two, y]), p)
+            qv = builder.select(builder.fcmp_ordered(">=", x, zero_f), p, left)
+            qv = builder.select(builder.fcmp_ordered(">=", qv, two), builder.fsub(qv, four), qv)
+            keep = builder.and_(valid, builder.and_(builder.fcmp_ordered(">=", qv, lo_v),
+                                                    builder.fcmp_ordered("<", qv, hi_v)))
+            mask = _mask_bits(builder, keep, _I4)
+            order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32,
+                           4)
+            kept = builder.load(kept_slot)
+            for value, base in ((key, keys_p), (builder.bitcast(qv, _V4_I64), q_bits_p)):
+                moved = _permd(builder, builder.bitcast(value, _V8_I32), order)
+                _vstore(builder, builder.bitcast(moved, _V4_I64), base, kept, 8)
+            builder.store(builder.add(kept, _popcount(builder, mask)), kept_slot)
+        kept = builder.load(kept_slot)
+        _vstore(builder, _const(_V4_F64, float("nan")), q_p, kept, 8)  # padding: in no sector
+        return kept
+
+    return sig, codegen
+
+
+@intrinsic
+def sector_minima_narrow(typingctx, q, keys, n, bounds, n_sectors, seam_q, best, wide):
+    """``simd.sector_minima`` 4 candidates a step, sector by sector: for each sector s <
+    n_sectors, the least key among candidates 0 .. n - 1 surely inside it (``best[s]``) and
+    among those that may be inside (``wide[s]``), NONE if none.
+
+    ``bounds``: (5, S') float64 rows lo_in, hi_in, lo_out, hi_out, touch (``simd``'s);
+    ``q`` NaN past n (in no sector, as ``keep_detected_narrow`` leaves it); keys < 2**52.
+    """
+    sig = types.void(q, keys, types.int64, bounds, types.int64, types.float64, best, wide)
+
+    def codegen(context, builder, signature, args):
+        q_v, keys_v, n, bounds_v, n_sectors, seam, best_v, wide_v = args
+        q_p = _data(context, builder, signature.args[0], q_v)
+        keys_p = _data(context, builder, signature.args[1], keys_v)
+        bounds_a = context.make_array(signature.args[3])(context, builder, bounds_v)
+        best_p = _data(context, builder, signature.args[6], best_v)
+        wide_p = _data(context, builder, signature.args[7], wide_v)
+        row = builder.extract_value(bounds_a.shape, 1)
+        one_bits = _const(_V4_I64, _ONE_BITS)
+        none_f = _const(_V4_F64, _NONE_F)
+        seam_hi = _splat(builder, seam, _V4_F64)
+        seam_lo = _splat(builder, builder.fneg(seam), _V4_F64)
+        blocks = builder.ashr(builder.add(n, ir.Constant(_I64, 3)), ir.Constant(_I64, 2))
+        with cgutils.for_range(builder, n_sectors) as sector:
+            s = sector.index
+            lo_in, hi_in, lo_out, hi_out, touch = (
+                _splat(builder, builder.load(builder.gep(bounds_a.data, [builder.add(
+                    builder.mul(row, ir.Constant(_I64, r)), s)])), _V4_F64) for r in range(5))
+            touches = builder.fcmp_ordered(">", touch, _const(_V4_F64, 0.0))
+            best_slot = cgutils.alloca_once_value(builder, none_f)
+            wide_slot = cgutils.alloca_once_value(builder, none_f)
+            builder.store(none_f, best_slot)
+            builder.store(none_f, wide_slot)
+            with cgutils.for_range(builder, blocks) as loop:
+                start = builder.shl(loop.index, ir.Constant(_I64, 2))
+                qv = _vload(builder, q_p, start, _V4_F64, 8)
+                key = builder.bitcast(builder.or_(_vload(builder, keys_p, start, _V4_I64, 8),
+                                                  one_bits), _V4_F64)
+                behind = builder.or_(builder.fcmp_ordered("<=", qv, seam_lo),
+                                     builder.fcmp_ordered(">=", qv, seam_hi))
+                sure = builder.and_(builder.fcmp_ordered(">", qv, lo_in),
+                                    builder.fcmp_ordered("<", qv, hi_in))
+                sure = builder.and_(sure, builder.not_(behind))
+                maybe = builder.and_(builder.fcmp_ordered(">=", qv, lo_out),
+                                     builder.fcmp_ordered("<", qv, hi_out))
+                maybe = builder.or_(maybe, builder.and_(behind, touches))
+                builder.store(_fmin(builder, builder.load(best_slot),
+                                    builder.select(sure, key, none_f)), best_slot)
+                builder.store(_fmin(builder, builder.load(wide_slot),
+                                    builder.select(maybe, key, none_f)), wide_slot)
+            for slot, out_p in ((best_slot, best_p), (wide_slot, wide_p)):
+                v = builder.load(slot)
+                lanes = [builder.extract_element(v, ir.Constant(_I32, k)) for k in range(4)]
+                least = _fmin(builder, _fmin(builder, lanes[0], lanes[1]),
+                              _fmin(builder, lanes[2], lanes[3]))
+                bits = builder.bitcast(least, _I64)
+                found = builder.fcmp_ordered("<", least, ir.Constant(_F64, _NONE_F))
+                result = builder.select(found, builder.sub(bits, ir.Constant(_I64, _ONE_BITS)),
+                                        ir.Constant(_I64, _NONE))
+                builder.store(result, builder.gep(out_p, [s]))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def narrow_grid(xs, ys, ids, origin_x, origin_y):
+    """int32 copies of a dense grid's xs - origin_x, ys - origin_y and ids (with the
+    sentinels), or three empty arrays when some value would not fit (``NARROW_LIMIT``)."""
+    m = xs.shape[0]
+    fits = True
+    for t in range(m):
+        fits &= ((xs[t] - origin_x < NARROW_LIMIT) & (xs[t] - origin_x > -NARROW_LIMIT)
+                 & (ys[t] - origin_y < NARROW_LIMIT) & (ys[t] - origin_y > -NARROW_LIMIT)
+                 & (ids[t] < NARROW_LIMIT))
+    if not fits:
+        return np.empty(0, np.int32), np.empty(0, np.int32), np.empty(0, np.int32)
+    x32 = np.empty(m, np.int32)
+    y32 = np.empty(m, np.int32)
+    id32 = np.empty(m, np.int32)
+    for t in range(m):
+        x32[t] = np.int32(xs[t] - origin_x)
+        y32[t] = np.int32(ys[t] - origin_y)
+        id32[t] = np.int32(ids[t])
+    return x32, y32, id32
