@@ -14,21 +14,30 @@ write those steps as LLVM vector IR that maps onto AVX2:
   ``vpermd`` with a permutation from a table (``COMPRESS_8``: for each 8-bit mask, the
   lanes kept, in order), then a full-width store: unselected lanes land after the kept
   ones and are overwritten by the next block.
-* ``keep_narrow``: over the candidates in range (4 int64 lanes): the packed key
-  (d2 << 32 | id), the nearest-neighbour minimum, under imperfect sensing the
-  counter-based detection draw (``kernels.splitmix64``, the same bits) against the
-  threshold table (a gather), the pseudo-angle (the same IEEE operations as
-  ``cell_grid.pseudo_angle``), and the compaction (``COMPRESS_4``: ``vpermd`` over the
-  int32 halves) of those detected and within reach of some sector.
-* ``sector_minima_narrow``: per sector, the least key surely inside and maybe inside
-  (``cell_grid._nearest_in_sector``'s two min-reductions), 4 candidates a step.
+* ``detect_narrow`` (imperfect sensing; ``nearest_narrow`` under perfect): over those in
+  range, 8 a step, the nearest neighbour (a lexicographic (d2, id) minimum in int32
+  lanes), the counter-based detection draw (``kernels.splitmix64`` over two 4 x int64
+  halves: the same bits) against the threshold table (``vpgatherdq``: LLVM would split a
+  gather into scalar loads on AMD CPUs) and the compaction of those detected, in place.
+  The draws come after the range test (half the candidates scanned are out of range);
+  fusing them into the scan (as ``simd`` does) measured slower here.
+* ``angles_in_span_narrow``: over those kept, 4 a step, the packed key (d2 << 32 | id) and
+  the pseudo-angle (the IEEE operations of ``cell_grid.pseudo_angle``: the same bits),
+  keeping those within some sector's reach (``COMPRESS_4``: ``vpermd`` over int32 pairs).
+* ``sector_minima_narrow``: sector by sector, the least key surely inside and maybe inside
+  (``cell_grid._nearest_in_sector``'s two min-reductions), 4 candidates a step, as
+  doubles (key | the bits of 1.0 is 1 + key / 2**52, normal, ordered like the key):
+  AVX2 has a double minimum but no int64 one. (The sectors as lanes, as ``simd`` does,
+  measured slower with 4-lane registers.)
 
 The lanes past a run's end (the blocks are whole) are masked (their int32 arithmetic
-may wrap: they are members of other cells or the grid's far sentinels). Only the
-compress needs an x86 instruction (``llvm.x86.avx2.permd``); ``AVX2_STEPS`` says
-whether the CPU numba compiles for has it (elsewhere, and under NUMBA_DISABLE_JIT,
-the scalar loops run, with the same results). These steps would also run on AVX-512
-CPUs, but there ``simd`` is used.
+may wrap: they are members of other cells or the grid's far sentinels; indices into the
+threshold table are clamped unsigned). Only the compress (``llvm.x86.avx2.permd``) and
+the gather need x86 instructions; ``AVX2_STEPS`` says whether the CPU numba compiles for
+has them (elsewhere these intrinsics compile to a portable lane-by-lane form, which the
+kernel does not take: the scalar loops run, with the same results; under
+NUMBA_DISABLE_JIT too). These steps would also run on AVX-512 CPUs (unmeasured), but
+there ``simd`` is used.
 """
 
 from __future__ import annotations
@@ -73,7 +82,6 @@ _I32 = ir.IntType(32)
 _I64 = ir.IntType(64)
 _F64 = ir.DoubleType()
 _V8_I32 = ir.VectorType(_I32, 8)
-_V8_I1 = ir.VectorType(_I1, 8)
 _V8_I64 = ir.VectorType(_I64, 8)
 _V4_I32 = ir.VectorType(_I32, 4)
 _V4_I64 = ir.VectorType(_I64, 4)
@@ -271,11 +279,6 @@ def _half(builder: ir.IRBuilder, value: ir.Value, high: bool) -> ir.Value:
                                   ir.Constant(_V4_I32, lanes))
 
 
-def _join(builder: ir.IRBuilder, low: ir.Value, high: ir.Value) -> ir.Value:
-    """Two 4-lane vectors as one of 8 lanes."""
-    return builder.shuffle_vector(low, high, ir.Constant(_V8_I32, list(range(8))))
-
-
 def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value:
     d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k]) for k in range(3))
     n, ikey, nn_r2, t_max = args[3:7]
@@ -286,9 +289,10 @@ def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value
     nn_r2_v = _splat(builder, builder.trunc(nn_r2, _I32), _V8_I32)
     t_max_v = _splat(builder, builder.trunc(t_max, _I32), _V4_I32)
     iota = ir.Constant(_V8_I32, list(range(8)))
-    none = _const(_V4_I64, _NONE)
-    smin = _declare(builder, "llvm.smin.v4i64", _V4_I64, [_V4_I64, _V4_I64])
-    nn_slot = cgutils.alloca_once_value(builder, none)
+    # The nearest so far, lexicographic (d2, id) over 8 int32 lanes (none: d2 0x7FFFFFFF,
+    # id -1, which pack into NONE).
+    nn_d2_slot = cgutils.alloca_once_value(builder, _const(_V8_I32, 0x7FFFFFFF))
+    nn_id_slot = cgutils.alloca_once_value(builder, _const(_V8_I32, -1))
     kept_slot = cgutils.alloca_once_value(builder, ir.Constant(_I64, 0))
     blocks = builder.ashr(builder.add(n, ir.Constant(_I64, 7)), ir.Constant(_I64, 3))
     with cgutils.for_range(builder, blocks) as loop:
@@ -298,36 +302,38 @@ def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value
         valid = builder.icmp_signed("<", builder.add(_splat(builder, builder.trunc(
             start, _I32), _V8_I32), iota), n_v)
         near = builder.and_(valid, builder.icmp_signed("<=", d2, nn_r2_v))
-        detected = []
-        for high in (False, True):
-            d2_h = _half(builder, d2, high)
-            id_h = builder.zext(_half(builder, agent, high), _V4_I64)
-            key = builder.or_(builder.shl(builder.zext(d2_h, _V4_I64), _const(_V4_I64, 32)),
-                              id_h)
-            near_h = builder.shuffle_vector(near, ir.Constant(near.type, ir.Undefined),
-                                            ir.Constant(_V4_I32, [4, 5, 6, 7] if high
-                                                        else [0, 1, 2, 3]))
-            builder.store(builder.call(smin, [builder.load(nn_slot),
-                                              builder.select(near_h, key, none)]), nn_slot)
-            if detect:
+        nn_d2 = builder.load(nn_d2_slot)
+        nn_id = builder.load(nn_id_slot)
+        better = builder.and_(near, builder.or_(
+            builder.icmp_signed("<", d2, nn_d2),
+            builder.and_(builder.icmp_signed("==", d2, nn_d2),
+                         builder.icmp_unsigned("<", agent, nn_id))))
+        builder.store(builder.select(better, d2, nn_d2), nn_d2_slot)
+        builder.store(builder.select(better, agent, nn_id), nn_id_slot)
+        if detect:
+            bits = []
+            for high in (False, True):
+                id_h = builder.zext(_half(builder, agent, high), _V4_I64)
+                d2_h = _half(builder, d2, high)
                 draw = builder.lshr(_splitmix64(builder, builder.xor(ikey_v, id_h)),
                                     _const(_V4_I64, 11))
-                # lanes past n hold anything: unsigned min keeps every index in the table
+                # lanes past n hold anything: an unsigned min keeps every index in the table
                 index = builder.select(builder.icmp_unsigned("<", d2_h, t_max_v), d2_h,
                                        t_max_v)
                 threshold = _gather(builder, thresholds_p, index)
-                detected.append(builder.icmp_signed("<", draw, threshold))
-        if detect:  # compact those detected
-            keep = builder.and_(valid, builder.shuffle_vector(detected[0], detected[1], ir.Constant(
-                _V8_I32, list(range(8)))))
-            mask = _mask_bits(builder, keep, _I8)
+                bits.append(_mask_bits(builder, builder.icmp_signed("<", draw, threshold), _I4))
+            mask = builder.and_(builder.or_(bits[0], builder.shl(bits[1], ir.Constant(_I64, 4))),
+                                _mask_bits(builder, valid, _I8))
             order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32, 4)
             kept = builder.load(kept_slot)
             for base_p, value in ((d2_p, d2), (id_p, agent),
                                   (off_p, _vload(builder, off_p, start, _V8_I32, 4))):
                 _vstore(builder, _permd(builder, value, order), base_p, kept, 4)
             builder.store(builder.add(kept, _popcount(builder, mask)), kept_slot)
-    _vstore(builder, builder.load(nn_slot), nn_p, ir.Constant(_I64, 0), 8)
+    nn_key = builder.or_(builder.shl(builder.zext(builder.load(nn_d2_slot), _V8_I64),
+                                     _const(_V8_I64, 32)),
+                         builder.zext(builder.load(nn_id_slot), _V8_I64))
+    _vstore(builder, nn_key, nn_p, ir.Constant(_I64, 0), 8)
     return builder.load(kept_slot) if detect else n
 
 
@@ -343,7 +349,7 @@ def detect_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, threshold
     place and in order, those detected ((splitmix64(ikey ^ id) >> 11) < thresholds[min(d2,
     t_max)], the draw of ``cell_grid._keep_detected``); returns how many.
 
-    ``table``: ``COMPRESS_8``; ``nearest``: (4,) int64, set to the lanes' least packed key
+    ``table``: ``COMPRESS_8``; ``nearest``: (8,) int64, set to the lanes' least packed key
     (d2 << 32 | id) with d2 <= nn_r2 among all n (detected or not). Room for n + 8.
     """
     sig = _detect_signature(d2s, ids, offsets, thresholds, table, nearest)

@@ -16,6 +16,16 @@ object detector), from the same pass.
 
 The grid is dense over the bounding box; ``grid_fits`` says when that is
 affordable (a swarm with far outliers uses the hashed grid of ``kernels``).
+
+Three builds of the kernel's inner steps give the same bits: the scalar loops (any CPU,
+and plain Python), the 8-lane int64 steps of :mod:`swarm_env.simd` (``vector``, CPUs with
+AVX-512) and the int32 steps of :mod:`swarm_env.avx2` (``narrow``, CPUs with AVX2 but not
+AVX-512). The narrow build scans int32 copies of the grid (coordinates relative to its
+origin, ``avx2.narrow_grid``), compacting those in range with a permutation table; then,
+under imperfect sensing, draws detection for those only and compacts again (the nearest
+neighbour taken in the same pass); then gives pseudo-angles to the detected ones within
+the sectors' span and takes the per-sector minima sector by sector. Measured on an AMD EPYC
+(Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer.
 """
 
 from __future__ import annotations
@@ -25,8 +35,16 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .avx2 import (COMPRESS_4, COMPRESS_8, angles_in_span_narrow, detect_narrow,
-                   narrow_grid, nearest_narrow, scan_run_narrow, sector_minima_narrow)
+from .avx2 import (
+    COMPRESS_4,
+    COMPRESS_8,
+    angles_in_span_narrow,
+    detect_narrow,
+    narrow_grid,
+    nearest_narrow,
+    scan_run_narrow,
+    sector_minima_narrow,
+)
 from .kernels import splitmix64, wrap_pi, write_sector
 from .layers import cell_blocked, segment_hits
 from .simd import LANES, pseudo_angles_in_span, scan_run_detected, scan_run_in_range, sector_minima
@@ -399,8 +417,10 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     ``_nearest_in_sector``), so only a few short segments are walked per observer.
     ``vector``: True to scan and compact the candidates and take the sector minima with the
     8-lane steps of ``simd`` (where ``simd.VECTOR_STEPS``), None for the scalar loops (a kernel
-    compiled for None has no vector steps); the same results either way. Needs max_range
-    < MAX_RANGE.
+    compiled for None has no vector steps); ``narrow`` (with vector None): True for the int32
+    steps of ``avx2`` (where ``avx2.AVX2_STEPS``; cells up to 2**NARROW_SHIFT_MAX inches and
+    a grid whose coordinates fit ``avx2.narrow_grid``, else the scalar loops), None for
+    none; the same results every way. Needs max_range < MAX_RANGE.
     """
     n_sectors = sector_lo.shape[0]
     occluding = occluders.shape[0] > 0
@@ -459,7 +479,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
         d2s = np.empty(capacity if narrowed else 0, np.int32)  # the narrow scan's outputs
         js = np.empty(capacity if narrowed else 0, np.int32)
         deltas32 = np.empty(capacity if narrowed else 0, np.int32)
-        nn_lanes = np.empty(4, np.int64)
+        nn_lanes = np.empty(LANES, np.int64)
         acc = np.empty(2 * LANES, np.int64)  # the fused scan's running lanes: nearest, adjacency
         for u in range(count):
             i = order[first + u]
@@ -552,7 +572,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                                            thresholds, COMPRESS_8, nn_lanes)
                     n = angles_in_span_narrow(d2s, js, deltas32, n, hc, hs, span_lo, span_hi,
                                               COMPRESS_4, keys, q)
-                    for k in range(4):
+                    for k in range(LANES):
                         nn_best = min(nn_best, nn_lanes[k])
                     sector_minima_narrow(q, keys, n, bounds, n_sectors, EDGE_Q, best_of,
                                          wide_of)

@@ -1,0 +1,140 @@
+"""The int32 (AVX2) steps of the dense kernel (``swarm_env.avx2``) against the scalar loops."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from swarm_env import NeighbourDetector, SensingConfig, SensingContext, avx2, cell_grid, simd
+
+_RUNS_HERE = avx2.AVX2_STEPS or not simd.VECTOR_STEPS  # the intrinsics' portable form runs too
+
+
+def _observe(narrow: bool, sensing: SensingConfig, x, y, heading, key: int,
+             visible=None, nearest_radius: float = 36.0):
+    """One observation with the int32 steps (narrow) or the scalar loops (no ``simd``)."""
+    n = len(x)
+    det = NeighbourDetector(sensing, kernel="dense")
+    det.vector_steps = False
+    det.narrow_steps = narrow
+    offsets = det.init_state(np.random.default_rng(key), n)
+    ctx = SensingContext(x=x, y=y, heading=heading, types=np.arange(n, dtype=np.int64) % 2,
+                         observer=np.ones(n, bool),
+                         visible=np.ones(n, bool) if visible is None else visible,
+                         key=np.uint64(key), grid_cell=100, nearest_radius=nearest_radius,
+                         present=np.ones(n, bool))
+    out = np.zeros((n, det.width), np.float32)
+    det.observe(ctx, offsets, out)
+    return out, ctx.nearest_sq, ctx.adjacent_occupied
+
+
+def _assert_same(got: tuple, want: tuple) -> None:
+    for a, b in zip(got, want):
+        assert (a is None) == (b is None)
+        if a is not None:
+            np.testing.assert_array_equal(a.view(np.uint8), b.view(np.uint8))
+
+
+def test_compress_tables_list_the_selected_lanes_in_order() -> None:
+    for m in range(256):
+        lanes = [k for k in range(8) if m >> k & 1]
+        assert avx2.COMPRESS_8[m, :len(lanes)].tolist() == lanes
+    for m in range(16):
+        pairs = [p for k in range(4) if m >> k & 1 for p in (2 * k, 2 * k + 1)]
+        assert avx2.COMPRESS_4[m, :len(pairs)].tolist() == pairs
+
+
+def test_narrow_grid_copies_or_gives_up() -> None:
+    xs = np.array([5, 9, 2**40], np.int64)
+    ys = np.array([7, 3, 1], np.int64)
+    ids = np.array([0, 1, -1], np.int64)
+    x32, y32, id32 = avx2.narrow_grid(xs[:2], ys[:2], ids[:2], np.int64(4), np.int64(3))
+    assert x32.tolist() == [1, 5] and y32.tolist() == [4, 0] and id32.tolist() == [0, 1]
+    assert x32.dtype == np.int32
+    assert avx2.narrow_grid(xs, ys, ids, np.int64(0), np.int64(0))[0].shape == (0,)
+
+
+@pytest.mark.skipif(not _RUNS_HERE, reason="needs AVX2 (or a CPU without AVX-512)")
+@pytest.mark.parametrize("layout", ["random", "lattice", "clustered"])
+def test_kernel_with_and_without_narrow_steps_gives_the_same_bits(layout: str) -> None:
+    """Lattices put many candidates exactly on sector edges (the exact rule settles them);
+    8 x 45 degrees reach straight behind (the seam); clustered agents share cells and stand
+    next to each other (adjacency, d2 ties, the nearest); offsets 0, 2 and 30 degrees."""
+    rng = np.random.default_rng(3)
+    if layout == "lattice":
+        side = 30
+        x = (np.arange(side * side) % side * 7).astype(np.int64)
+        y = (np.arange(side * side) // side * 7).astype(np.int64)
+        configs = [{"n_sectors": 4, "sector_width_deg": 90.0, "max_offset_deg": 0.0},
+                   {"n_sectors": 8, "sector_width_deg": 45.0, "max_offset_deg": 0.0},
+                   {"n_sectors": 4, "sector_width_deg": 45.0, "max_offset_deg": 0.0}]
+    elif layout == "clustered":
+        x = rng.integers(0, 60, 1500).astype(np.int64)
+        y = rng.integers(-30, 30, 1500).astype(np.int64)
+        configs = [{}, {"max_offset_deg": 30.0, "mean_detection_range": 20.0}]
+    else:
+        flat = rng.choice(1500 * 1500, size=2500, replace=False)
+        x, y = (flat % 1500 - 700).astype(np.int64), (flat // 1500 + 10**6).astype(np.int64)
+        configs = [{}, {"max_offset_deg": 30.0, "mean_detection_range": 200.0},
+                   {"max_range": 300.0}]
+    heading = rng.integers(0, 8, len(x)).astype(np.int64)
+    visible = rng.random(len(x)) < 0.9
+    for extra in configs:
+        extra = {"max_range": 100.0, **extra}
+        for imperfect in (False, True):
+            sensing = SensingConfig(imperfect=imperfect, **extra)
+            scalar = _observe(False, sensing, x, y, heading, 7, visible)
+            narrow = _observe(True, sensing, x, y, heading, 7, visible)
+            _assert_same(narrow, scalar)
+            assert scalar[0][:, 0::4].sum() > len(x) / 4
+            assert (scalar[1] >= 0).any()
+
+
+@pytest.mark.skipif(not _RUNS_HERE, reason="needs AVX2 (or a CPU without AVX-512)")
+def test_parallel_kernel_with_narrow_steps_gives_the_same_bits() -> None:
+    """Above ``parallel``'s threshold the kernel runs over chunks of observers in threads."""
+    rng = np.random.default_rng(4)
+    n = 25_000
+    flat = rng.choice(4000 * 4000, size=n, replace=False)
+    x, y = (flat % 4000).astype(np.int64), (flat // 4000).astype(np.int64)
+    heading = rng.integers(0, 8, n).astype(np.int64)
+    sensing = SensingConfig(max_range=100.0, imperfect=True)
+    scalar = _observe(False, sensing, x, y, heading, 11)
+    narrow = _observe(True, sensing, x, y, heading, 11)
+    _assert_same(narrow, scalar)
+    assert narrow[2] is not None
+
+
+def test_narrow_steps_compile_and_agree_without_avx2(tmp_path) -> None:
+    """Numba compiling for a CPU without AVX2 (generic x86-64): AVX2_STEPS is off, the
+    detector takes the scalar loops, and the intrinsics' portable form (lane by lane
+    permutes, LLVM's generic gather) still compiles and gives the same bits."""
+    script = (
+        "import numpy as np\n"
+        "from swarm_env import avx2, simd, SensingConfig, NeighbourDetector\n"
+        "assert not avx2.AVX2_STEPS and not simd.VECTOR_STEPS\n"
+        "assert not NeighbourDetector(SensingConfig()).narrow_steps\n"
+        "import tests.test_avx2 as t\n"
+        "rng = np.random.default_rng(0)\n"
+        "x = rng.integers(0, 400, 600).astype(np.int64)\n"
+        "y = rng.integers(0, 400, 600).astype(np.int64)\n"
+        "h = rng.integers(0, 8, 600).astype(np.int64)\n"
+        "for imperfect in (False, True):\n"
+        "    s = SensingConfig(imperfect=imperfect)\n"
+        "    t._assert_same(t._observe(True, s, x, y, h, 3), t._observe(False, s, x, y, h, 3))\n"
+        "print('ok')\n")
+    env = dict(os.environ, NUMBA_CPU_NAME="x86-64", NUMBA_CACHE_DIR=str(tmp_path))
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    done = subprocess.run([sys.executable, "-c", script], env=env, cwd=root,
+                          capture_output=True, text=True, timeout=900, check=False)
+    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
+
+
+def test_constants_shared_with_cell_grid() -> None:
+    """Kept offsets fit the narrow packing; a run's d2 fits in int32."""
+    assert avx2.OFFSET_BIAS32 >= cell_grid.MAX_RANGE and 2 * avx2.OFFSET_BIAS32 <= 2**16
+    assert 2 * ((1 << cell_grid.NARROW_SHIFT_MAX) + cell_grid.MAX_RANGE) ** 2 < 2**31
