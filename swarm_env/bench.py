@@ -24,6 +24,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from .sensors import SENSING_PATHS, resolve_sensing_path, sensing_path
+
 HELP = "Benchmark agent-steps/s of Swarm.step, the scripted decision and the ParallelEnv."
 
 DEFAULT_SIZES = (350, 2_000, 10_000, 100_000, 1_000_000)
@@ -60,6 +62,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also time these engines beside ours, in the same process "
                              "(magent2: install it with 'pip install --no-deps "
                              "magent2==0.3.4')")
+    parser.add_argument("--sensing-path", nargs="+", default=["auto"], choices=SENSING_PATHS,
+                        metavar="PATH",
+                        help="the dense sensing kernel's steps to time, each in its own rows "
+                             f"(any of {', '.join(SENSING_PATHS)}; default: auto, the "
+                             "fastest this CPU runs; all give the same bits)")
     parser.add_argument("--json", metavar="PATH", help="write the figures as JSON ('-': stdout)")
     parser.add_argument("--_child", nargs=2, metavar=("PRESET", "N"), help=argparse.SUPPRESS)
 
@@ -131,7 +138,7 @@ def measure(preset: str, n: int, agent_steps: float, min_steps: int, skip: list[
     config = bench_config(preset, n)
     step_s, reset_s, swarm = _time_world(config, n, n_steps, repeats)
     result: dict[str, Any] = {
-        "preset": preset, "n_agents": n, "steps": n_steps, "repeats": repeats,
+        "preset": preset, "sensing_path": sensing_path(), "n_agents": n, "steps": n_steps, "repeats": repeats,
         "track_coverage": config.track_coverage, "side": config.dispersion.side,
         "reset_s": reset_s, "step_s": step_s, "swarm_step_agent_steps_per_s": n / step_s}
     if "coverage_off" not in skip and config.track_coverage and _can_turn_off_coverage(config):
@@ -219,6 +226,11 @@ def _check_args(args: argparse.Namespace) -> str | None:
                 bench_config(preset, n)
             except ValueError as err:
                 return f"--sizes {n} is invalid: {err}"
+    for path in args.sensing_path:
+        try:
+            resolve_sensing_path(path)
+        except ValueError as err:
+            return f"--sensing-path {path}: {err}"
     if not args.agent_steps > 0:
         return f"--agent-steps={args.agent_steps} is invalid: allowed a number > 0"
     if args.min_steps < 1:
@@ -258,7 +270,8 @@ def _columns(args: argparse.Namespace) -> list[tuple[str, str]]:
 
 def _row_text(row: dict[str, Any], columns: list[tuple[str, str]]) -> str:
     cells = [f"{row[key]:14,.0f}" if key in row else f"{'-':>14}" for key, _ in columns]
-    return (f"{row['preset']:>16} {row['n_agents']:>9,} {row['steps']:>6} {' '.join(cells)} "
+    return (f"{row['preset']:>16} {row['sensing_path']:>7} {row['n_agents']:>9,} "
+            f"{row['steps']:>6} {' '.join(cells)} "
             f"{row['step_s']:8.4f} {row['peak_rss_mib']:9.0f}")
 
 
@@ -278,23 +291,23 @@ def run(args: argparse.Namespace) -> int:
     columns = _columns(args)
     print(f"agent-steps per second, random actions, each preset as it comes at its own "
           f"density (coverage on), on {machine.summary(description)}")
-    print(f"{'preset':>16} {'N':>9} {'steps':>6} "
+    print(f"{'preset':>16} {'sensing':>7} {'N':>9} {'steps':>6} "
           + " ".join(f"{title:>14}" for _, title in columns) + f" {'s/step':>8} {'peak MiB':>9}")
     child_env = os.environ.copy()  # this process's own numba settings stay as they are
     if args.threads is not None:
         child_env["NUMBA_NUM_THREADS"] = str(args.threads)
         child_env["OMP_NUM_THREADS"] = str(args.threads)  # MAgent2's threads, the same
     rows = []
-    for preset in args.presets:
-        for n in args.sizes:
-            proc = subprocess.run(_child_command(args, preset, n), capture_output=True,
-                                  text=True, env=child_env, check=False)
-            if proc.returncode != 0:
-                print(proc.stderr, file=sys.stderr)
-                return proc.returncode
-            row = json.loads(proc.stdout.strip().splitlines()[-1])
-            rows.append(row)
-            print(_row_text(row, columns), flush=True)
+    for path, preset, n in ((p, s, n) for p in args.sensing_path for s in args.presets
+                            for n in args.sizes):
+        proc = subprocess.run(_child_command(args, preset, n), capture_output=True, text=True,
+                              env={**child_env, "SWARM_SENSING_PATH": path}, check=False)
+        if proc.returncode != 0:
+            print(proc.stderr, file=sys.stderr)
+            return proc.returncode
+        row = json.loads(proc.stdout.strip().splitlines()[-1])
+        rows.append(row)
+        print(_row_text(row, columns), flush=True)
     if args.json:
         text = json.dumps({"machine": description, "threads": args.threads,
                            "repeats": args.repeats, "rows": rows}, indent=2)

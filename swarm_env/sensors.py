@@ -30,6 +30,7 @@ right-hand sensor (-90), 2 looks straight ahead, 4 is the left-hand one (+90).
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
@@ -196,6 +197,36 @@ class Sensor(Protocol):
         ...
 
 
+SENSING_PATHS: tuple[str, ...] = ("auto", "avx512", "avx2", "scalar")
+"""Values of the environment variable ``SWARM_SENSING_PATH``: which steps the dense kernel
+takes (``auto``: AVX-512's where the CPU has it, else AVX2's where it has that, else the
+scalar loops). All give the same bits; forcing one lets a machine time them side by side
+(``swarm bench --sensing-path``)."""
+
+
+def sensing_path() -> str:
+    """The dense kernel's steps for new detectors: ``SWARM_SENSING_PATH`` resolved (not
+    "auto"); ValueError naming the variable when it asks for what this CPU cannot run."""
+    return resolve_sensing_path(os.environ.get("SWARM_SENSING_PATH", "auto"))
+
+
+def resolve_sensing_path(asked: str) -> str:
+    """``asked`` (one of ``SENSING_PATHS``) as the steps that run here; ValueError if this
+    CPU cannot run them."""
+    asked = asked.strip().lower() or "auto"
+    available = {"avx512": simd.VECTOR_STEPS, "avx2": avx2.AVX2_STEPS, "scalar": True}
+    if asked not in SENSING_PATHS:
+        raise ValueError(f"SWARM_SENSING_PATH={asked!r} is invalid: allowed one of "
+                         f"{SENSING_PATHS}")
+    if asked == "auto":
+        return next(name for name in ("avx512", "avx2", "scalar") if available[name])
+    if not available[asked]:
+        runs = [name for name, ok in available.items() if ok]
+        raise ValueError(f"SWARM_SENSING_PATH={asked!r} is invalid here: this CPU (as numba "
+                         f"compiles for it) runs {runs}")
+    return asked
+
+
 KERNELS: tuple[str, ...] = ("auto", "dense", "hashed")
 """Implementations a NeighbourDetector can run (identical results)."""
 
@@ -227,12 +258,13 @@ class NeighbourDetector:
         if kernel not in KERNELS:
             raise ValueError(f"kernel={kernel!r} is invalid: allowed one of {KERNELS}")
         self.kernel = kernel
-        self.vector_steps = simd.VECTOR_STEPS
+        path = sensing_path()
+        self.vector_steps = path == "avx512"
         """Whether the dense kernel takes the 8-lane steps of ``simd`` (default: where the
-        CPU has AVX-512); the same bits either way."""
-        self.narrow_steps = avx2.AVX2_STEPS
+        CPU has AVX-512; ``sensing_path``); the same bits either way."""
+        self.narrow_steps = path == "avx2"
         """Whether, without those, it takes the int32 steps of ``avx2`` (default: where the
-        CPU has AVX2); the same bits either way."""
+        CPU has AVX2 and not AVX-512); the same bits either way."""
         dense_possible = sensing.max_range < cell_grid.MAX_RANGE
         if kernel == "dense" and not dense_possible:
             raise ValueError(f"kernel='dense' needs max_range < {cell_grid.MAX_RANGE:g}, got "

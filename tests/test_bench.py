@@ -9,6 +9,14 @@ from pathlib import Path
 import pytest
 
 from swarm_env.cli import main
+from swarm_env.sensors import SENSING_PATHS, resolve_sensing_path, sensing_path
+
+_RUNNABLE = set()
+for _path in SENSING_PATHS:
+    try:
+        _RUNNABLE.add(resolve_sensing_path(_path))
+    except ValueError:
+        pass
 
 
 def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -37,6 +45,17 @@ def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "Swarm.step" in printed and "coverage off" in printed and " 120 " in printed
     assert written["machine"]["cpu"] in printed.splitlines()[0]
     assert "MAgent2" not in printed
+    assert {r["sensing_path"] for r in rows} == {sensing_path()}
+
+
+def test_bench_times_each_sensing_path_asked(tmp_path: Path) -> None:
+    """--sensing-path runs each path in its own rows (the scalar loops run on any CPU)."""
+    out = tmp_path / "paths.json"
+    assert main(["bench", "--sizes", "50", "--agent-steps", "200", "--min-steps", "2",
+                 "--threads", "1", "--skip", "scripted", "parallel_env", "coverage_off",
+                 "--sensing-path", "scalar", "auto", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["sensing_path"] for r in rows] == ["scalar", sensing_path()]
 
 
 def test_bench_against_magent2(capsys: pytest.CaptureFixture) -> None:
@@ -65,6 +84,9 @@ def test_bench_against_magent2(capsys: pytest.CaptureFixture) -> None:
     (["--json", "/nonexistent/dir/x.json"], "--json '/nonexistent/dir/x.json' is invalid"),
     (["--agent-steps", "-1"], "--agent-steps=-1.0 is invalid"),
     (["--repeats", "0"], "--repeats=0 is invalid"),
+    *([(["--sensing-path", "avx512"],
+         "--sensing-path avx512: SWARM_SENSING_PATH='avx512' is invalid here")]
+      if "avx512" not in _RUNNABLE else []),
 ])
 def test_bench_refuses_bad_arguments(argv: list[str], pattern: str,
                                      capsys: pytest.CaptureFixture) -> None:

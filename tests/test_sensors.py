@@ -368,3 +368,28 @@ def test_full_ring_sees_straight_behind_whatever_the_offsets() -> None:
         covers_pi = off[0] <= 0 or off[7] >= 0  # rotated sector 0 or 7 reaches -pi
         if covers_pi:
             assert obs[0, 0:32:4].sum() >= 1, (seed, off)
+
+
+def test_sensing_path_variable_picks_the_steps(monkeypatch: pytest.MonkeyPatch) -> None:
+    """SWARM_SENSING_PATH forces the dense kernel's steps; the same bits whichever runs; a
+    bad value names the variable and the allowed ones."""
+    from swarm_env import Swarm, SwarmConfig
+    from swarm_env.sensors import NeighbourDetector, sensing_path
+
+    config = SwarmConfig.preset("imperfect", n_agents=300, max_steps=20)
+    rollouts = {}
+    for path in ("scalar", "auto"):
+        monkeypatch.setenv("SWARM_SENSING_PATH", path)
+        det = NeighbourDetector(config.sensing)
+        assert (det.vector_steps, det.narrow_steps) == (sensing_path() == "avx512",
+                                                        sensing_path() == "avx2")
+        swarm = Swarm(config)
+        obs = [swarm.reset(seed=4)]
+        rng = np.random.default_rng(0)
+        while not swarm.done:
+            obs.append(swarm.step(rng.integers(0, 9, 300))[0])
+        rollouts[path] = np.stack(obs)
+    np.testing.assert_array_equal(rollouts["scalar"], rollouts["auto"])
+    monkeypatch.setenv("SWARM_SENSING_PATH", "sse9")
+    with pytest.raises(ValueError, match="SWARM_SENSING_PATH='sse9' is invalid: allowed one of"):
+        NeighbourDetector(config.sensing)
