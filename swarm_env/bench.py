@@ -308,6 +308,8 @@ def run(args: argparse.Namespace) -> int:
         row = json.loads(proc.stdout.strip().splitlines()[-1])
         rows.append(row)
         print(_row_text(row, columns), flush=True)
+        for error in row.get("magent2_errors", []):
+            print(f"  ({error})", flush=True)
     if args.json:
         text = json.dumps({"machine": description, "threads": args.threads,
                            "repeats": args.repeats, "rows": rows}, indent=2)

@@ -14,7 +14,10 @@ actions (one core: run with ``OMP_NUM_THREADS=1``, as ``swarm bench`` does for i
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from typing import Any
@@ -112,14 +115,44 @@ def agent_steps_per_s(step: Callable[[], int], n_steps: int, repeats: int) -> fl
 
 
 def measure(n: int, n_steps: int, repeats: int, skip: list[str]) -> dict[str, Any]:
-    """MAgent2's figures at about ``n`` agents (``skip``: "parallel_env" leaves that out)."""
-    step, agents = raw_step(n)
-    out: dict[str, Any] = {"magent2_agents": agents,
-                           "magent2_raw_agent_steps_per_s": agent_steps_per_s(step, n_steps,
-                                                                              repeats)}
-    if "parallel_env" not in skip:
-        pstep, _, p_agents = parallel_env_step(n)
-        out["magent2_parallel_env_agents"] = p_agents
-        out["magent2_parallel_env_agent_steps_per_s"] = agent_steps_per_s(pstep, n_steps,
-                                                                          repeats)
+    """MAgent2's figures at about ``n`` agents (``skip``: "parallel_env" leaves that out),
+    each timed in its own process: MAgent2 can crash (battle_v4 at 1,000,000 agents
+    corrupts its heap), and then that figure is left out with ``magent2_errors`` saying
+    why, the others kept."""
+    out: dict[str, Any] = {}
+    errors: list[str] = []
+    for what in ("raw", "parallel_env"):
+        if what in skip:
+            continue
+        figures, error = _in_subprocess(what, n, n_steps, repeats)
+        out.update(figures)
+        if error:
+            errors.append(error)
+    if errors:
+        out["magent2_errors"] = errors
     return out
+
+
+def _in_subprocess(what: str, n: int, n_steps: int, repeats: int) -> tuple[dict[str, Any],
+                                                                          str | None]:
+    code = ("import json, sys\n"
+            "from swarm_env.bench_magent2 import measure_one\n"
+            f"print(json.dumps(measure_one({what!r}, {n}, {n_steps}, {repeats})))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=False)
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
+        return {}, f"MAgent2 {what} at {n} agents failed (exit {proc.returncode}): {last}"
+    return json.loads(proc.stdout.strip().splitlines()[-1]), None
+
+
+def measure_one(what: str, n: int, n_steps: int, repeats: int) -> dict[str, Any]:
+    """One of MAgent2's figures ("raw" or "parallel_env") in this process."""
+    if what == "raw":
+        step, agents = raw_step(n)
+        return {"magent2_agents": agents,
+                "magent2_raw_agent_steps_per_s": agent_steps_per_s(step, n_steps, repeats)}
+    pstep, _, agents = parallel_env_step(n)
+    return {"magent2_parallel_env_agents": agents,
+            "magent2_parallel_env_agent_steps_per_s": agent_steps_per_s(pstep, n_steps,
+                                                                        repeats)}
