@@ -38,6 +38,12 @@ has them (elsewhere these intrinsics compile to a portable lane-by-lane form, wh
 kernel does not take: the scalar loops run, with the same results; under
 NUMBA_DISABLE_JIT too). These steps would also run on AVX-512 CPUs (unmeasured), but
 there ``simd`` is used.
+
+Where the time goes (N = 2,000, ``imperfect``, one thread, AMD EPYC Zen 3, measured on a
+loaded machine by removing stages, so ns per observer relative to a 456 ns whole): per
+observer set-up 37, scan 96 (scalar: 170), detection pass ~175 (scalar with compaction:
+260; mostly the emulated 64-bit multiplies of ``splitmix64``), pseudo-angles 35, sector
+minima 55, writing the outputs 61. The detection pass is the next thing to make faster.
 """
 
 from __future__ import annotations
