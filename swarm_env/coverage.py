@@ -129,6 +129,12 @@ def _stamps_of_radius(radius: float) -> TileStamps:
     return tile_stamps(arrival_offsets(disc_offsets(radius)))
 
 
+@functools.lru_cache(maxsize=16)
+def _stamps_of_disc(disc_bytes: bytes) -> TileStamps:
+    """The whole-disc ``TileStamps`` of a disc given as its (K, 2) int64 offsets' bytes."""
+    return tile_stamps([np.frombuffer(disc_bytes, dtype=np.int64).reshape(-1, 2)])
+
+
 @intrinsic
 def _ctpop(typingctx, v):
     """LLVM's population count of a uint64 (one instruction where the CPU has POPCNT)."""
@@ -285,7 +291,8 @@ def _cells_of(tiles: tuple[int, int, int, int]) -> int:
 def covered_area(x: np.ndarray, y: np.ndarray, member: np.ndarray, disc: np.ndarray,
                  arena: tuple[int, int] | None = None) -> int:
     """Cells covered now: the area of the union of discs around the member agents."""
-    stamps = tile_stamps([np.asarray(disc, dtype=np.int64).reshape(-1, 2)])
+    disc = np.ascontiguousarray(disc, dtype=np.int64).reshape(-1, 2)
+    stamps = _stamps_of_disc(disc.tobytes())
     tiles = _tile_box(x, y, member, stamps.reach)
     if tiles is None:
         return 0
