@@ -138,8 +138,8 @@ def measure(preset: str, n: int, agent_steps: float, min_steps: int, skip: list[
     config = bench_config(preset, n)
     step_s, reset_s, swarm = _time_world(config, n, n_steps, repeats)
     result: dict[str, Any] = {
-        "preset": preset, "sensing_path": sensing_path(), "n_agents": n, "steps": n_steps, "repeats": repeats,
-        "track_coverage": config.track_coverage, "side": config.dispersion.side,
+        "preset": preset, "sensing_path": sensing_path(), "n_agents": n, "steps": n_steps,
+        "repeats": repeats, "track_coverage": config.track_coverage, "side": config.dispersion.side,
         "reset_s": reset_s, "step_s": step_s, "swarm_step_agent_steps_per_s": n / step_s}
     if "coverage_off" not in skip and config.track_coverage and _can_turn_off_coverage(config):
         off_s = _time_world(bench_config(preset, n, track_coverage=False), n, n_steps,
