@@ -421,8 +421,15 @@ class SwarmParallelEnv(ParallelEnv):
         return self._swarm.metrics()
 
     # -- rendering --------------------------------------------------------------------------
-    def render(self) -> np.ndarray | None:
-        """rgb_array: (H, W, 3) uint8 frame; human: show it, None; None mode: warn, None."""
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """rgb_array: (H, W, 3) uint8 frame; human: show it, None; None mode: warn, None.
+
+        ``mode``: None, or the env's own ``render_mode`` (RLlib's PettingZoo wrappers pass
+        it); any other value is refused (the mode is set when the env is built)."""
+        if mode is not None and mode != self.render_mode:
+            raise ValueError(f"render(mode={mode!r}) is invalid: this env renders "
+                             f"render_mode={self.render_mode!r}, set when it is built; allowed "
+                             f"None or {self.render_mode!r}")
         if self.render_mode is None:
             gymnasium.logger.warn(
                 "You are calling render() without specifying any render mode: build the env "

@@ -386,3 +386,14 @@ def _aec(render_mode: str | None):
     from swarm_env.pettingzoo_env import env
 
     return env(n_agents=8, render_mode=render_mode)
+
+
+def test_render_takes_the_mode_rllib_passes() -> None:
+    """RLlib's PettingZoo wrappers call ``render(render_mode)``: the env's own mode is taken,
+    another is refused naming both."""
+    e = parallel_env(n_agents=10, render_mode="rgb_array", render_size=(40, 40))
+    e.reset(seed=0)
+    np.testing.assert_array_equal(e.render("rgb_array"), e.render())
+    with pytest.raises(ValueError, match=r"render\(mode='human'\) is invalid: this env renders "
+                                         r"render_mode='rgb_array'"):
+        e.render("human")
