@@ -55,7 +55,7 @@ from numba import njit, types
 from numba.core import cgutils, config
 from numba.extending import intrinsic
 
-from .simd import _ADJACENT_DIRECTION, _NONE, _data, _declare
+from .simd import _ADJACENT_DIRECTION, _NONE, _data, _declare, pseudo_angle_ir
 
 
 def _target_has_avx2() -> bool:
@@ -404,12 +404,7 @@ def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span
         hc_v, hs_v, lo_v, hi_v = (_splat(builder, v, _V4_F64)
                                   for v in (hc, hs, span_lo, span_hi))
         iota = ir.Constant(_V4_I32, list(range(4)))
-        zero_f = _const(_V4_F64, 0.0)
-        two = _const(_V4_F64, 2.0)
-        four = _const(_V4_F64, 4.0)
         bias = _const(_V4_I32, OFFSET_BIAS32)
-        fabs = _declare(builder, "llvm.fabs.v4f64", _V4_F64, [_V4_F64])
-        copysign = _declare(builder, "llvm.copysign.v4f64", _V4_F64, [_V4_F64, _V4_F64])
         kept_slot = cgutils.alloca_once_value(builder, ir.Constant(_I64, 0))
         blocks = builder.ashr(builder.add(n, ir.Constant(_I64, 3)), ir.Constant(_I64, 2))
         with cgutils.for_range(builder, blocks) as loop:
@@ -423,14 +418,8 @@ def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span
                               builder.zext(agent, _V4_I64))
             dx = builder.sub(builder.and_(packed, _const(_V4_I32, 0xFFFF)), bias)
             dy = builder.sub(builder.lshr(packed, _const(_V4_I32, 16)), bias)
-            fdx = builder.sitofp(dx, _V4_F64)
-            fdy = builder.sitofp(dy, _V4_F64)
-            x = builder.fadd(builder.fmul(fdx, hc_v), builder.fmul(fdy, hs_v))
-            y = builder.fsub(builder.fmul(fdy, hc_v), builder.fmul(fdx, hs_v))
-            p = builder.fdiv(y, builder.fadd(builder.call(fabs, [x]), builder.call(fabs, [y])))
-            left = builder.fsub(builder.call(copysign, [two, y]), p)
-            qv = builder.select(builder.fcmp_ordered(">=", x, zero_f), p, left)
-            qv = builder.select(builder.fcmp_ordered(">=", qv, two), builder.fsub(qv, four), qv)
+            qv = pseudo_angle_ir(builder, builder.sitofp(dx, _V4_F64),
+                                 builder.sitofp(dy, _V4_F64), hc_v, hs_v)
             keep = builder.and_(valid, builder.and_(builder.fcmp_ordered(">=", qv, lo_v),
                                                     builder.fcmp_ordered("<", qv, hi_v)))
             mask = _mask_bits(builder, keep, _I4)

@@ -281,6 +281,24 @@ def scan_run_in_range(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, 
     return sig, codegen
 
 
+def pseudo_angle_ir(builder: ir.IRBuilder, fdx: ir.Value, fdy: ir.Value, hc: ir.Value,
+                    hs: ir.Value) -> ir.Value:
+    """IR of ``cell_grid.pseudo_angle`` of offsets (fdx, fdy) turned by a heading (cos hc,
+    sin hs), over vectors of doubles of any width, with the same IEEE operations (the same
+    bits); used by this module's and ``avx2``'s steps."""
+    vector = fdx.type
+    width = vector.count
+    zero, two, four = (ir.Constant(vector, [v] * width) for v in (0.0, 2.0, 4.0))
+    fabs = _declare(builder, f"llvm.fabs.v{width}f64", vector, [vector])
+    copysign = _declare(builder, f"llvm.copysign.v{width}f64", vector, [vector, vector])
+    x = builder.fadd(builder.fmul(fdx, hc), builder.fmul(fdy, hs))
+    y = builder.fsub(builder.fmul(fdy, hc), builder.fmul(fdx, hs))
+    p = builder.fdiv(y, builder.fadd(builder.call(fabs, [x]), builder.call(fabs, [y])))
+    left = builder.fsub(builder.call(copysign, [two, y]), p)
+    q = builder.select(builder.fcmp_ordered(">=", x, zero), p, left)
+    return builder.select(builder.fcmp_ordered(">=", q, two), builder.fsub(q, four), q)
+
+
 @intrinsic
 def pseudo_angles_in_span(typingctx, offsets, keys, n, hc, hs, span_lo, span_hi, q):
     """Pseudo-angles of the n candidates (packed offsets turned by the heading, cos hc,
@@ -298,11 +316,6 @@ def pseudo_angles_in_span(typingctx, offsets, keys, n, hc, hs, span_lo, span_hi,
         hc_s, hs_s, lo_s, hi_s = (_splat(builder, v, _V_F64) for v in (hc_v, hs_v, lo_v, hi_v))
         n_s = _splat(builder, n_v, _V_I64)
         iota = ir.Constant(_V_I64, list(range(LANES)))
-        zero = ir.Constant(_V_F64, [0.0] * LANES)
-        two = ir.Constant(_V_F64, [2.0] * LANES)
-        four = ir.Constant(_V_F64, [4.0] * LANES)
-        fabs = _declare(builder, "llvm.fabs.v8f64", _V_F64, [_V_F64])
-        copysign = _declare(builder, "llvm.copysign.v8f64", _V_F64, [_V_F64, _V_F64])
         popcount = _declare(builder, "llvm.ctpop.i8", _I8, [_I8])
         kept_slot = cgutils.alloca_once_value(builder, ir.Constant(_I64, 0))
         blocks = builder.ashr(builder.add(n_v, ir.Constant(_I64, LANES - 1)),
@@ -314,14 +327,8 @@ def pseudo_angles_in_span(typingctx, offsets, keys, n, hc, hs, span_lo, span_hi,
                              _vector_constant(_OFFSET_BIAS))
             dy = builder.sub(builder.ashr(packed, _vector_constant(32)),
                              _vector_constant(_OFFSET_BIAS))
-            fdx = builder.sitofp(dx, _V_F64)
-            fdy = builder.sitofp(dy, _V_F64)
-            x = builder.fadd(builder.fmul(fdx, hc_s), builder.fmul(fdy, hs_s))
-            y = builder.fsub(builder.fmul(fdy, hc_s), builder.fmul(fdx, hs_s))
-            p = builder.fdiv(y, builder.fadd(builder.call(fabs, [x]), builder.call(fabs, [y])))
-            left = builder.fsub(builder.call(copysign, [two, y]), p)
-            qv = builder.select(builder.fcmp_ordered(">=", x, zero), p, left)
-            qv = builder.select(builder.fcmp_ordered(">=", qv, two), builder.fsub(qv, four), qv)
+            qv = pseudo_angle_ir(builder, builder.sitofp(dx, _V_F64),
+                                 builder.sitofp(dy, _V_F64), hc_s, hs_s)
             lane = builder.add(_splat(builder, start, _V_I64), iota)
             keep = builder.and_(builder.icmp_signed("<", lane, n_s),
                                 builder.and_(builder.fcmp_ordered(">=", qv, lo_s),
