@@ -7,6 +7,9 @@ folder on ``sys.path``).
 from __future__ import annotations
 
 import copy
+import os
+import subprocess
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from typing import Any
@@ -132,3 +135,17 @@ def check_swarm_obs(swarm: Swarm, sensors: tuple, obs: np.ndarray,
     np.testing.assert_array_equal(obs, expected)
     mask = np.concatenate([np.ones((len(x), 1), bool), ~adj & swarm.alive[:, None]], axis=1)
     np.testing.assert_array_equal(swarm.action_mask, mask)
+
+
+def assert_script_prints_ok(script: str, timeout: float, **environ: str) -> None:
+    """Run ``script`` in a fresh interpreter at the project's root with these extra
+    environment variables (numba settings are read at import, so they need a new process);
+    it must exit 0 and print "ok" last. The tests folder is on its path, so a test module it
+    imports finds its siblings (``conftest``, ``reference``) as pytest would."""
+    tests = os.path.dirname(os.path.abspath(__file__))
+    path = os.pathsep.join(p for p in (tests, os.environ.get("PYTHONPATH", "")) if p)
+    done = subprocess.run([sys.executable, "-c", script],
+                          env=dict(os.environ, PYTHONPATH=path, **environ),
+                          cwd=os.path.dirname(tests), capture_output=True, text=True,
+                          timeout=timeout, check=False)
+    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]

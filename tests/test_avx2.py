@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
 import numpy as np
 import pytest
+from conftest import assert_script_prints_ok
 
 from swarm_env import NeighbourDetector, SensingConfig, SensingContext, avx2, cell_grid, simd
 
@@ -127,11 +124,8 @@ def test_narrow_steps_compile_and_agree_without_avx2(tmp_path) -> None:
         "    s = SensingConfig(imperfect=imperfect)\n"
         "    t._assert_same(t._observe(True, s, x, y, h, 3), t._observe(False, s, x, y, h, 3))\n"
         "print('ok')\n")
-    env = dict(os.environ, NUMBA_CPU_NAME="x86-64", NUMBA_CACHE_DIR=str(tmp_path))
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    done = subprocess.run([sys.executable, "-c", script], env=env, cwd=root,
-                          capture_output=True, text=True, timeout=900, check=False)
-    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
+    assert_script_prints_ok(script, 900, NUMBA_CPU_NAME="x86-64",
+                            NUMBA_CACHE_DIR=str(tmp_path))
 
 
 def test_constants_shared_with_cell_grid() -> None:

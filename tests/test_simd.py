@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
 import numpy as np
 import pytest
+from conftest import assert_script_prints_ok
 from numba import njit
 
 from swarm_env import NeighbourDetector, SensingConfig, SensingContext, cell_grid, simd
@@ -268,11 +265,8 @@ def test_vector_steps_compile_for_a_cpu_without_avx512(tmp_path) -> None:
         "t.test_row_copies_equal_the_scalar_kernels()\n"
         "t.test_pseudo_angles_in_span_equal_the_scalar_loop_then_a_filter()\n"
         "print('ok')\n")
-    env = dict(os.environ, NUMBA_CPU_NAME="haswell", NUMBA_CACHE_DIR=str(tmp_path))
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    done = subprocess.run([sys.executable, "-c", script], env=env, cwd=root,
-                          capture_output=True, text=True, timeout=600, check=False)
-    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
+    assert_script_prints_ok(script, 600, NUMBA_CPU_NAME="haswell",
+                            NUMBA_CACHE_DIR=str(tmp_path))
 
 
 def test_without_the_jit_the_vector_steps_are_off(tmp_path) -> None:
@@ -288,8 +282,4 @@ def test_without_the_jit_the_vector_steps_are_off(tmp_path) -> None:
         "obs = swarm.step(np.ones(30, np.int64))[0]\n"
         "assert obs[:, 0::4][:, :5].any()\n"
         "print('ok')\n")
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    done = subprocess.run([sys.executable, "-c", script], env=env, cwd=root,
-                          capture_output=True, text=True, timeout=600, check=False)
-    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
+    assert_script_prints_ok(script, 600, NUMBA_DISABLE_JIT="1")
