@@ -201,6 +201,14 @@ def seeds_of(args: argparse.Namespace) -> list[int]:
     return seeds
 
 
+def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """--json PATH (the rows, for ``write_outputs``) and --quiet (no ``Progress``)."""
+    parser.add_argument("--json", metavar="PATH",
+                        help="also write the rows as JSON to PATH ('-': stdout, the table "
+                             "then goes to stderr)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
 def write_outputs(table: str, document: Any, json_path: str | None, indent: int = 2) -> None:
     """Print the table; write the JSON document to ``json_path`` ('-': stdout, the table then
     goes to stderr; None: nowhere)."""

@@ -33,6 +33,7 @@ from swarm_env.config import SwarmConfig
 from .cli_common import (
     CONTROLLER_OPTIONS,
     Progress,
+    add_output_arguments,
     add_seed_arguments,
     add_world_arguments,
     build_configs,
@@ -136,10 +137,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--angle-gain", type=float, default=DEFAULT_ANGLE_GAIN, metavar="K",
                         help=f"k of the angle remedies, in [-1, 1] (default "
                              f"{DEFAULT_ANGLE_GAIN})")
-    parser.add_argument("--json", metavar="PATH",
-                        help="also write the rows as JSON to PATH ('-': stdout, the table "
-                             "then goes to stderr)")
-    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_output_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

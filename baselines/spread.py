@@ -36,6 +36,7 @@ from swarm_env.config import SwarmConfig
 
 from .cli_common import (
     Progress,
+    add_output_arguments,
     add_seed_arguments,
     fail,
     seeds_of,
@@ -259,16 +260,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_seed_arguments(parser)
     parser.add_argument("--n-agents", type=int, default=350, help="agents per run (default 350)")
     parser.add_argument("--steps", type=int, default=500, help="steps per run (default 500)")
-    parser.add_argument("--json", metavar="PATH",
-                        help="also write the rows as JSON to PATH ('-': stdout, the table "
-                             "then goes to stderr)")
     parser.add_argument("--figure", metavar="PATH", default=None,
                         help="also draw the spacing curves and efficiency against side to PATH "
                              f"({'/'.join(FIGURE_FORMATS)}; default: no figure)")
     parser.add_argument("--threads", type=int, default=None, metavar="N",
                         help="numba threads for the world's kernels (default: numba's own; "
                              "results do not depend on it)")
-    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_output_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -35,6 +35,7 @@ from swarm_env.missions import mission
 
 from .cli_common import (
     Progress,
+    add_output_arguments,
     add_seed_arguments,
     add_world_arguments,
     build_configs,
@@ -149,10 +150,7 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_seed_arguments(parser)
     add_world_arguments(parser)
-    parser.add_argument("--json", metavar="PATH",
-                        help="also write the rows as JSON to PATH ('-': stdout, the table "
-                             "then goes to stderr)")
-    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_output_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
