@@ -222,17 +222,20 @@ class _TiledBitmap:
         self.tiles = tiles
 
     def _outside_words(self, tiles: tuple[int, int, int, int]) -> np.ndarray:
-        """(TH, TW) uint64 of the tile box: the bits of the cells outside the clip box set."""
+        """(TH, TW) uint64 of the tile box: the bits of the cells outside the clip box set
+        (a tile's word is the rows of it outside in y or the columns outside in x)."""
         tx0, ty0, tx1, ty1 = tiles
         lo_x, lo_y, hi_x, hi_y = self.clip
-        xs = (np.arange(tx0 * TILE, tx1 * TILE, dtype=np.int64))
-        ys = (np.arange(ty0 * TILE, ty1 * TILE, dtype=np.int64))
-        out_x = (xs < lo_x) | (xs >= hi_x)
-        out_y = (ys < lo_y) | (ys >= hi_y)
-        if not (out_x.any() or out_y.any()):
-            return np.zeros((ty1 - ty0, tx1 - tx0), dtype=np.uint64)
-        outside = out_y[:, None] | out_x[None, :]  # (rows, columns) of cells
-        return _pack(outside, ty1 - ty0, tx1 - tx0)
+        xs = np.arange(tx0 * TILE, tx1 * TILE, dtype=np.int64).reshape(-1, TILE)
+        ys = np.arange(ty0 * TILE, ty1 * TILE, dtype=np.int64).reshape(-1, TILE)
+        lane = np.arange(TILE, dtype=np.uint64)
+        # Per tile column: the columns outside as one byte, repeated in each of the 8 rows.
+        column_bytes = (((xs < lo_x) | (xs >= hi_x)).astype(np.uint64) << lane).sum(axis=1)
+        columns = column_bytes.astype(np.uint64) * np.uint64(0x0101010101010101)
+        # Per tile row: the whole rows outside (a byte of ones each).
+        rows = (((ys < lo_y) | (ys >= hi_y)).astype(np.uint64) * np.uint64(0xFF)
+                << (lane * np.uint64(TILE))).sum(axis=1).astype(np.uint64)
+        return rows[:, None] | columns[None, :]
 
     def cells(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
         """(y1 - y0 + 1, x1 - x0 + 1) bool of the bits of cells x0..x1, y0..y1 (inclusive);
@@ -254,14 +257,6 @@ class _TiledBitmap:
         out[lo_y - y0:hi_y - y0, lo_x - x0:hi_x - x0] = bits[
             lo_y - a_y * TILE:hi_y - a_y * TILE, lo_x - a_x * TILE:hi_x - a_x * TILE]
         return out
-
-
-def _pack(cells: np.ndarray, height: int, width: int) -> np.ndarray:
-    """(8 height, 8 width) bool cells as (height, width) uint64 tiles."""
-    tiles = cells.reshape(height, TILE, width, TILE).transpose(0, 2, 1, 3)
-    packed = np.packbits(tiles, axis=-1, bitorder="little")  # (h, w, 8 rows, 1) bytes
-    rows = np.ascontiguousarray(packed.reshape(height, width, TILE))
-    return rows.view("<u8").reshape(height, width).astype(np.uint64)
 
 
 def _unpack(words: np.ndarray) -> np.ndarray:
@@ -320,10 +315,6 @@ class SweptArea:
         """(y1 - y0 + 1, x1 - x0 + 1) bool: which cells of the box x0..x1, y0..y1 (inclusive)
         were swept so far (row = y - y0)."""
         return self._bitmap.cells(x0, y0, x1, y1)
-
-    def check(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> None:
-        """Raise ``CoverageError`` if adding these agents would need too big a bitmap."""
-        self._plan(x, y, member)
 
     def reserve(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> None:
         """Grow the bitmap to hold the member agents' discs now (``CoverageError``, and
