@@ -10,8 +10,8 @@ import importlib
 from typing import Any
 
 _EXPORTS: dict[str, str] = {
-    "FeaturePipeline": "training.features",
-    "FeatureSpec": "training.features",
+    "FeaturePipeline": "swarm_env.features",
+    "FeatureSpec": "swarm_env.features",
     "HyperParams": "training.hparams",
     "LiveSlotCallback": "training.live_slots",
     "LiveSlotRolloutBuffer": "training.live_slots",

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .features import FRAMES, FeatureSpec
+from swarm_env.features import FRAMES, FeatureSpec
 
 LR_SCHEDULES: tuple[str, ...] = ("constant", "linear")
 ACTIVATIONS: tuple[str, ...] = ("tanh", "relu")

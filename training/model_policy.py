@@ -6,7 +6,7 @@ It loads a model saved by ``swarm train`` (the ``.zip``, or its run
 directory), its metadata sidecar (observation features, whether it is a
 MaskablePPO) and its VecNormalize statistics if any, and maps raw
 observations (N, obs_dim) to actions (N,) exactly as training fed the network:
-the same :class:`~training.features.FeaturePipeline` (its frame history is kept
+the same :class:`~swarm_env.features.FeaturePipeline` (its frame history is kept
 per agent and cleared by ``reset``), the same normalisation. A masked model
 gets its action masks from the observation's object-detector columns (a move
 into an occupied cell is illegal), so it needs nothing beyond the Policy
@@ -28,7 +28,7 @@ from swarm_env.config import SwarmConfig
 from swarm_env.core import Swarm
 from swarm_env.directions import N_ACTIONS
 
-from .features import FeaturePipeline
+from swarm_env.features import FeaturePipeline
 from .hparams import HyperParams
 from .run_files import ModelFileError, check_model_files, sidecar_paths
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from swarm_env.config import SwarmConfig
 
-from .features import FeaturePipeline, FeatureSpec
+from swarm_env.features import FeaturePipeline, FeatureSpec
 from .hparams import HyperParams
 
 

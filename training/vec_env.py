@@ -66,7 +66,7 @@ from swarm_env.metrics import SwarmMetrics
 from swarm_env.rewards import TERM_NAMES
 from swarm_env.sensors import Sensor
 
-from .features import FeaturePipeline, FeatureSpec
+from swarm_env.features import FeaturePipeline, FeatureSpec
 
 REWARD_TERMS: tuple[str, ...] = TERM_NAMES
 """The core's reward terms (``info["reward_terms"]``, ``swarm_env.rewards``), weighted by
@@ -145,7 +145,7 @@ class SwarmVecEnv(VecEnv):
         self.n_agents = config.n_agents
         if features is not None and not isinstance(features, FeatureSpec):
             raise ValueError(f"features={features!r:.60} is invalid: allowed None or a "
-                             "training.features.FeatureSpec")
+                             "swarm_env.features.FeatureSpec")
         self.features = features if features is not None else FeatureSpec()
         self.stagger = bool(stagger)
         self.swarms = [Swarm(config, sensors) for _ in range(n_swarms)]
