@@ -1,13 +1,14 @@
 # Two commands on a fresh machine (each makes its own virtual environment):
 #   make demo   the scripted baseline on the paper's scenario: Table 1 and the figures, in out/
 #   make test   the test suite
+#   make test-engines   the RLlib, TorchRL and BenchMARL routes' tests (their own venv)
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 SEEDS  ?= 5
 OUT    ?= out
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test test-engines bench lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +23,15 @@ $(VENV)/.test-installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[plot,train,dev]"
 	touch $@
 
+# The engines of issue 14 (RLlib, TorchRL, BenchMARL) in a venv of their own: ray pins
+# gymnasium, so they do not move the main test venv's packages.
+ENGINES_VENV ?= .venv-engines
+$(ENGINES_VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(ENGINES_VENV)
+	$(ENGINES_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(ENGINES_VENV)/bin/python -m pip install --quiet -e ".[train,dev,rllib,torchrl]"
+	touch $@
+
 demo: $(VENV)/.demo-installed
 	mkdir -p $(OUT)
 	$(BIN)/swarm table1 --n-seeds $(SEEDS) --json $(OUT)/table1.json
@@ -30,6 +40,9 @@ demo: $(VENV)/.demo-installed
 test: $(VENV)/.test-installed
 	$(BIN)/python -m pytest -q
 
+test-engines: $(ENGINES_VENV)/.installed
+	$(ENGINES_VENV)/bin/python -m pytest -q tests/test_engine_*.py
+
 bench: $(VENV)/.demo-installed
 	$(BIN)/swarm bench --json $(OUT)/bench.json
 
@@ -37,4 +50,4 @@ lint: $(VENV)/.test-installed
 	$(BIN)/ruff check swarm_env baselines training tests
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(ENGINES_VENV) $(OUT) .pytest_cache
