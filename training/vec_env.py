@@ -62,15 +62,12 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from swarm_env.config import SwarmConfig
 from swarm_env.core import Swarm
 from swarm_env.directions import N_ACTIONS
+from swarm_env.features import FeatureSpec
 from swarm_env.metrics import SwarmMetrics
-from swarm_env.rewards import TERM_NAMES
 from swarm_env.sensors import Sensor
+from swarm_env.slots import REWARD_TERMS, SwarmSlots
 
-from swarm_env.features import FeaturePipeline, FeatureSpec
-
-REWARD_TERMS: tuple[str, ...] = TERM_NAMES
-"""The core's reward terms (``info["reward_terms"]``, ``swarm_env.rewards``), weighted by
-``RewardConfig``."""
+__all__ = ["RENDER_MODES", "REWARD_TERMS", "SwarmHandle", "SwarmVecEnv", "per_agent"]
 
 RENDER_MODES: tuple[str | None, ...] = (None, "rgb_array")
 """Allowed ``render_mode`` values."""
@@ -110,6 +107,9 @@ class SwarmHandle:
 class SwarmVecEnv(VecEnv):
     """SB3 VecEnv of ``n_swarms`` independent swarms; one robot per slot (module docstring).
 
+    The slot logic is :class:`swarm_env.slots.SwarmSlots` (shared with the Gymnasium face,
+    :class:`swarm_env.vector_env.SwarmVectorEnv`); this class adds SB3's reporting.
+
     Parameters
     ----------
     config:
@@ -133,66 +133,48 @@ class SwarmVecEnv(VecEnv):
                  render_mode: str | None = None,
                  sensors: Sequence[Sensor] | None = None) -> None:
         config = config if config is not None else SwarmConfig()
-        if not isinstance(config, SwarmConfig):
-            raise TypeError(f"config must be a SwarmConfig, got {type(config).__name__}")
-        if not (isinstance(n_swarms, int) and not isinstance(n_swarms, bool) and n_swarms >= 1):
-            raise ValueError(f"n_swarms={n_swarms!r} is invalid: allowed an int >= 1")
         if render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode={render_mode!r} is invalid: allowed one of "
                              f"{RENDER_MODES}")
+        self.slots = SwarmSlots(config, n_swarms, features, bool(stagger), sensors)
         self.config = config
-        self.n_swarms = n_swarms
+        self.n_swarms = self.slots.n_swarms
         self.n_agents = config.n_agents
-        if features is not None and not isinstance(features, FeatureSpec):
-            raise ValueError(f"features={features!r:.60} is invalid: allowed None or a "
-                             "swarm_env.features.FeatureSpec")
-        self.features = features if features is not None else FeatureSpec()
-        self.stagger = bool(stagger)
-        self.swarms = [Swarm(config, sensors) for _ in range(n_swarms)]
+        self.features = self.slots.features
+        self.stagger = self.slots.stagger
+        self.swarms = self.slots.swarms
         self._handles = [SwarmHandle(s, k, render_mode) for k, s in enumerate(self.swarms)]
-        probe = self.swarms[0]
-        n = self.n_agents
-        self._pipelines = [FeaturePipeline.for_config(self.features, config, probe.obs_columns, n)
-                           for _ in range(n_swarms)]
-        low, high = self._pipelines[0].bounds()
-        observation_space = spaces.Box(low, high, dtype=np.float32)
-        super().__init__(n_swarms * n, observation_space, spaces.Discrete(N_ACTIONS))
+        observation_space = spaces.Box(self.slots.obs_low, self.slots.obs_high,
+                                       dtype=np.float32)
+        super().__init__(self.slots.num_envs, observation_space, spaces.Discrete(N_ACTIONS))
         self.metadata["render_fps"] = 10
         self._actions: np.ndarray | None = None
-        self._acted = np.zeros(self.num_envs, dtype=bool)
-        self._ep_return = np.zeros(self.num_envs, dtype=np.float64)
-        self._ep_length = np.zeros(self.num_envs, dtype=np.int64)
-        self._limits = self._first_limits()
         self._started = time.perf_counter()
         self._renderers: list[Any] = []
-        self._weights: dict[str, float] | None = None
-        self.episode_metrics: list[SwarmMetrics] = []
-        """Metrics of each full-length swarm episode that ended (appended in order)."""
         self._ready = False
 
     # -- layout -------------------------------------------------------------------------------
-    def _first_limits(self) -> list[int]:
-        steps = self.config.max_steps
-        if not self.stagger:
-            return [steps] * self.n_swarms
-        return [max(1, (k + 1) * steps // self.n_swarms) for k in range(self.n_swarms)]
-
     def _slots(self, k: int) -> slice:
-        return slice(k * self.n_agents, (k + 1) * self.n_agents)
+        return self.slots.slots(k)
+
+    @property
+    def episode_metrics(self) -> list[SwarmMetrics]:
+        """Metrics of each full-length swarm episode that ended (appended in order)."""
+        return self.slots.episode_metrics
 
     @property
     def acted_slots(self) -> np.ndarray:
         """(num_envs,) bool: slots whose robot was alive and acting in the last step (a copy)."""
-        return self._acted.copy()
+        return self.slots.acted.copy()
 
     @property
     def live_slots(self) -> np.ndarray:
         """(num_envs,) bool: slots whose robot will act on the next step."""
-        return np.concatenate([s.alive for s in self.swarms])
+        return self.slots.live
 
     def action_masks(self) -> np.ndarray:
         """(num_envs, 9) bool: legal moves of every slot for the next step (stay always legal)."""
-        return np.concatenate([s.action_mask for s in self.swarms])
+        return self.slots.action_masks()
 
     # -- seeding and reset --------------------------------------------------------------------
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
@@ -204,30 +186,25 @@ class SwarmVecEnv(VecEnv):
         self._seeds = [int(seed) + i // self.n_agents for i in range(self.num_envs)]
         return list(self._seeds)
 
-    def _reset_swarm(self, k: int) -> np.ndarray:
-        """Reset swarm k with its pending seed and options, which apply once (SB3's
-        contract: later automatic resets carry the swarm's own stream on); returns its
-        stacked features."""
+    def _reset_swarm(self, k: int, ended: bool = False) -> np.ndarray:
+        """Reset swarm k (after its episode ``ended``: closing it) with its pending seed and
+        options, which apply once (SB3's contract: later automatic resets carry the swarm's
+        own stream on); returns its stacked features."""
         sl = self._slots(k)
-        seed = self._seeds[sl.start]
-        options = self._options[sl.start] or None
-        raw = self.swarms[k].reset(seed=seed, options=options)
+        reset = self.slots.end_swarm if ended else self.slots.reset_swarm
+        feats = reset(k, self._seeds[sl.start], self._options[sl.start])
         for i in range(sl.start, sl.stop):
             self._seeds[i] = None
             self._options[i] = {}
-        pipe = self._pipelines[k]
-        pipe.clear()
-        self._ep_return[sl] = 0.0
-        self._ep_length[sl] = 0
-        return pipe.push(raw)
+        return feats
 
     def reset(self) -> np.ndarray:
         """Reset every swarm; returns obs (num_envs, obs_dim) float32."""
         obs = np.empty((self.num_envs, self.observation_space.shape[0]), dtype=np.float32)
         for k in range(self.n_swarms):
             obs[self._slots(k)] = self._reset_swarm(k)
-        self._limits = self._first_limits()
-        self._acted[:] = False
+        self.slots.limits = self.slots.first_limits()
+        self.slots.acted[:] = False
         self._reset_seeds()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]
@@ -238,55 +215,29 @@ class SwarmVecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
 
-    def _check_actions(self, actions: np.ndarray | None) -> np.ndarray:
+    def step_wait(self) -> VecEnvStepReturn:
         if not self._ready:
             raise RuntimeError("step() called before reset()")
-        if actions is None:
+        if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
-        array = actions.reshape(-1) if actions.size == self.num_envs else actions
-        if array.shape != (self.num_envs,) or array.dtype.kind not in "iu":
-            raise ValueError(f"actions has shape {actions.shape} and dtype {actions.dtype}: "
-                             f"allowed ({self.num_envs},) integers in 0..{N_ACTIONS - 1}")
-        bad = (array < 0) | (array >= N_ACTIONS)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"actions[{i}]={int(array[i])} is invalid: allowed 0..{N_ACTIONS - 1}")
-        return array.astype(np.int64, copy=False)
-
-    def step_wait(self) -> VecEnvStepReturn:
-        actions = self._check_actions(self._actions)
+        actions = self.slots.check_actions(self._actions)
         self._actions = None
         obs = np.empty((self.num_envs, self.observation_space.shape[0]), dtype=np.float32)
         rewards = np.zeros(self.num_envs, dtype=np.float32)
         dones = np.zeros(self.num_envs, dtype=bool)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        for k, swarm in enumerate(self.swarms):
+        for k in range(self.n_swarms):
             sl = self._slots(k)
-            acted = swarm.alive
-            self._acted[sl] = acted
-            raw, reward, terminated, truncated, info = swarm.step(actions[sl])
-            if self._weights is not None:
-                terms = info["reward_terms"]
-                reward = sum(np.float32(w) * terms[name] for name, w in self._weights.items())
-            feats = self._pipelines[k].push(raw)
-            at_limit = swarm.t >= self._limits[k]
-            if at_limit:
-                truncated = swarm.alive  # the (possibly staggered) time limit
-            rewards[sl] = reward
-            self._ep_return[sl] += reward
-            self._ep_length[sl] += acted
-            ended = terminated | truncated
+            out = self.slots.step_swarm(k, actions[sl])
+            rewards[sl] = out.rewards
+            ended = out.terminated | out.truncated
             dones[sl] = ended
-            self._end_episodes(k, np.flatnonzero(ended), feats, truncated, infos)
-            if at_limit or swarm.done:
-                if swarm.t >= self.config.max_steps or swarm.done:
-                    self.episode_metrics.append(swarm.metrics())
-                self._limits[k] = self.config.max_steps
-                obs[sl] = self._reset_swarm(k)
+            self._end_episodes(k, np.flatnonzero(ended), out.features, out.truncated, infos)
+            if out.ended:
+                obs[sl] = self._reset_swarm(k, ended=True)
             else:
-                self._pipelines[k].clear(terminated)
-                feats[terminated] = 0.0
-                obs[sl] = feats
+                out.features[out.terminated] = 0.0
+                obs[sl] = out.features
         return obs, rewards, dones, infos
 
     def _end_episodes(self, k: int, rows: np.ndarray, feats: np.ndarray, truncated: np.ndarray,
@@ -294,41 +245,28 @@ class SwarmVecEnv(VecEnv):
         """Fill the infos of the slots of swarm k whose robot's episode ended this step."""
         base = k * self.n_agents
         elapsed = round(time.perf_counter() - self._started, 6)
+        ret, length = self.slots.episode_return, self.slots.episode_length
         for j in rows.tolist():
             i = base + j
             infos[i] = {
                 "terminal_observation": feats[j].copy(),
                 "TimeLimit.truncated": bool(truncated[j]),
-                "episode": {"r": float(self._ep_return[i]), "l": int(self._ep_length[i]),
-                            "t": elapsed},
+                "episode": {"r": float(ret[i]), "l": int(length[i]), "t": elapsed},
             }
 
     @property
     def reward_weights(self) -> dict[str, float]:
         """Weight of each reward term (``RewardConfig``'s names) used for the rewards now."""
-        if self._weights is not None:
-            return dict(self._weights)
-        w = self.config.rewards
-        return {name: float(getattr(w, name)) for name in REWARD_TERMS}
+        return self.slots.reward_weights
 
     def set_reward_weight(self, name: str, value: float) -> None:
         """Change one reward term's weight from the next step on (e.g. a constraint's
         multiplier); the world's RewardConfig is untouched, metrics are unaffected."""
-        if name not in REWARD_TERMS:
-            raise ValueError(f"reward term {name!r} is invalid: allowed one of {REWARD_TERMS}")
-        if not (isinstance(value, (int, float)) and np.isfinite(value)):
-            raise ValueError(f"{name} weight={value!r} is invalid: allowed a finite number")
-        if name == "coverage" and value != 0 and not self.config.track_coverage:
-            raise ValueError(f"coverage weight={value!r} is invalid: allowed 0 when the "
-                             "swarms do not track coverage (SwarmConfig.track_coverage=False)")
-        weights = self.reward_weights
-        weights[name] = float(value)
-        self._weights = weights
+        self.slots.set_reward_weight(name, value)
 
     def pop_episode_metrics(self) -> list[SwarmMetrics]:
         """The metrics of the swarm episodes ended since the last call (and forget them)."""
-        out, self.episode_metrics = self.episode_metrics, []
-        return out
+        return self.slots.pop_episode_metrics()
 
     # -- the VecEnv attribute API -------------------------------------------------------------
     def _groups(self, indices: VecEnvIndices) -> tuple[list[int], dict[int, list[int]]]:
