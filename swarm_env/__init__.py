@@ -37,6 +37,7 @@ from .sensors import (
     Sensor,
 )
 from .state import SwarmState
+from .vector_env import VECTOR_ENV_ID, SwarmVectorEnv, vector_env
 
 __version__ = "0.1.0"
 
@@ -52,6 +53,7 @@ __all__ = [
     "RESET_OPTIONS",
     "STATE_COLUMNS",
     "TABLE1_COLUMNS",
+    "VECTOR_ENV_ID",
     "ChemicalSensor",
     "CommandSensor",
     "ConfigError",
@@ -81,10 +83,12 @@ __all__ = [
     "SwarmParallelEnv",
     "SwarmRenderer",
     "SwarmState",
+    "SwarmVectorEnv",
     "TaskConfig",
     "TerrainField",
     "World",
     "env",
     "mission",
     "parallel_env",
+    "vector_env",
 ]
