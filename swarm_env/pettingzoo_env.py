@@ -33,9 +33,9 @@ array path; ``last_step_info`` the core's array-form info of the latest step.
 Each step returns the five dicts for the agents live at the start of the step,
 plus any dormant agent that woke in it. ``infos[a]`` holds ``action_mask`` ((9,)
 int8, 1 = allowed next step: stay always, a move only into a free cell; for
-masked policies, sb3-contrib style; read-only, shared between agents with the
-same mask), ``moved`` and ``blocked`` (what the agent's
-action did this step; both False at reset and for an agent that just woke).
+masked policies, sb3-contrib style; each agent's own writable copy), ``moved`` and
+``blocked`` (what the agent's action did this step; both False at reset and for an agent
+that just woke).
 
 Dead and dormant agents
 -----------------------
@@ -125,26 +125,10 @@ _COORD_LIMIT = float(2**30)
 """The core's coordinates stay below this in magnitude (kernels.py)."""
 
 
-def _mask_table() -> tuple[np.ndarray, ...]:
-    """The 256 possible (9,) int8 action masks (stay always allowed), read-only, indexed
-    by the bits of the eight moves (bit k: move k + 1 allowed)."""
-    table = []
-    for code in range(256):
-        row = np.ones(N_ACTIONS, dtype=np.int8)
-        row[1:] = [(code >> k) & 1 for k in range(N_ACTIONS - 1)]
-        row.flags.writeable = False
-        table.append(row)
-    return tuple(table)
-
-
-_MASKS = _mask_table()
-
-
-def _shared_masks(mask: np.ndarray) -> list[np.ndarray]:
-    """One read-only (9,) int8 array per row of a (M, 9) bool mask, from ``_MASKS``
-    (cheaper than M fresh arrays)."""
-    codes = np.packbits(mask[:, 1:], axis=1, bitorder="little")[:, 0]
-    return [_MASKS[c] for c in codes.tolist()]
+def _mask_rows(mask: np.ndarray) -> list[np.ndarray]:
+    """One writable (9,) int8 array per row of a (M, 9) bool mask: rows of one new array,
+    so writing one changes no other agent's (torch.as_tensor takes them without warning)."""
+    return list(mask.astype(np.int8))
 
 
 def _build_config(config: SwarmConfig | str | None, overrides: Mapping[str, Any]) -> SwarmConfig:
@@ -295,7 +279,7 @@ class SwarmParallelEnv(ParallelEnv):
         idx = np.flatnonzero(self._live)
         self._live_idx = idx
         self.agents = self._names[idx].tolist()
-        masks = _shared_masks(self._swarm.action_mask[idx])
+        masks = _mask_rows(self._swarm.action_mask[idx])
         infos = {a: {"action_mask": m, "moved": False, "blocked": False}
                  for a, m in zip(self.agents, masks)}
         observations = dict(zip(self.agents, obs[idx]))
@@ -389,7 +373,7 @@ class SwarmParallelEnv(ParallelEnv):
         woke = not np.array_equal(out, before)
         keys = self._names[np.flatnonzero(out)].tolist() if woke else self.agents
         sel = slice(None) if len(keys) == len(out) else out
-        masks = _shared_masks(info["action_mask"][sel])
+        masks = _mask_rows(info["action_mask"][sel])
         infos = {a: {"action_mask": m, "moved": mv, "blocked": b}
                  for a, m, mv, b in zip(keys, masks, info["moved"][sel].tolist(),
                                         info["blocked"][sel].tolist())}

@@ -288,8 +288,11 @@ class NeighbourDetector:
                      for what in ("detected", "range", "bearing", "type"))
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high), each (4 * n_sectors,) float32. A type column's high is
+        ``max(n_types - 1, 1)``: with one type it reads 0, and a [0, 1] bound keeps low < high
+        (PettingZoo's api_test warns on a column whose low equals its high)."""
         low = np.tile(np.array([0.0, 0.0, -np.pi, 0.0], dtype=np.float32), self.n_sectors)
-        high = np.tile(np.array([1.0, self.sensing.max_range, np.pi, self.n_types - 1],
+        high = np.tile(np.array([1.0, self.sensing.max_range, np.pi, max(self.n_types - 1, 1)],
                                 dtype=np.float32), self.n_sectors)
         return low, high
 

@@ -36,16 +36,12 @@ def random_actions(e: SwarmParallelEnv, rng: np.random.Generator) -> dict[str, i
     return dict(zip(e.agents, rng.integers(0, 9, size=len(e.agents)).tolist()))
 
 
-EQUAL_BOUNDS_WARNING = "Agent's maximum and minimum observation space values are equal"
-"""True of the core's space with n_types = 1: the neighbour-type columns are always 0."""
-
-
 def strict(fn: Callable[[], Any]) -> Any:
-    """Run fn with every warning an error, except the two documented, expected ones."""
+    """Run fn with every warning an error, except the documented, expected one (no column's
+    low equals its high, so api_test's equal-bounds warning is an error too)."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         warnings.filterwarnings("ignore", message=OPTIONS_WARNING)
-        warnings.filterwarnings("ignore", message=EQUAL_BOUNDS_WARNING)
         return fn()
 
 
@@ -364,9 +360,12 @@ def test_infos_hold_the_action_mask_and_what_each_agent_did() -> None:
         assert out[4][a]["blocked"] is bool(core["blocked"][i])
         np.testing.assert_array_equal(out[4][a]["action_mask"], core["action_mask"][i])
     assert any(i["blocked"] for i in out[4].values()) and any(i["moved"] for i in out[4].values())
-    mask = next(iter(out[4].values()))["action_mask"]
-    with pytest.raises(ValueError, match="read-only"):
-        mask[0] = 0  # masks are shared between agents: writing one must not change others
+    first, second = list(out[4].values())[:2]
+    assert first["action_mask"].flags.writeable  # torch.as_tensor takes it without warning
+    before, core_before = second["action_mask"].copy(), core["action_mask"].copy()
+    first["action_mask"][:] = 7  # each agent's own copy: writing one changes no other
+    np.testing.assert_array_equal(second["action_mask"], before)
+    np.testing.assert_array_equal(core["action_mask"], core_before)
 
 
 def test_state_observe_and_metrics_pass_through() -> None:
