@@ -39,12 +39,19 @@ observation and reward, later steps zeros. At ``config.max_steps`` every robot n
 is done: all dead (``terminated``) or the time limit (``truncated``); this is
 ``Swarm.done``. Dead and dormant robots' actions are ignored (but must still be in 0..8).
 
-Reset and seeds: ``_reset`` honours TorchRL's partial-reset mask ``"_reset"`` (B, 1) and
-resets only those swarms; ``env.reset(options={...})`` passes the core's reset options
-(``swarm_env.RESET_OPTIONS``) to every swarm reset by that call. ``env.set_seed(s)`` makes
+Reset, partial steps and seeds: ``_reset`` honours TorchRL's partial-reset mask ``"_reset"``
+(B, 1) and resets only those swarms (``_step`` likewise honours ``"_step"`` (B,): the
+swarms not named repeat their latest data, reward 0); ``env.reset(options={...})`` passes
+the core's reset options (``swarm_env.RESET_OPTIONS``) to every swarm reset by that call. ``env.set_seed(s)`` makes
 swarm k use seed ``s + k`` at its next reset; later resets continue each swarm's own
 generator, so the same seed and the same actions give the same rollout, to the bit, and the
 same as driving ``Swarm`` directly.
+
+Rollouts: ``env.rollout(T, policy)`` stops when a swarm's episode ends (the root ``done``;
+a robot's death does not stop it); ``break_when_any_done=False`` resets ended swarms and goes
+on, as TorchRL's collectors do. (``break_when_all_done=True`` fails inside TorchRL 0.11's
+``rollout`` with a KeyError ``'_neg_step'``: it writes that entry for the per-agent done keys
+too, pops only the root one, and the ``where`` that follows finds it on one side only.)
 
 Bad input: an action outside 0..8, of a non-integer dtype or of the wrong shape ->
 ``ValueError`` naming ``("robots", "action")`` and the allowed values; stepping a swarm
@@ -251,20 +258,30 @@ class SwarmTorchRLEnv(EnvBase):
         return acts
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Step every swarm (or those TorchRL's partial-step entry ``"_step"`` (B,) names;
+        the others repeat their latest data with reward 0)."""
         acts = self._check_actions(tensordict.get(ACTION_KEY, None))
-        for k, swarm in enumerate(self.swarms):
-            if not self._ready[k] or swarm.done:
+        flag = tensordict.get("_step", None)
+        stepping = (np.ones(self.n_swarms, bool) if flag is None
+                    else flag.detach().cpu().numpy().reshape(self.n_swarms, -1).any(axis=1))
+        for k in np.flatnonzero(stepping).tolist():
+            if not self._ready[k] or self.swarms[k].done:
                 raise RuntimeError(f"swarm {k} is not running (its episode is over or it was "
                                    "never reset): reset it first (the '_reset' entry)")
         b, n = self.n_swarms, self.n_agents
-        obs = np.empty((b, n, self.obs_dim), np.float32)
-        reward = np.empty((b, n), np.float32)
-        terminated = np.empty((b, n), bool)
-        truncated = np.zeros((b, n), bool)
-        mask = np.empty((b, n), bool)
-        action_mask = np.empty((b, n, N_ACTIONS), bool)
+        if stepping.all():
+            obs = np.empty((b, n, self.obs_dim), np.float32)
+            terminated = np.empty((b, n), bool)
+            truncated = np.zeros((b, n), bool)
+            mask = np.empty((b, n), bool)
+            action_mask = np.empty((b, n, N_ACTIONS), bool)
+        else:
+            obs, mask, action_mask = self._obs.copy(), self._mask.copy(), self._action_mask.copy()
+            terminated, truncated = self._terminated.copy(), self._truncated.copy()
+        reward = np.zeros((b, n), np.float32)
         max_steps = self.config.max_steps
-        for k, swarm in enumerate(self.swarms):
+        for k in np.flatnonzero(stepping).tolist():
+            swarm = self.swarms[k]
             raw, rew, died, _, info = swarm.step(acts[k])
             alive, dormant = info["alive"], info["dormant"]
             dead = ~(alive | dormant)
@@ -277,8 +294,7 @@ class SwarmTorchRLEnv(EnvBase):
                 obs[k] = raw
             reward[k] = rew
             terminated[k] = dead
-            if info["t"] >= max_steps:
-                truncated[k] = ~dead
+            truncated[k] = ~dead if info["t"] >= max_steps else False
             mask[k] = alive
             action_mask[k] = info["action_mask"]
         self._obs, self._mask, self._action_mask = obs, mask, action_mask

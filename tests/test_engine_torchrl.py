@@ -244,3 +244,17 @@ def test_constructor_rejects_bad_arguments():
         SwarmTorchRLEnv("perfect", features={"frame": "world"})
     with pytest.raises(TypeError):
         SwarmTorchRLEnv(42)
+
+
+def test_partial_step_steps_only_the_swarms_asked():
+    env = make_env(n_swarms=3)
+    env.set_seed(0)
+    td = random_policy(0)(env.reset())
+    first = env.step(td.clone())["next"]
+    td = random_policy(1)(first.clone())
+    td.set("_step", torch.tensor([True, False, True]))
+    out = env.step(td)["next"]
+    assert [s.t for s in env.swarms] == [2, 1, 2]
+    assert torch.equal(out["robots", "observation"][1], first["robots", "observation"][1])
+    assert (out["robots", "reward"][1] == 0).all()
+    assert not torch.equal(out["robots", "observation"][0], first["robots", "observation"][0])
