@@ -90,6 +90,11 @@ _ALLOWED_ACTIONS = (f"integers in 0..{N_ACTIONS - 1} "
                     f"({', '.join(f'{i} = {n}' for i, n in enumerate(ACTION_NAMES))})")
 
 
+_new_tensordict = getattr(TensorDict, "_new_unsafe", TensorDict)
+"""TensorDict without its per-entry checks (shapes, dtypes and devices are right by
+construction: ~3 x faster); the checked constructor where tensordict lacks it."""
+
+
 class SwarmTorchRLEnv(EnvBase):
     """``n_swarms`` independent swarms as one batched TorchRL env (module docstring).
 
@@ -328,10 +333,9 @@ class SwarmTorchRLEnv(EnvBase):
                 "truncated": torch.from_numpy(swarm_done & ~swarm_terminated)}
         if device is not None and device.type != "cpu":
             root = {key: value.to(device) for key, value in root.items()}
-        # Shapes, dtypes and devices are right by construction: skip TensorDict's checks.
-        robots = TensorDict._new_unsafe(group, batch_size=torch.Size((b, n)), device=device)
-        return TensorDict._new_unsafe({**root, GROUP: robots}, batch_size=torch.Size((b,)),
-                                      device=device)
+        robots = _new_tensordict(group, batch_size=torch.Size((b, n)), device=device)
+        return _new_tensordict({**root, GROUP: robots}, batch_size=torch.Size((b,)),
+                               device=device)
 
     # -- helpers ------------------------------------------------------------------------------
     def metrics(self) -> list[Any]:

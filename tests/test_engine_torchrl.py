@@ -258,3 +258,12 @@ def test_partial_step_steps_only_the_swarms_asked():
     assert torch.equal(out["robots", "observation"][1], first["robots", "observation"][1])
     assert (out["robots", "reward"][1] == 0).all()
     assert not torch.equal(out["robots", "observation"][0], first["robots", "observation"][0])
+
+
+def test_benchmark_runs_both_routes_on_the_same_world():
+    from swarm_env.torchrl_env import benchmark
+
+    (row,) = benchmark(n_agents=(20,), steps=3, wrapper_steps=2, repeats=1)
+    assert row["n_agents"] == 20
+    assert row["native"] > 0 and row["pettingzoo_wrapper"] > 0
+    assert row["ratio"] == row["native"] / row["pettingzoo_wrapper"]
