@@ -19,6 +19,7 @@ COMMANDS: dict[str, str] = {
     "remedies": "baselines.remedies",
     "spread": "baselines.spread",
     "train": "training.train",
+    "train-rllib": "training.rllib",
     "compare": "training.compare",
 }
 """Sub-command -> module implementing it."""

@@ -5,7 +5,8 @@ obs_dim) -> actions (N,)), built for a world by a *factory* ``config ->
 Policy``. The built-in names (:data:`POLICIES`): ``paper`` (the scripted SPF
 controller, ``baselines.paper_controller``, with a mission's wandering where the mission
 says so: ``baselines.mission_baselines.baseline_for``), ``random``, ``east`` (always
-move east); ``model:PATH`` loads a trained model (:class:`ModelPolicy`);
+move east); ``model:PATH`` loads a trained model (:class:`ModelPolicy`), ``rllib:PATH``
+an RLlib checkpoint of ``swarm train-rllib`` (:class:`training.rllib.policy.RllibPolicy`);
 ``package.module:function`` calls ``function(config)`` for a user's own
 policy; :func:`register_policy` adds a name.
 """
@@ -58,8 +59,8 @@ def register_policy(name: str, factory: PolicyFactory) -> None:
 
 
 def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFactory]:
-    """(display name, factory) of a policy spec: a name of POLICIES, ``model:PATH`` or
-    ``module:function``."""
+    """(display name, factory) of a policy spec: a name of POLICIES, ``model:PATH``,
+    ``rllib:PATH`` (a ``swarm train-rllib`` run or checkpoint) or ``module:function``."""
     if spec in POLICIES:
         return spec, POLICIES[spec]
     if spec.startswith("model:"):
@@ -71,6 +72,15 @@ def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFa
             return ModelPolicy(path, config=config, deterministic=deterministic)
 
         return _model_name(path), load
+    if spec.startswith("rllib:"):
+        rllib_path = spec[len("rllib:"):]
+
+        def load_rllib(config: SwarmConfig) -> Policy:
+            from .rllib.policy import RllibPolicy
+
+            return RllibPolicy(rllib_path, config=config, deterministic=deterministic)
+
+        return f"rllib:{_rllib_name(rllib_path)}", load_rllib
     if ":" in spec:
         module_name, _, attr = spec.partition(":")
         try:
@@ -82,7 +92,7 @@ def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFa
                              f"{type(factory).__name__}, allowed a callable config -> Policy")
         return attr, factory
     raise ValueError(f"policy {spec!r} is invalid: allowed one of {sorted(POLICIES)}, "
-                     "'model:PATH' or 'module:function'")
+                     "'model:PATH', 'rllib:PATH' or 'module:function'")
 
 
 def _model_name(path: str) -> str:
@@ -97,6 +107,19 @@ def _model_name(path: str) -> str:
         return f"model:{p.name}"
     run = p.parent.parent if p.parent.name == "checkpoints" else p.parent
     return f"model:{run.name}/{p.stem}"
+
+
+def _rllib_name(path: str) -> str:
+    """``<run>`` for a ``swarm train-rllib`` run dir or its final ``checkpoint``,
+    ``<run>/<iter_n>`` for one of its ``checkpoints/``."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.name == "checkpoint":
+        return p.parent.name
+    if p.parent.name == "checkpoints":
+        return f"{p.parent.parent.name}/{p.name}"
+    return p.name
 
 
 @dataclass
