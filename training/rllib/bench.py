@@ -12,9 +12,11 @@ its own Ray, its own numba compile), on the same world:
   ``iterations`` timed rounds.
 
 The PettingZoo route samples the core's raw observations (30 columns) with RLlib's default
-connectors and a rollout fragment of ``pz_fragment`` env steps (each ``N`` agent-steps),
-a shorter one than the vector route's so that a figure takes seconds, not minutes;
-agent-samples are counted from RLlib's own ``num_agent_steps_sampled``.
+connectors and a rollout fragment of ``pz_fragment`` env steps (each ``N`` agent-steps;
+``count_steps_by="agent_steps"``, so that the train batch is ``N * pz_fragment`` robot
+samples per env runner, not that many env steps), a shorter one than the vector route's
+so that a figure takes seconds, not minutes; agent-samples are counted from RLlib's own
+``num_agent_steps_sampled``.
 """
 
 from __future__ import annotations
@@ -60,8 +62,10 @@ def _pettingzoo_config(config: SwarmConfig, recipe: RllibRecipe, fragment: int,
         PPOConfig()
         .environment("swarm_env_pettingzoo", env_config={"config": config})
         .multi_agent(policies={"shared"},
-                     policy_mapping_fn=lambda agent_id, episode, **kwargs: "shared")
-        .env_runners(num_env_runners=recipe.num_env_runners, rollout_fragment_length=fragment,
+                     policy_mapping_fn=lambda agent_id, episode, **kwargs: "shared",
+                     count_steps_by="agent_steps")
+        .env_runners(num_env_runners=recipe.num_env_runners,
+                     rollout_fragment_length=fragment * config.n_agents,
                      num_cpus_per_env_runner=1)
         .learners(num_learners=0)
         .training(train_batch_size_per_learner=batch,
@@ -153,6 +157,7 @@ def bench(config: SwarmConfig, recipe: RllibRecipe, runners: list[int], iteratio
                              "error": (done.stderr.strip().splitlines() or ["no output"])[-1]})
             else:
                 rows.append(json.loads(lines[-1]))
+            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)  # progress, one per figure
     return {"machine": describe(recipe.threads), "rows": rows}
 
 
