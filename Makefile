@@ -1,7 +1,7 @@
 # Two commands on a fresh machine (each makes its own virtual environment):
 #   make demo   the scripted baseline on the paper's scenario: Table 1 and the figures, in out/
-#   make test   the test suite
-#   make test-engines   the RLlib, TorchRL and BenchMARL routes' tests (their own venv)
+#   make test   the test suite (then test-engines: the RLlib, TorchRL and BenchMARL routes'
+#               tests, in a venv of their own)
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -37,8 +37,11 @@ demo: $(VENV)/.demo-installed
 	$(BIN)/swarm table1 --n-seeds $(SEEDS) --json $(OUT)/table1.json
 	$(BIN)/swarm figures --out $(OUT)/figures
 
+# The whole suite: the core, baselines and training in .venv, then the engines' tests in
+# .venv-engines (test-engines). About 7 minutes on a fresh 2-core machine, installs included.
 test: $(VENV)/.test-installed
 	$(BIN)/python -m pytest -q
+	$(MAKE) test-engines
 
 test-engines: $(ENGINES_VENV)/.installed
 	$(ENGINES_VENV)/bin/python -m pytest -q tests/test_engine_*.py
