@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "spread": "baselines.spread",
     "train": "training.train",
     "train-rllib": "training.rllib",
+    "train-benchmarl": "training.benchmarl_cli",
     "compare": "training.compare",
 }
 """Sub-command -> module implementing it."""

@@ -105,3 +105,20 @@ def test_a_short_run_with_benchmarls_own_loop(algorithm, tmp_path):
     assert any(not torch.equal(a, b) for a, b in zip(before, after)), "the policy did not move"
     checkpoints = list(tmp_path.glob(f"*/checkpoints/checkpoint_{ITERS * FRAMES}.pt"))
     assert len(checkpoints) == 1
+
+
+def test_the_cli_trains_and_refuses_bad_options(tmp_path, capsys):
+    from swarm_env.cli import main
+
+    assert main(["train-benchmarl", "--n-agents", "0", "--out", str(tmp_path / "x")]) == 2
+    assert "--n-agents=0 is invalid: allowed an int >= 1" in capsys.readouterr().err
+    assert main(["train-benchmarl", "--hidden", "16", "0", "--out", str(tmp_path / "x")]) == 2
+    assert "--hidden=[16, 0] is invalid" in capsys.readouterr().err
+    out = tmp_path / "run"
+    assert main(["train-benchmarl", "--preset", "death+imperfect", "--algorithm", "ippo",
+                 "--n-agents", "20", "--max-steps", "25", "--n-swarms", "2",
+                 "--iterations", "2", "--frames-per-batch", "100", "--hidden", "16",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "ippo on death+imperfect: 2 iterations, 200 swarm steps (4,000 agent-steps)" in printed
+    assert list(out.glob("*/checkpoints/checkpoint_200.pt"))
