@@ -27,8 +27,8 @@ import numpy as np
 from swarm_env.config import SwarmConfig
 from swarm_env.core import Swarm
 from swarm_env.directions import N_ACTIONS
-
 from swarm_env.features import FeaturePipeline
+
 from .hparams import HyperParams
 from .run_files import ModelFileError, check_model_files, sidecar_paths
 

@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 
 from swarm_env.config import SwarmConfig
-
 from swarm_env.features import FeaturePipeline, FeatureSpec
+
 from .hparams import HyperParams
 
 
