@@ -146,6 +146,7 @@ def test_missing_checkpoint_is_named(tmp_path):
     (["--iterations", "0"], "--iterations=0"),
     (["--timesteps", "0"], "--timesteps=0"),
     (["--bench", "--bench-runners", "a"], "--bench-runners='a'"),
+    (["--bench", "--bench-routes", "vector,gym"], "--bench-routes='vector,gym'"),
     (["--n-agents", "0"], "n_agents=0"),
 ])
 def test_bad_options_refused(argv, flag, capsys, tmp_path):

@@ -3,12 +3,14 @@ the Gymnasium vector face, locally or on a Ray cluster.
 
 One robot = one sub-env of ``swarm_env.vector_env``; each RLlib env runner (a Ray actor,
 or the driver with ``--num-env-runners 0``) steps ``--n-swarms`` whole swarms as arrays
-(:mod:`training.rllib.recipe`, :mod:`training.rllib.connectors`). The loop
+(:mod:`training.rllib.recipe`, :mod:`training.rllib.env_runner`,
+:mod:`training.rllib.connectors`). The loop
 (:mod:`training.rllib.loop`) writes ``progress.csv`` and RLlib checkpoints into ``--out``;
 ``swarm compare --policies rllib:RUN_DIR`` evaluates them
 (:class:`training.rllib.policy.RllibPolicy`). ``--address auto`` runs the same recipe on
 the Ray cluster this machine has joined. ``--bench`` measures agent-samples/s of this route
-against RLlib's ``ParallelPettingZooEnv`` route instead of training
+(``--bench-routes``: also through RLlib's own env runner and learner pipeline) against
+RLlib's ``ParallelPettingZooEnv`` route instead of training
 (:mod:`training.rllib.bench`).
 
 This module imports neither ray nor torch (``swarm --help`` stays fast).
@@ -69,6 +71,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="Env-runner counts to measure with --bench (default: 0,1,2).")
     run.add_argument("--bench-iterations", type=int, default=3,
                      help="Timed PPO iterations per figure, after one untimed (default: 3).")
+    run.add_argument("--bench-routes", default="vector,pettingzoo",
+                     help="Routes to measure with --bench: vector (this recipe), "
+                          "vector-rllib (the same through RLlib's own env runner and "
+                          "learner pipeline), pettingzoo (default: vector,pettingzoo).")
     run.add_argument("--no-pettingzoo", dest="pettingzoo", action="store_false",
                      help="--bench without the ParallelPettingZooEnv route.")
 
@@ -94,10 +100,11 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     if args.bench:
-        from .bench import bench, format_bench, parse_runners
+        from .bench import bench, format_bench, parse_routes, parse_runners
 
         try:
             runners = parse_runners(args.bench_runners)
+            routes = parse_routes(args.bench_routes)
             if args.bench_iterations < 1:
                 raise ValueError(f"--bench-iterations={args.bench_iterations!r} is invalid: "
                                  "allowed an int >= 1")
@@ -105,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"swarm train-rllib: {err}", file=sys.stderr)
             return 2
         print(format_bench(bench(config, recipe, runners, args.bench_iterations,
-                                 pettingzoo=args.pettingzoo, seed=args.seed)))
+                                 pettingzoo=args.pettingzoo, seed=args.seed, routes=routes)))
         return 0
     from baselines.cli_common import check_output_folder
 

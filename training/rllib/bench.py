@@ -1,6 +1,13 @@
 """Agent-samples/s of RLlib PPO on the swarm: this recipe's vector route against RLlib's
 ``ParallelPettingZooEnv`` route (one shared policy, the standard multi-agent path).
 
+Routes (:data:`ROUTES`): ``vector``, the recipe as given (by default
+:class:`~training.rllib.env_runner.ArrayEnvRunner` and
+:class:`~training.rllib.connectors.PPOTrainBatch`); ``vector-rllib``, the same recipe
+through RLlib's own ``SingleAgentEnvRunner`` and default learner pipeline
+(``array_runner=False, batched_learner=False``: the same episodes and train batch, the
+slower way); ``pettingzoo``, RLlib's ``ParallelPettingZooEnv`` route, the reference.
+
 Each figure runs in a fresh Python process (``python -m training.rllib.bench FIGURE_JSON``:
 its own Ray, its own numba compile), on the same world:
 
@@ -31,7 +38,18 @@ from swarm_env.config import SwarmConfig, config_from_dict, config_to_dict
 
 from .recipe import RllibRecipe
 
-ROUTES: tuple[str, ...] = ("vector", "pettingzoo")
+ROUTES: tuple[str, ...] = ("vector", "vector-rllib", "pettingzoo")
+"""The routes :func:`measure` knows (module docstring)."""
+
+
+def parse_routes(text: str) -> list[str]:
+    """``"vector,pettingzoo"`` -> ["vector", "pettingzoo"] (ValueError naming
+    --bench-routes)."""
+    values = [part.strip() for part in text.split(",") if part.strip()]
+    if not values or any(v not in ROUTES for v in values):
+        raise ValueError(f"--bench-routes={text!r} is invalid: allowed comma-separated "
+                         f"names of {ROUTES}")
+    return values
 
 
 def parse_runners(text: str) -> list[int]:
@@ -106,7 +124,9 @@ def measure(config: SwarmConfig, recipe: RllibRecipe, route: str, iterations: in
     torch.set_num_threads(recipe.threads)
     numba.set_num_threads(min(recipe.threads, numba.config.NUMBA_NUM_THREADS))
     init_ray(None, recipe.num_env_runners)
-    if route == "vector":
+    if route in ("vector", "vector-rllib"):
+        if route == "vector-rllib":
+            recipe = recipe.replace(array_runner=False, batched_learner=False)
         ppo = build_config(config, recipe, seed)
         per_round = recipe.train_batch(config)
     elif route == "pettingzoo":
@@ -130,19 +150,23 @@ def measure(config: SwarmConfig, recipe: RllibRecipe, route: str, iterations: in
     finally:
         algo.stop()
     return {"route": route, "n_agents": config.n_agents, "runners": recipe.num_env_runners,
-            "n_swarms": recipe.n_swarms if route == "vector" else 1,
+            "n_swarms": recipe.n_swarms if route != "pettingzoo" else 1,
             "train": steps / seconds, "train_samples": steps,
             "sample": iterations * per_round / sample_seconds,
             "sample_samples": iterations * per_round}
 
 
 def bench(config: SwarmConfig, recipe: RllibRecipe, runners: list[int], iterations: int = 3,
-          pettingzoo: bool = True, seed: int | None = 0) -> dict[str, Any]:
-    """Every figure (routes x runners), each in its own process; with the machine."""
+          pettingzoo: bool = True, seed: int | None = 0,
+          routes: list[str] | None = None) -> dict[str, Any]:
+    """Every figure (routes x runners), each in its own process; with the machine.
+    ``routes``: default ``vector`` and ``pettingzoo`` (``pettingzoo=False`` drops it)."""
     from swarm_env.machine import describe
 
     rows = []
-    routes = ("vector", "pettingzoo") if pettingzoo else ("vector",)
+    routes = list(routes) if routes is not None else ["vector", "pettingzoo"]
+    if not pettingzoo:
+        routes = [r for r in routes if r != "pettingzoo"]
     for route in routes:
         for k in runners:
             job = {"config": config_to_dict(config),
@@ -170,17 +194,17 @@ def format_bench(report: dict[str, Any]) -> str:
     pz = {(r["n_agents"], r["runners"]): r for r in rows
           if r["route"] == "pettingzoo" and "error" not in r}
     lines = [f"RLlib PPO, one shared policy; {summary(report['machine'])}",
-             (f"{'route':<11} {'N':>6} {'runners':>7} {'train samples/s':>16} "
+             (f"{'route':<12} {'N':>6} {'runners':>7} {'train samples/s':>16} "
               f"{'sample samples/s':>17} {'x pz (train)':>12} {'x pz (sample)':>13}")]
     for r in rows:
         if "error" in r:
-            lines.append(f"{r['route']:<11} {r['n_agents']:>6} {r['runners']:>7}  "
+            lines.append(f"{r['route']:<12} {r['n_agents']:>6} {r['runners']:>7}  "
                          f"failed: {r['error']}")
             continue
         ref = pz.get((r["n_agents"], r["runners"]))
         ratio_t = f"{r['train'] / ref['train']:.1f}" if ref and r is not ref else ""
         ratio_s = f"{r['sample'] / ref['sample']:.1f}" if ref and r is not ref else ""
-        lines.append(f"{r['route']:<11} {r['n_agents']:>6} {r['runners']:>7} "
+        lines.append(f"{r['route']:<12} {r['n_agents']:>6} {r['runners']:>7} "
                      f"{r['train']:>16,.0f} {r['sample']:>17,.0f} {ratio_t:>12} {ratio_s:>13}")
     return "\n".join(lines)
 

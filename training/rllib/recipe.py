@@ -8,10 +8,16 @@ observation features); the world is a :class:`swarm_env.SwarmConfig`.
   ``ray.tune.registry.register_env``; RLlib's ``SingleAgentEnvRunner`` calls it with
   ``{"num_envs": n_swarms * N, ...}`` under ``gym_env_vectorize_mode="vector_entry_point"``,
   so each env runner steps ``n_swarms`` whole swarms as arrays, one robot per sub-env;
+- env runner (``array_runner``, default): :class:`training.rllib.env_runner.ArrayEnvRunner`
+  steps the vector env with whole arrays (one forward pass, one ``env.step`` per step)
+  and builds each robot's episode chunks once per fragment, the same episodes RLlib's
+  ``SingleAgentEnvRunner`` would build item by item (``--no-array-runner``: that one);
 - connectors: :mod:`training.rllib.connectors` replaces RLlib's default per-item
   env-to-module and module-to-env pipelines (they split every step into one item per
-  robot and batch them back) by two batched pieces; the episodes RLlib keeps per robot
-  are untouched, so the learner's pipeline (GAE, value bootstrap at truncation) is RLlib's;
+  robot and batch them back) by two batched pieces (used by RLlib's runner; the array
+  runner does the same work inline), and (``batched_learner``, default) PPO's learner
+  pipeline by :class:`~training.rllib.connectors.PPOTrainBatch`, the same train batch
+  (one bootstrap step per chunk, GAE with RLlib's ``compute_value_targets``) in one pass;
 - network: RLlib's default PPO module, separate policy and value MLPs of ``net_arch``
   (``vf_share_layers=False``), as ``swarm train``'s default.
 
@@ -22,6 +28,7 @@ the same thing; RLlib's PPO has no linear learning-rate decay here (constant rat
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -71,6 +78,14 @@ class RllibRecipe:
     n_stack: int = _doc(_SB3.n_stack, "Most recent observation frames stacked.")
     band: bool = _doc(_SB3.band, "Add each sector's range relative to the spacing band.")
     threads: int = _doc(1, "Torch and numba threads of the driver and of each env runner.")
+    array_runner: bool = _doc(True, "Sample with training.rllib.env_runner.ArrayEnvRunner "
+                                    "(whole arrays per step, episodes built once per "
+                                    "fragment); --no-array-runner: RLlib's "
+                                    "SingleAgentEnvRunner (same episodes, slower).")
+    batched_learner: bool = _doc(True, "Build PPO's train batch in one pass "
+                                       "(training.rllib.connectors.PPOTrainBatch); "
+                                       "--no-batched-learner: RLlib's default learner "
+                                       "pipeline (same batch, slower).")
 
     def __post_init__(self) -> None:
         def check(ok: bool, name: str, allowed: str) -> None:
@@ -108,7 +123,7 @@ class RllibRecipe:
         check(self.activation in ACTIVATIONS, "activation", f"one of {ACTIVATIONS}")
         check(self.frame in FRAMES, "frame", f"one of {FRAMES}")
         check(is_int(self.n_stack) and 1 <= self.n_stack <= 64, "n_stack", "an int in 1..64")
-        for name in ("stagger", "band"):
+        for name in ("stagger", "band", "array_runner", "batched_learner"):
             check(isinstance(getattr(self, name), bool), name, "True or False")
 
     @property
@@ -204,6 +219,16 @@ def build_config(config: SwarmConfig, recipe: RllibRecipe, seed: int | None = 0)
 
     register_env(ENV_NAME, make_vector_env)
     batch = recipe.train_batch(config)
+    runner: dict[str, Any] = {}
+    if recipe.array_runner:
+        from .env_runner import ArrayEnvRunner
+
+        runner["env_runner_cls"] = ArrayEnvRunner
+    learner: dict[str, Any] = {}
+    if recipe.batched_learner:
+        learner = {"learner_connector": functools.partial(
+                       connectors.learner, gamma=recipe.gamma, lambda_=recipe.gae_lambda),
+                   "add_default_connectors_to_learner_pipeline": False}
     ppo = (
         PPOConfig()
         .environment(ENV_NAME, env_config=env_config(config, recipe, seed))
@@ -217,6 +242,7 @@ def build_config(config: SwarmConfig, recipe: RllibRecipe, seed: int | None = 0)
             add_default_connectors_to_module_to_env_pipeline=False,
             env_to_module_connector=connectors.env_to_module,
             module_to_env_connector=connectors.module_to_env,
+            **runner,
         )
         .learners(num_learners=0)
         .training(
@@ -225,7 +251,7 @@ def build_config(config: SwarmConfig, recipe: RllibRecipe, seed: int | None = 0)
             num_epochs=recipe.num_epochs, lr=recipe.learning_rate, gamma=recipe.gamma,
             lambda_=recipe.gae_lambda, clip_param=recipe.clip_param,
             entropy_coeff=recipe.entropy_coeff, vf_loss_coeff=recipe.vf_loss_coeff,
-            grad_clip=recipe.grad_clip, grad_clip_by="global_norm",
+            grad_clip=recipe.grad_clip, grad_clip_by="global_norm", **learner,
         )
         .rl_module(model_config=DefaultModelConfig(
             fcnet_hiddens=recipe.hidden_layers, fcnet_activation=recipe.activation,
