@@ -52,6 +52,7 @@ def test_train_writes_model_logs_and_checkpoints(run_dir):
     assert float(evals[-1]["time/total_timesteps"]) >= 3000
     assert list(run_dir.glob("events.out.tfevents.*")), "TensorBoard events written"
     assert (run_dir / "learning_curve.png").stat().st_size > 0
+    assert (run_dir / "learning_curve_minutes.png").stat().st_size > 0
     best = json.loads((run_dir / "best.json").read_text())
     assert best["selected_by"]["seeds"] and best["timesteps"] <= meta["timesteps"]
 

@@ -63,12 +63,14 @@ def check_inputs(args: argparse.Namespace, policies: Sequence[str]) -> None:
     any episode runs."""
     from baselines.cli_common import check_output_path
 
+    from .pretrained import resolve as resolve_pretrained
     from .run_files import check_model_files, sidecar_paths
 
     for spec in policies:
         policy_factory(spec)  # a known name, model:PATH or module:function
-        if spec.startswith("model:"):
-            path = spec[len("model:"):]
+        if spec.startswith(("model:", "pretrained:")):
+            path = (spec[len("model:"):] if spec.startswith("model:")
+                    else str(resolve_pretrained(spec)))
             if not sidecar_paths(path)[0].exists():
                 raise FileNotFoundError(f"--model {path!r}: {sidecar_paths(path)[0]} not found")
             check_model_files(path)
@@ -122,10 +124,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--presets", nargs="+", choices=PRESETS, default=["imperfect"],
                         help="Worlds to compare on (default: imperfect).")
     parser.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES),
-                        help="Policy specs: paper, random, east, model:PATH or module:function "
+                        help="Policy specs: paper, random, east, model:PATH, pretrained:NAME, "
+                             "rllib:PATH or module:function "
                              f"(default: {' '.join(DEFAULT_POLICIES)}).")
     parser.add_argument("--model", action="append", default=[], metavar="PATH",
-                        help="A trained model (.zip or run directory); repeatable.")
+                        help="A trained model (.zip or run directory, or pretrained:NAME); "
+                             "repeatable.")
     parser.add_argument("--seeds", nargs="+", type=int, default=list(DEFAULT_SEEDS),
                         help="Evaluation seeds (default: 1000..1004).")
     parser.add_argument("--n-agents", type=int, default=None,
@@ -161,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
         overrides["n_agents"] = args.n_agents
     if args.max_steps is not None:
         overrides["max_steps"] = args.max_steps
-    policies = list(args.policies) + [f"model:{path}" for path in args.model]
+    policies = list(args.policies) + [path if path.startswith("pretrained:") else f"model:{path}"
+                                      for path in args.model]
     try:
         set_threads(args.threads)
         configs = {p: SwarmConfig.preset(p, **overrides) for p in args.presets}

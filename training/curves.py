@@ -27,7 +27,8 @@ SOURCES: tuple[tuple[str, str], ...] = (
 
 
 def read_curve(csv_path: str | Path, source: str = "swarm") -> dict[str, np.ndarray]:
-    """``time/total_timesteps`` and ``<source>/<metric>`` -> (T,) float arrays, over the rows
+    """``time/total_timesteps``, ``time/time_elapsed`` (seconds of training) and
+    ``<source>/<metric>`` -> (T,) float arrays, over the rows
     that have that source's metrics (``source``: "swarm" or "eval"). Where a resumed run's
     rows go back in timesteps (it went on from a checkpoint older than the last rows),
     the curve follows the resumed run: the earlier rows past that point are left out of
@@ -42,13 +43,26 @@ def read_curve(csv_path: str | Path, source: str = "swarm") -> dict[str, np.ndar
             while rows and float(rows[-1]["time/total_timesteps"]) >= steps:
                 rows.pop()  # a resumed run went on from an earlier checkpoint: its rows win
             rows.append(row)
-    names = ["time/total_timesteps"] + [f"{source}/{m}" for m, _ in CURVE_METRICS]
+    names = (["time/total_timesteps", "time/time_elapsed"]
+             + [f"{source}/{m}" for m, _ in CURVE_METRICS])
     return {name: np.array([float(r[name]) if r.get(name) else np.nan for r in rows])
             for name in names}
 
 
-def plot_learning_curve(csv_path: str | Path, out_path: str | Path) -> Path:
-    """Draw the learning curve of ``csv_path`` into ``out_path`` (PNG); returns the path."""
+X_AXES: dict[str, tuple[str, float, str]] = {
+    "samples": ("time/total_timesteps", 1e6, "agent-samples (millions)"),
+    "minutes": ("time/time_elapsed", 60.0, "wall-clock minutes of training"),
+}
+"""``plot_learning_curve``'s ``x``: (column, divisor, axis label)."""
+
+
+def plot_learning_curve(csv_path: str | Path, out_path: str | Path,
+                        x: str = "samples") -> Path:
+    """Draw the learning curve of ``csv_path`` into ``out_path`` (PNG) against agent-samples
+    (``x="samples"``) or wall-clock minutes (``x="minutes"``); returns the path."""
+    if x not in X_AXES:
+        raise ValueError(f"x={x!r} is invalid: allowed one of {tuple(X_AXES)}")
+    column, scale, xlabel = X_AXES[x]
     import matplotlib
 
     matplotlib.use("Agg")
@@ -61,9 +75,9 @@ def plot_learning_curve(csv_path: str | Path, out_path: str | Path) -> Path:
             curve = curves[source]
             if len(curve["time/total_timesteps"]) == 0:
                 continue
-            ax.plot(curve["time/total_timesteps"] / 1e6, curve[f"{source}/{metric}"], style,
+            ax.plot(curve[column] / scale, curve[f"{source}/{metric}"], style,
                     lw=1.2, ms=3, label=legend)
-        ax.set_xlabel("agent-samples (millions)")
+        ax.set_xlabel(xlabel)
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)

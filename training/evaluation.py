@@ -5,7 +5,8 @@ obs_dim) -> actions (N,)), built for a world by a *factory* ``config ->
 Policy``. The built-in names (:data:`POLICIES`): ``paper`` (the scripted SPF
 controller, ``baselines.paper_controller``, with a mission's wandering where the mission
 says so: ``baselines.mission_baselines.baseline_for``), ``random``, ``east`` (always
-move east); ``model:PATH`` loads a trained model (:class:`ModelPolicy`), ``rllib:PATH``
+move east); ``model:PATH`` loads a trained model (:class:`ModelPolicy`),
+``pretrained:NAME`` one shipped with the package (:mod:`training.pretrained`), ``rllib:PATH``
 an RLlib checkpoint of ``swarm train-rllib`` (:class:`training.rllib.policy.RllibPolicy`);
 ``package.module:function`` calls ``function(config)`` for a user's own
 policy; :func:`register_policy` adds a name.
@@ -60,7 +61,8 @@ def register_policy(name: str, factory: PolicyFactory) -> None:
 
 def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFactory]:
     """(display name, factory) of a policy spec: a name of POLICIES, ``model:PATH``,
-    ``rllib:PATH`` (a ``swarm train-rllib`` run or checkpoint) or ``module:function``."""
+    ``pretrained:NAME`` (a policy shipped with the package), ``rllib:PATH`` (a ``swarm
+    train-rllib`` run or checkpoint) or ``module:function``."""
     if spec in POLICIES:
         return spec, POLICIES[spec]
     if spec.startswith("model:"):
@@ -72,6 +74,17 @@ def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFa
             return ModelPolicy(path, config=config, deterministic=deterministic)
 
         return _model_name(path), load
+    if spec.startswith("pretrained:"):
+        from .pretrained import resolve
+
+        shipped = resolve(spec)  # ValueError naming the shipped ones
+
+        def load_pretrained(config: SwarmConfig) -> Policy:
+            from .model_policy import ModelPolicy
+
+            return ModelPolicy(shipped, config=config, deterministic=deterministic, name=spec)
+
+        return spec, load_pretrained
     if spec.startswith("rllib:"):
         rllib_path = spec[len("rllib:"):]
 
@@ -92,7 +105,7 @@ def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFa
                              f"{type(factory).__name__}, allowed a callable config -> Policy")
         return attr, factory
     raise ValueError(f"policy {spec!r} is invalid: allowed one of {sorted(POLICIES)}, "
-                     "'model:PATH', 'rllib:PATH' or 'module:function'")
+                     "'model:PATH', 'pretrained:NAME', 'rllib:PATH' or 'module:function'")
 
 
 def _model_name(path: str) -> str:

@@ -30,6 +30,7 @@ from swarm_env.directions import N_ACTIONS
 from swarm_env.features import FeaturePipeline
 
 from .hparams import HyperParams
+from .pretrained import resolve as resolve_pretrained
 from .run_files import ModelFileError, check_model_files, sidecar_paths
 
 OCCUPANCY_COLUMNS: tuple[str, ...] = tuple(
@@ -119,7 +120,8 @@ class ModelPolicy(LearnedPolicy):
     Parameters
     ----------
     path:
-        The model's ``.zip`` (or a run directory holding ``model.zip``).
+        The model's ``.zip`` (or a run directory holding ``model.zip``), or
+        ``"pretrained:NAME"`` for a policy shipped with the package (:mod:`training.pretrained`).
     config:
         The world it will act in (default: the one it was trained on).
     deterministic:
@@ -134,6 +136,7 @@ class ModelPolicy(LearnedPolicy):
 
         from .train import algorithm_class
 
+        path = resolve_pretrained(path)
         zip_path, _, norm_path = sidecar_paths(path)
         if not zip_path.exists():
             raise FileNotFoundError(f"model path={str(path)!r}: {zip_path} not found")

@@ -15,7 +15,8 @@ live-slot buffer, and writes to ``out_dir``:
   metrics of every ended episode (``swarm/...``) and ``time/agent_samples_per_s``;
 - ``learning_curve.png``: spacing within tolerance, efficiency and easterly
   motion against timesteps, of the training episodes and of a held-out
-  deterministic episode every ``eval_every`` timesteps (``eval/...``).
+  deterministic episode every ``eval_every`` timesteps (``eval/...``);
+  ``learning_curve_minutes.png``: the same against wall-clock minutes of training.
 
 Every model and sidecar is written under a temporary name, then renamed
 (:mod:`training.atomic_files`): a kill at any moment leaves whole files. SIGINT or
@@ -368,6 +369,7 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
         from .curves import plot_learning_curve
 
         plot_learning_curve(out / "progress.csv", out / "learning_curve.png")
+        plot_learning_curve(out / "progress.csv", out / "learning_curve_minutes.png", x="minutes")
     return TrainResult(path, model.num_timesteps, seconds, rate, metrics.history,
                        evaluator.history if evaluator is not None else [],
                        evaluator.best if evaluator is not None else None, stop.received)

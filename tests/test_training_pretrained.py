@@ -1,0 +1,50 @@
+"""The trained policy that ships with the package loads by name (``pretrained:imperfect``)
+and is the trained one: on a held-out seed it goes east and keeps spacing far better than
+the paper's controller."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("stable_baselines3", reason="the train extra is not installed")
+
+from swarm_env import SwarmConfig
+from training import pretrained
+from training.evaluation import policy_factory, run_policy
+from training.model_policy import ModelPolicy
+
+
+def test_the_shipped_policies_are_listed_and_unknown_names_refused():
+    assert "imperfect" in pretrained.names()
+    path = pretrained.resolve("pretrained:imperfect")
+    assert path.is_file() and path.with_suffix(".json").is_file()
+    assert pretrained.resolve("runs/x/model.zip") == "runs/x/model.zip"  # other paths pass
+    with pytest.raises(ValueError, match="'pretrained:nope' is invalid: allowed "
+                                         ".*pretrained:imperfect"):
+        policy_factory("pretrained:nope")
+    with pytest.raises(ValueError, match="pretrained:imperfect"):
+        ModelPolicy("pretrained:nope")
+
+
+def test_pretrained_imperfect_beats_the_paper_controller_on_a_held_out_seed():
+    config = SwarmConfig.preset("imperfect", max_steps=120)
+    name, factory = policy_factory("pretrained:imperfect")
+    assert name == "pretrained:imperfect"
+    model = run_policy(name, factory, config, [1000]).finals[0]
+    paper = run_policy("paper", policy_factory("paper")[1], config, [1000]).finals[0]
+    assert model.easterly > 3 * max(paper.easterly, 1.0)
+    assert model.efficiency > 0.9 > paper.efficiency
+    assert model.spacing_in_tolerance > 2 * paper.spacing_in_tolerance
+
+
+def test_compare_takes_it_as_a_model_and_names_the_shipped_ones(capsys, tmp_path):
+    from swarm_env.cli import main
+
+    assert main(["compare", "--policies", "pretrained:nope", "--seeds", "1",
+                 "--no-figure", "--json", str(tmp_path / "c.json")]) == 2
+    printed = capsys.readouterr()
+    assert "allowed pretrained:imperfect" in printed.out + printed.err
+    assert main(["compare", "--policies", "east", "--model", "pretrained:imperfect",
+                 "--seeds", "1", "--max-steps", "20", "--n-agents", "60", "--no-figure",
+                 "--json", str(tmp_path / "c.json")]) == 0
+    assert "| pretrained:imperfect |" in capsys.readouterr().out
