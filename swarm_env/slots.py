@@ -60,6 +60,21 @@ class SwarmStep:
     :meth:`SwarmSlots.end_swarm` before its next step."""
 
 
+def check_n_swarms(n_swarms: Any) -> int:
+    """``n_swarms`` as an int, or ValueError naming it and the allowed values."""
+    if not (isinstance(n_swarms, (int, np.integer)) and not isinstance(n_swarms, bool)
+            and n_swarms >= 1):
+        raise ValueError(f"n_swarms={n_swarms!r} is invalid: allowed an int >= 1")
+    return int(n_swarms)
+
+
+def check_features(features: Any) -> None:
+    """ValueError unless ``features`` is None or a :class:`FeatureSpec`."""
+    if features is not None and not isinstance(features, FeatureSpec):
+        raise ValueError(f"features={features!r:.60} is invalid: allowed None or a "
+                         "swarm_env.features.FeatureSpec")
+
+
 class SwarmSlots:
     """``n_swarms`` swarms as ``n_swarms * N`` slots (module docstring).
 
@@ -83,16 +98,12 @@ class SwarmSlots:
                  sensors: Sequence[Sensor] | None = None) -> None:
         if not isinstance(config, SwarmConfig):
             raise TypeError(f"config must be a SwarmConfig, got {type(config).__name__}")
-        if not (isinstance(n_swarms, (int, np.integer)) and not isinstance(n_swarms, bool)
-                and n_swarms >= 1):
-            raise ValueError(f"n_swarms={n_swarms!r} is invalid: allowed an int >= 1")
-        if features is not None and not isinstance(features, FeatureSpec):
-            raise ValueError(f"features={features!r:.60} is invalid: allowed None or a "
-                             "swarm_env.features.FeatureSpec")
+        n_swarms = check_n_swarms(n_swarms)
+        check_features(features)
         if stagger is not True and stagger is not False:
             raise ValueError(f"stagger={stagger!r} is invalid: allowed True or False")
         self.config = config
-        self.n_swarms = int(n_swarms)
+        self.n_swarms = n_swarms
         self.n_agents = config.n_agents
         self.num_envs = self.n_swarms * self.n_agents
         self.features = features if features is not None else FeatureSpec()
@@ -114,6 +125,7 @@ class SwarmSlots:
         self.episode_metrics: list[SwarmMetrics] = []
         """Metrics of each full-length swarm episode that ended (appended in order)."""
         self._weights: dict[str, float] | None = None
+        self._renderers: list[Any] = []
 
     # -- layout -------------------------------------------------------------------------------
     def slots(self, k: int) -> slice:
@@ -135,6 +147,18 @@ class SwarmSlots:
     def action_masks(self) -> np.ndarray:
         """(num_envs, 9) bool: legal moves of every slot for the next step (stay always legal)."""
         return np.concatenate([s.action_mask for s in self.swarms])
+
+    def frames(self) -> list[np.ndarray]:
+        """One (H, W, 3) uint8 frame of each swarm (a renderer per swarm, made on first use)."""
+        from .render import SwarmRenderer
+
+        if not self._renderers:
+            self._renderers = [SwarmRenderer() for _ in range(self.n_swarms)]
+        frames = []
+        for swarm, renderer in zip(self.swarms, self._renderers):
+            xy = swarm.positions
+            frames.append(renderer.render(xy[:, 0], xy[:, 1], swarm.alive, swarm.dormant))
+        return frames
 
     # -- reset --------------------------------------------------------------------------------
     def reset_swarm(self, k: int, seed: int | None = None,

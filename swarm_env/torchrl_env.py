@@ -80,6 +80,7 @@ from .core import Swarm
 from .directions import ACTION_NAMES, N_ACTIONS
 from .features import FeaturePipeline, FeatureSpec
 from .pettingzoo_env import _build_config
+from .slots import check_features, check_n_swarms
 
 GROUP: str = "robots"
 """The one agent group."""
@@ -116,13 +117,8 @@ class SwarmTorchRLEnv(EnvBase):
                  features: FeatureSpec | None = None, device: Any = "cpu",
                  **overrides: Any) -> None:
         cfg = _build_config(config, overrides)
-        if not (isinstance(n_swarms, (int, np.integer)) and not isinstance(n_swarms, bool)
-                and n_swarms >= 1):
-            raise ValueError(f"n_swarms={n_swarms!r} is invalid: allowed an int >= 1")
-        if features is not None and not isinstance(features, FeatureSpec):
-            raise ValueError(f"features={features!r:.60} is invalid: allowed None or a "
-                             "swarm_env.features.FeatureSpec")
-        n_swarms = int(n_swarms)
+        n_swarms = check_n_swarms(n_swarms)
+        check_features(features)
         super().__init__(device=device, batch_size=torch.Size([n_swarms]))
         self.config = cfg
         self.n_swarms = n_swarms

@@ -57,7 +57,7 @@ from .directions import N_ACTIONS
 from .features import FeatureSpec
 from .pettingzoo_env import _build_config
 from .sensors import Sensor
-from .slots import SwarmSlots
+from .slots import SwarmSlots, check_n_swarms
 
 VECTOR_ENV_ID: str = "swarm_env/Swarm-v0"
 """The id under which :func:`vector_env` is registered with Gymnasium (``make_vec``)."""
@@ -125,7 +125,6 @@ class SwarmVectorEnv(VectorEnv):
         """Swarms whose episode ended in the last step (NEXT_STEP: reset at the next)."""
         self._fresh = np.zeros(self.num_envs, dtype=bool)
         """Slots whose robot died in the last step (NEXT_STEP: this step is their reset)."""
-        self._renderers: list[Any] = []
         self._ready = False
 
     # -- views --------------------------------------------------------------------------------
@@ -264,15 +263,7 @@ class SwarmVectorEnv(VectorEnv):
         ``render_mode="rgb_array"``)."""
         if self.render_mode != "rgb_array":
             return None
-        from .render import SwarmRenderer
-
-        if not self._renderers:
-            self._renderers = [SwarmRenderer() for _ in range(self.n_swarms)]
-        frames = []
-        for swarm, renderer in zip(self.swarms, self._renderers):
-            xy = swarm.positions
-            frames.append(renderer.render(xy[:, 0], xy[:, 1], swarm.alive, swarm.dormant))
-        return np.concatenate(frames, axis=1)
+        return np.concatenate(self.slots.frames(), axis=1)
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (the swarms live in this process)."""
@@ -302,7 +293,7 @@ def vector_env(config: SwarmConfig | str | None = None, n_swarms: int | None = N
             raise ValueError(f"num_envs={num_envs!r} is invalid: allowed a multiple of n_agents="
                              f"{cfg.n_agents} (one sub-environment per robot)")
         n_swarms = total // cfg.n_agents
-    n_swarms = 1 if n_swarms is None else _count("n_swarms", n_swarms)
+    n_swarms = 1 if n_swarms is None else check_n_swarms(n_swarms)
     return SwarmVectorEnv(cfg, n_swarms, features=features, stagger=stagger,
                           autoreset_mode=autoreset_mode, render_mode=render_mode,
                           sensors=sensors)

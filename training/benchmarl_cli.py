@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from baselines.cli_common import check_output_folder, fail
 from swarm_env.config import PRESETS
 
 HELP = "Train with BenchMARL (IPPO, MAPPO, ...) on a swarm preset (the torchrl extra)."
@@ -53,12 +54,9 @@ def _check(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     try:
         _check(args)
-        from baselines.cli_common import check_output_folder
-
         check_output_folder(args.out, "--out")
     except ValueError as err:
-        print(f"swarm train-benchmarl: {err}", file=sys.stderr)
-        return 2
+        return fail("train-benchmarl", err)
     try:
         from benchmarl import algorithms
         from benchmarl.experiment import Experiment, ExperimentConfig

@@ -14,16 +14,29 @@ import argparse
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 from swarm_env.features import FRAMES, FeatureSpec
 
 LR_SCHEDULES: tuple[str, ...] = ("constant", "linear")
 ACTIVATIONS: tuple[str, ...] = ("tanh", "relu")
 
+_D = TypeVar("_D")
+
 
 def _doc(default: Any, help: str) -> Any:
+    """A dataclass field with its documentation (its ``--flag``'s help)."""
     return field(default=default, metadata={"help": help})
+
+
+def is_int(v: Any) -> bool:
+    """An int, not a bool."""
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def is_real(v: Any) -> bool:
+    """A finite int or float, not a bool."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 @dataclass(frozen=True)
@@ -74,13 +87,6 @@ class HyperParams:
             if not ok:
                 raise ValueError(f"{name}={getattr(self, name)!r} is invalid: allowed {allowed}")
 
-        def is_int(v: Any) -> bool:
-            return isinstance(v, int) and not isinstance(v, bool)
-
-        def is_real(v: Any) -> bool:
-            return (isinstance(v, (int, float)) and not isinstance(v, bool)
-                    and math.isfinite(v))
-
         check(is_real(self.learning_rate) and self.learning_rate > 0, "learning_rate",
               "a number > 0")
         check(self.lr_schedule in LR_SCHEDULES, "lr_schedule", f"one of {LR_SCHEDULES}")
@@ -130,11 +136,7 @@ class HyperParams:
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> HyperParams:
         """Build from a dict (e.g. a saved run); unknown keys are an error."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise ValueError(f"unknown hyper-parameter(s) {unknown}: allowed {sorted(names)}")
-        return cls(**values)
+        return fields_from_dict(cls, values, "hyper-parameter")
 
     def replace(self, **changes: Any) -> HyperParams:
         return dataclasses.replace(self, **changes)
@@ -158,25 +160,48 @@ _CHOICES: dict[str, tuple[str, ...]] = {"lr_schedule": LR_SCHEDULES, "ent_schedu
                                         "activation": ACTIVATIONS, "frame": FRAMES}
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """One ``--flag`` per :class:`HyperParams` field (``--n-steps``, ``--no-stagger``, ...)."""
-    group = parser.add_argument_group("PPO and training hyper-parameters")
-    defaults = HyperParams()
-    for f in dataclasses.fields(HyperParams):
+def fields_from_dict(cls: type[_D], values: dict[str, Any], what: str) -> _D:
+    """``cls(**values)`` of a dataclass, refusing unknown keys (ValueError naming them and
+    the allowed ``what`` names)."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ValueError(f"unknown {what}(s) {unknown}: allowed {sorted(names)}")
+    return cls(**values)
+
+
+def add_field_arguments(group: Any, cls: type, choices: dict[str, tuple[str, ...]],
+                        optional_floats: tuple[str, ...] = ()) -> None:
+    """One ``--flag`` per field of the documented dataclass ``cls`` (its ``help`` metadata
+    and default): booleans as ``--x / --no-x``, ``optional_floats`` as ``FLOAT|none``,
+    ``choices`` where given."""
+    defaults = cls()
+    for f in dataclasses.fields(cls):
         flag = "--" + f.name.replace("_", "-")
         default = getattr(defaults, f.name)
         text = f"{f.metadata['help']} (default: {default})"
         if isinstance(default, bool):
             group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction,
                                default=default, help=text)
-        elif f.name in ("target_kl", "easterly_target"):
+        elif f.name in optional_floats:
             group.add_argument(flag, dest=f.name, type=_optional_float, default=default,
                                metavar="FLOAT|none", help=text)
         else:
             group.add_argument(flag, dest=f.name, type=type(default), default=default,
-                               choices=_CHOICES.get(f.name), help=text)
+                               choices=choices.get(f.name), help=text)
+
+
+def fields_from_args(cls: type[_D], args: argparse.Namespace) -> _D:
+    """The dataclass ``cls`` of parsed arguments (the flags of :func:`add_field_arguments`)."""
+    return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """One ``--flag`` per :class:`HyperParams` field (``--n-steps``, ``--no-stagger``, ...)."""
+    group = parser.add_argument_group("PPO and training hyper-parameters")
+    add_field_arguments(group, HyperParams, _CHOICES, ("target_kl", "easterly_target"))
 
 
 def from_args(args: argparse.Namespace) -> HyperParams:
     """The :class:`HyperParams` of parsed arguments (the flags of :func:`add_arguments`)."""
-    return HyperParams(**{f.name: getattr(args, f.name) for f in dataclasses.fields(HyperParams)})
+    return fields_from_args(HyperParams, args)

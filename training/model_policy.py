@@ -27,7 +27,7 @@ import numpy as np
 from swarm_env.config import SwarmConfig
 from swarm_env.core import Swarm
 from swarm_env.directions import N_ACTIONS
-from swarm_env.features import FeaturePipeline
+from swarm_env.features import FeaturePipeline, FeatureSpec
 
 from .hparams import HyperParams
 from .pretrained import resolve as resolve_pretrained
@@ -37,7 +37,57 @@ OCCUPANCY_COLUMNS: tuple[str, ...] = tuple(
     f"occupied_{d}" for d in ("E", "NE", "N", "NW", "W", "SW", "S", "SE"))
 
 
-class LearnedPolicy:
+class FeaturePolicy:
+    """A network's action logits on the learned-policy features, behind the Policy
+    interface: the per-agent frame history (a :class:`FeaturePipeline` of ``spec``, cleared
+    by ``reset``), the seeded Gumbel-max sampling and the choice of action. Subclasses give
+    :meth:`logits` and may forbid moves (:meth:`legal`).
+
+    ``config``: the world it acts in; ``deterministic``: most likely action (True) or a
+    seeded sample (False); ``name``: shown in tables.
+    """
+
+    def __init__(self, spec: FeatureSpec, config: SwarmConfig, deterministic: bool,
+                 name: str) -> None:
+        self.spec = spec
+        self.config = config
+        self.deterministic = bool(deterministic)
+        self.name = name
+        self._columns = Swarm(config).obs_columns
+        self._pipeline = self._new_pipeline(config.n_agents)
+        self._rng = np.random.default_rng()
+
+    def _new_pipeline(self, n_rows: int) -> FeaturePipeline:
+        return FeaturePipeline.for_config(self.spec, self.config, self._columns, n_rows)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start of an episode: clear the frame history, reseed the action sampling."""
+        self._pipeline.clear()
+        self._rng = np.random.default_rng(seed)
+
+    def logits(self, features: np.ndarray) -> np.ndarray:
+        """Action logits (M, 9) of stacked features (M, dim)."""
+        raise NotImplementedError
+
+    def legal(self, obs: np.ndarray) -> np.ndarray | None:
+        """(N, 9) bool of the moves allowed given the raw obs (N, obs_dim), or None (all)."""
+        return None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """obs (N, obs_dim) float32 -> actions (N,) int64 in 0..8."""
+        obs = np.asarray(obs, dtype=np.float32)
+        if len(obs) != self._pipeline.n_rows:
+            self._pipeline = self._new_pipeline(len(obs))
+        logits = self.logits(self._pipeline.push(obs)).astype(np.float64)
+        legal = self.legal(obs)
+        if legal is not None:
+            logits = np.where(legal, logits, -np.inf)
+        if not self.deterministic:
+            logits = logits + self._rng.gumbel(size=logits.shape)
+        return np.argmax(logits, axis=1).astype(np.int64)
+
+
+class LearnedPolicy(FeaturePolicy):
     """An SB3 policy in memory behind the Policy interface (module docstring).
 
     Parameters
@@ -63,31 +113,17 @@ class LearnedPolicy:
                  name: str = "model") -> None:
         import torch
 
+        super().__init__(hparams.features, config, deterministic, name)
         self.model = model
         self.hparams = hparams
-        self.config = config
-        self.deterministic = bool(deterministic)
-        self.name = name
         self._torch = torch
         self._norm = normalizer
-        self.spec = hparams.features
-        columns = Swarm(config).obs_columns
-        self._columns = columns
-        self._occupied = np.array([columns.index(c) for c in OCCUPANCY_COLUMNS], dtype=np.int64)
-        self._pipeline = self._new_pipeline(config.n_agents)
+        self._occupied = np.array([self._columns.index(c) for c in OCCUPANCY_COLUMNS],
+                                  dtype=np.int64)
         expected = model.observation_space.shape
         if (self._pipeline.dim,) != expected:
             raise ValueError(f"config gives {self._pipeline.dim} features per agent: allowed "
                              f"the model's {expected[0]} (same sensors and n_types as training)")
-        self._rng = np.random.default_rng()
-
-    def _new_pipeline(self, n_rows: int) -> FeaturePipeline:
-        return FeaturePipeline.for_config(self.spec, self.config, self._columns, n_rows)
-
-    def reset(self, seed: int | None = None) -> None:
-        """Start of an episode: clear the frame history, reseed the action sampling."""
-        self._pipeline.clear()
-        self._rng = np.random.default_rng(seed)
 
     def logits(self, features: np.ndarray) -> np.ndarray:
         """Action logits (M, 9) float32 of stacked features (M, dim)."""
@@ -99,19 +135,13 @@ class LearnedPolicy:
             dist = self.model.policy.get_distribution(obs)
             return dist.distribution.logits.numpy()
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        """obs (N, obs_dim) float32 -> actions (N,) int64 in 0..8."""
-        obs = np.asarray(obs, dtype=np.float32)
-        if len(obs) != self._pipeline.n_rows:
-            self._pipeline = self._new_pipeline(len(obs))
-        logits = self.logits(self._pipeline.push(obs)).astype(np.float64)
-        if self.hparams.masked:
-            legal = np.ones((len(obs), N_ACTIONS), dtype=bool)
-            legal[:, 1:] = obs[:, self._occupied] < 0.5
-            logits = np.where(legal, logits, -np.inf)
-        if not self.deterministic:
-            logits = logits + self._rng.gumbel(size=logits.shape)
-        return np.argmax(logits, axis=1).astype(np.int64)
+    def legal(self, obs: np.ndarray) -> np.ndarray | None:
+        """A masked model's moves into free cells (the object detector's columns)."""
+        if not self.hparams.masked:
+            return None
+        legal = np.ones((len(obs), N_ACTIONS), dtype=bool)
+        legal[:, 1:] = obs[:, self._occupied] < 0.5
+        return legal
 
 
 class ModelPolicy(LearnedPolicy):

@@ -150,7 +150,6 @@ class SwarmVecEnv(VecEnv):
         self.metadata["render_fps"] = 10
         self._actions: np.ndarray | None = None
         self._started = time.perf_counter()
-        self._renderers: list[Any] = []
         self._ready = False
 
     # -- layout -------------------------------------------------------------------------------
@@ -323,15 +322,7 @@ class SwarmVecEnv(VecEnv):
         """One (H, W, 3) uint8 frame per swarm (not per slot); Nones if render_mode is None."""
         if self.render_mode != "rgb_array":
             return [None] * self.n_swarms
-        from swarm_env.render import SwarmRenderer
-
-        if not self._renderers:
-            self._renderers = [SwarmRenderer() for _ in range(self.n_swarms)]
-        frames = []
-        for swarm, renderer in zip(self.swarms, self._renderers):
-            xy = swarm.positions
-            frames.append(renderer.render(xy[:, 0], xy[:, 1], swarm.alive, swarm.dormant))
-        return frames
+        return self.slots.frames()
 
     def close(self) -> None:
         """Nothing to release (the swarms live in this process)."""

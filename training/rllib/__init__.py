@@ -19,15 +19,18 @@ This module imports neither ray nor torch (``swarm --help`` stays fast).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 
+from baselines.cli_common import check_output_folder, fail
+from swarm_env.features import FRAMES
+
+from ..hparams import ACTIVATIONS, add_field_arguments, fields_from_args
 from .recipe import RllibRecipe
 
 HELP = ("Train one PPO policy shared by all robots with RLlib (vector env over the array "
         "core; --address auto: on a Ray cluster).")
 
-_CHOICES = {"activation": ("tanh", "relu"), "frame": ("world", "relative", "raw")}
+_CHOICES = {"activation": ACTIVATIONS, "frame": FRAMES}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,17 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     add_world_arguments(parser)
     group = parser.add_argument_group("RLlib PPO recipe")
-    defaults = RllibRecipe()
-    for f in dataclasses.fields(RllibRecipe):
-        flag = "--" + f.name.replace("_", "-")
-        default = getattr(defaults, f.name)
-        text = f"{f.metadata['help']} (default: {default})"
-        if isinstance(default, bool):
-            group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction,
-                               default=default, help=text)
-        else:
-            group.add_argument(flag, dest=f.name, type=type(default), default=default,
-                               choices=_CHOICES.get(f.name), help=text)
+    add_field_arguments(group, RllibRecipe, _CHOICES)
     run = parser.add_argument_group("the run")
     run.add_argument("--iterations", type=int, default=10,
                      help="PPO iterations (default: 10).")
@@ -81,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def recipe_from_args(args: argparse.Namespace) -> RllibRecipe:
     """The :class:`RllibRecipe` of parsed arguments (ValueError naming a bad flag)."""
-    return RllibRecipe(**{f.name: getattr(args, f.name) for f in dataclasses.fields(RllibRecipe)})
+    return fields_from_args(RllibRecipe, args)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,8 +84,7 @@ def run(args: argparse.Namespace) -> int:
         config = config_from_args(args)
         recipe = recipe_from_args(args)
     except ValueError as err:
-        print(f"swarm train-rllib: {err}", file=sys.stderr)
-        return 2
+        return fail("train-rllib", err)
     try:
         import ray.rllib  # noqa: F401
     except ImportError:
@@ -109,13 +101,10 @@ def run(args: argparse.Namespace) -> int:
                 raise ValueError(f"--bench-iterations={args.bench_iterations!r} is invalid: "
                                  "allowed an int >= 1")
         except ValueError as err:
-            print(f"swarm train-rllib: {err}", file=sys.stderr)
-            return 2
+            return fail("train-rllib", err)
         print(format_bench(bench(config, recipe, runners, args.bench_iterations,
                                  pettingzoo=args.pettingzoo, seed=args.seed, routes=routes)))
         return 0
-    from baselines.cli_common import check_output_folder
-
     from .loop import iterations_for, train
 
     out = args.out if args.out is not None else f"runs/rllib-{args.preset}-seed{args.seed}"
@@ -129,8 +118,7 @@ def run(args: argparse.Namespace) -> int:
                              "allowed an int >= 0 (0: final checkpoint only)")
         check_output_folder(out, "--out")
     except ValueError as err:
-        print(f"swarm train-rllib: {err}", file=sys.stderr)
-        return 2
+        return fail("train-rllib", err)
     result = train(config, recipe, iterations, out, seed=args.seed, address=args.address,
                    checkpoint_every=args.checkpoint_every)
     print(f"trained {result.env_steps:,} agent-samples in {result.seconds:.1f} s: "

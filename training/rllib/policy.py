@@ -19,9 +19,8 @@ from typing import Any
 import numpy as np
 
 from swarm_env.config import SwarmConfig
-from swarm_env.core import Swarm
-from swarm_env.features import FeaturePipeline
 
+from ..model_policy import FeaturePolicy
 from .loop import RUN_FILE, read_run
 
 MODULE_PATH: tuple[str, ...] = ("learner_group", "learner", "rl_module", "default_policy")
@@ -62,7 +61,7 @@ def module_logits(module: Any, features: np.ndarray) -> np.ndarray:
     return out[Columns.ACTION_DIST_INPUTS].numpy()
 
 
-class RllibPolicy:
+class RllibPolicy(FeaturePolicy):
     """A ``swarm train-rllib`` checkpoint behind the Policy interface (module docstring).
 
     Parameters
@@ -82,40 +81,18 @@ class RllibPolicy:
                  deterministic: bool = True, name: str | None = None) -> None:
         folder = checkpoint_folder(path)
         self.trained_config, recipe, self.metadata = read_run(folder)
-        self.config = config if config is not None else self.trained_config
-        self.spec = recipe.features
-        self.deterministic = bool(deterministic)
         run = folder.parent.parent if folder.parent.name == "checkpoints" else folder.parent
-        self.name = name or (f"rllib:{run.name}" if folder.name == "checkpoint"
-                             else f"rllib:{run.name}/{folder.name}")
         self.module = load_module(folder)
-        self._columns = Swarm(self.config).obs_columns
-        self._pipeline = self._new_pipeline(self.config.n_agents)
+        super().__init__(recipe.features,
+                         config if config is not None else self.trained_config, deterministic,
+                         name or (f"rllib:{run.name}" if folder.name == "checkpoint"
+                                  else f"rllib:{run.name}/{folder.name}"))
         width = self.module.observation_space.shape
         if width is not None and (self._pipeline.dim,) != tuple(width):
             raise ValueError(f"config gives {self._pipeline.dim} features per robot: allowed "
                              f"the checkpoint's {width[0]} (same sensors and n_types as "
                              "training)")
-        self._rng = np.random.default_rng()
-
-    def _new_pipeline(self, n_rows: int) -> FeaturePipeline:
-        return FeaturePipeline.for_config(self.spec, self.config, self._columns, n_rows)
-
-    def reset(self, seed: int | None = None) -> None:
-        """Start of an episode: clear the frame history, reseed the sampling."""
-        self._pipeline.clear()
-        self._rng = np.random.default_rng(seed)
 
     def logits(self, features: np.ndarray) -> np.ndarray:
         """Action logits (M, 9) of stacked features (M, D)."""
         return module_logits(self.module, features)
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        """obs (N, obs_dim) float32 -> actions (N,) int64 in 0..8."""
-        obs = np.asarray(obs, dtype=np.float32)
-        if len(obs) != self._pipeline.n_rows:
-            self._pipeline = self._new_pipeline(len(obs))
-        logits = self.logits(self._pipeline.push(obs)).astype(np.float64)
-        if not self.deterministic:
-            logits = logits + self._rng.gumbel(size=logits.shape)
-        return np.argmax(logits, axis=1).astype(np.int64)

@@ -29,23 +29,26 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from swarm_env.config import SwarmConfig
 from swarm_env.features import FRAMES, FeatureSpec
 
-from ..hparams import ACTIVATIONS, HyperParams, _parse_arch
+from ..hparams import (
+    ACTIVATIONS,
+    HyperParams,
+    _doc,
+    _parse_arch,
+    fields_from_dict,
+    is_int,
+    is_real,
+)
 
 ENV_NAME = "swarm_env_vector"
 """The name :func:`make_vector_env` is registered under (``register_env``)."""
 
 _SB3 = HyperParams()
-
-
-def _doc(default: Any, help: str) -> Any:
-    return field(default=default, metadata={"help": help})
 
 
 @dataclass(frozen=True)
@@ -92,13 +95,6 @@ class RllibRecipe:
             if not ok:
                 flag = "--" + name.replace("_", "-")
                 raise ValueError(f"{flag}={getattr(self, name)!r} is invalid: allowed {allowed}")
-
-        def is_int(v: Any) -> bool:
-            return isinstance(v, int) and not isinstance(v, bool)
-
-        def is_real(v: Any) -> bool:
-            return (isinstance(v, (int, float)) and not isinstance(v, bool)
-                    and math.isfinite(v))
 
         check(is_int(self.num_env_runners) and self.num_env_runners >= 0, "num_env_runners",
               "an int >= 0")
@@ -150,11 +146,7 @@ class RllibRecipe:
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> RllibRecipe:
         """Build from a dict (a saved run); unknown keys are an error."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise ValueError(f"unknown recipe field(s) {unknown}: allowed {sorted(names)}")
-        return cls(**values)
+        return fields_from_dict(cls, values, "recipe field")
 
     def replace(self, **changes: Any) -> RllibRecipe:
         return dataclasses.replace(self, **changes)
