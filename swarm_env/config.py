@@ -178,8 +178,9 @@ RewardConfig = dataclasses.make_dataclass(
         "Also: ``spacing_target`` (desired spacing, inches, (0, 2**30], default 30), "
         "``spacing_tolerance`` (half-width of the spacing band, inches, 0 <= tol < target, "
         "default 6), ``coverage_radius`` (radius of the disc each agent's sensors cover, "
-        "inches, (0, 1000], default 15). A non-zero coverage weight needs "
-        "``SwarmConfig.track_coverage``.")})
+        "inches, (0, 1000], default 15). A non-zero ``coverage`` weight needs "
+        "``SwarmConfig.track_coverage``, ``command`` needs ``task.commands``, ``contour`` "
+        "and ``contour_approach`` need exactly one plume in ``layers.plumes``.")})
 RewardConfig.__module__ = __name__
 
 
@@ -317,12 +318,18 @@ class SwarmConfig:
             width, height = self.arena
             _check(self.n_agents <= width * height, "n_agents", self.n_agents,
                    f"at most the arena's {width * height} cells")
+        has = {"coverage": self.track_coverage, "command": bool(self.task.commands),
+               "contour": len(self.layers.plumes) == 1
+               and self.task.contour_level < self.layers.plumes[0].amplitude}
+        unmet = {"coverage": "track_coverage=False (it needs the swept-area bitmap)",
+                 "command": "the world has no task.commands",
+                 "contour": "layers.plumes is not exactly one plume with amplitude above "
+                            "task.contour_level (there is no contour)"}
         for term in REWARD_TERMS:
-            if term.needs_coverage:
+            if term.needs is not None:
                 weight = getattr(self.rewards, term.name)
-                _check(self.track_coverage or weight == 0, f"rewards.{term.name}", weight,
-                       f"0 when track_coverage=False (the {term.name} reward needs the "
-                       "swept-area bitmap)")
+                _check(has[term.needs] or weight == 0, f"rewards.{term.name}", weight,
+                       f"0 when {unmet[term.needs]}")
 
     # -- building -------------------------------------------------------------------------
     def replace(self, **overrides: Any) -> SwarmConfig:

@@ -50,7 +50,8 @@ from .dispersions import (
 from .layers import World, build_world
 from .metrics import SwarmMetrics, in_tolerance, motion_columns
 from .parallel import use_parallel
-from .rewards import TERM_NAMES, compute_rewards
+from .mission_metrics import contour_radius
+from .rewards import REWARD_TERMS, TERM_NAMES, TaskSignals, compute_rewards
 from .sensors import SensingContext, Sensor, default_sensors
 from .state import SwarmState
 
@@ -114,6 +115,15 @@ class Swarm:
         self._nearest_r2 = np.int64(math.floor(self._nearest_radius ** 2))
         self._arena_ints = (int(arena[0]), int(arena[1])) if arena else (-1, -1)
         self._tracks_command = "command_efficiency" in self.config.task.metrics
+        needed = {t.needs for t in REWARD_TERMS if getattr(w, t.name) != 0}
+        self._rewards_command = "command" in needed
+        self._contour: tuple[float, float, float] | None = None
+        """(centre x, centre y, radius) inches of the contour the contour terms reward."""
+        if "contour" in needed:
+            plume = self.config.layers.plumes[0]
+            self._contour = (plume.x, plume.y, contour_radius(
+                plume.sigma, plume.amplitude, self.config.task.contour_level))
+        self._no_task_signals = TaskSignals.zeros(self.n_agents)
         self._has_commands = bool(self.config.task.commands)
         self._pending_rng: np.random.Generator | None = None
         """The generator before the first reset (``np_random``)."""
@@ -389,6 +399,7 @@ class Swarm:
         if cfg.track_coverage:  # may refuse a swarm spread too far: before anything changes
             waking = s.dormant & (s.activation <= s.t + 1)
             s.swept.reserve(new_x, new_y, s.present & (moved | waking))
+        task = self._task_signals(s, new_x, new_y)
         if self._tracks_command:
             self._track_command(s, new_x, new_y, moved)
         dx = np.empty_like(s.x)
@@ -404,7 +415,7 @@ class Swarm:
                                              reserved=True)
         observers = s.active | died if n_died else s.active
         obs, nearest = self._observe(observers, self._next_key())
-        rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest)
+        rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest, task)
         truncated = (s.active.copy() if s.t >= cfg.max_steps
                      else np.zeros(self.n_agents, dtype=bool))
         info = {
@@ -452,6 +463,25 @@ class Swarm:
         members = ids[:starts[-1]]
         return np.concatenate([members, np.flatnonzero(woke)]) if woke.any() else members
 
+    def _task_signals(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray
+                      ) -> TaskSignals:
+        """The mission reward terms' inputs of this step's moves (before they commit): only
+        those a term with a non-zero weight reads, zeros for the rest."""
+        if not self._rewards_command and self._contour is None:
+            return self._no_task_signals
+        none = self._no_task_signals
+        along, gap, approach = none.along, none.gap, none.approach
+        if self._rewards_command:
+            cos_a, sin_a = self.command(s.t)
+            along = ((new_x - s.x) * cos_a + (new_y - s.y) * sin_a).astype(np.float32)
+        if self._contour is not None:
+            cx, cy, radius = self._contour
+            before = np.abs(np.hypot(s.x - cx, s.y - cy) - radius)
+            after = np.abs(np.hypot(new_x - cx, new_y - cy) - radius)
+            gap = after.astype(np.float32)
+            approach = (before - after).astype(np.float32)
+        return TaskSignals(along, gap, approach, self.config.task.contour_band)
+
     def _track_command(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray,
                        moved: np.ndarray) -> None:
         """The command-efficiency bookkeeping of this step's moves (before they commit)."""
@@ -480,12 +510,13 @@ class Swarm:
         return died, woke, n_died
 
     def _rewards(self, acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray, new_cells: int,
-                 nearest: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+                 nearest: np.ndarray, task: TaskSignals
+                 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Stage 4: (rewards (N,) float32, the named terms (N,) float32) of the agents that
         acted (``rewards.REWARD_TERMS``)."""
         share = new_cells / max(int(np.count_nonzero(acted)), 1) if new_cells else 0.0
         return compute_rewards(acted, dx, blocked, nearest, self._spacing_band_sq, share,
-                               self._reward_weights)
+                               self._reward_weights, task)
 
     def nearest_neighbour_sq(self, observer: np.ndarray | None = None,
                              radius: float | None = None) -> np.ndarray:

@@ -32,6 +32,7 @@ from .core import Swarm
 from .directions import N_ACTIONS
 from .features import FeaturePipeline, FeatureSpec
 from .metrics import SwarmMetrics
+from .rewards import REWARD_TERMS as TERMS
 from .rewards import TERM_NAMES
 from .sensors import Sensor
 
@@ -246,6 +247,12 @@ class SwarmSlots:
         if name == "coverage" and value != 0 and not self.config.track_coverage:
             raise ValueError(f"coverage weight={value!r} is invalid: allowed 0 when the "
                              "swarms do not track coverage (SwarmConfig.track_coverage=False)")
+        needs = {t.name: t.needs for t in TERMS}[name]
+        if value != 0 and needs in ("command", "contour") and not any(
+                getattr(self.config.rewards, t.name) != 0 for t in TERMS if t.needs == needs):
+            raise ValueError(f"{name} weight={value!r} is invalid: allowed 0 when the world's "
+                             f"weights of the {needs} terms are all 0 (the core computes a "
+                             "mission term only where its world weighs it)")
         weights = self.reward_weights
         weights[name] = float(value)
         self._weights = weights

@@ -317,7 +317,8 @@ def test_reward_weights_can_change_during_training():
     shadow = Swarm(config)
     shadow.reset(seed=2)
     assert env.reward_weights == {"progress": 0.1, "spacing": 1.0, "blocked": -0.2,
-                                  "coverage": 0.0}
+                                  "coverage": 0.0, "command": 0.0, "contour": 0.0,
+                                  "contour_approach": 0.0}
     env.set_reward_weight("progress", 0.5)
     actions = np.ones(N, dtype=np.int64)
     _, rewards, _, _ = env.step(actions)
@@ -329,6 +330,8 @@ def test_reward_weights_can_change_during_training():
     assert config.rewards.progress == 0.1, "the world's RewardConfig is untouched"
     with pytest.raises(ValueError, match="reward term"):
         env.set_reward_weight("speed", 1.0)
+    with pytest.raises(ValueError, match="command weight=1.0 is invalid: allowed 0 when"):
+        env.set_reward_weight("command", 1.0)  # the core does not compute it here
 
 
 def test_a_seed_set_mid_episode_applies_to_the_next_reset_only():

@@ -97,7 +97,7 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--max-steps", type=int, default=None,
                        help="Episode length, steps (default: the preset's 500).")
     for term in REWARD_TERMS:
-        group.add_argument(f"--reward-{term.name}", dest=f"reward_{term.name}", type=float,
+        group.add_argument("--reward-" + term.name.replace("_", "-"), dest=f"reward_{term.name}", type=float,
                            default=None, help=f"Weight of the {term.name!r} reward term, "
                            f"{term.doc} (default: RewardConfig's, {term.default_weight:g}).")
 
