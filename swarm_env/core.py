@@ -49,8 +49,8 @@ from .dispersions import (
 )
 from .layers import World, build_world
 from .metrics import SwarmMetrics, in_tolerance, motion_columns
-from .parallel import use_parallel
 from .mission_metrics import contour_radius
+from .parallel import use_parallel
 from .rewards import REWARD_TERMS, TERM_NAMES, TaskSignals, compute_rewards
 from .sensors import SensingContext, Sensor, default_sensors
 from .state import SwarmState

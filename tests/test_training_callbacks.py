@@ -116,3 +116,43 @@ def test_resume_seeds_never_meet_validation_or_test_seeds():
     assert not seeds & reserved
     assert min(seeds) >= RESUME_SEED_BASE and max(seeds) < 2 * RESUME_SEED_BASE + 8
     assert resume_seed(1, 1000) != resume_seed(1, 2000) != resume_seed(2, 2000)
+
+
+@pytest.mark.parametrize(("preset", "metric", "bar"), [
+    ("imperfect", "spacing_in_tolerance", 300.0),
+    ("obstacles", "cohesion", 300.0),
+    ("retask", "command_efficiency", None),
+    ("perimeter", "on_contour", None),
+    ("mapping", "mapped_fraction", None),
+])
+def test_each_world_selects_by_its_own_metric(preset, metric, bar):
+    from training.callbacks import default_selection, eval_metrics
+
+    config = SwarmConfig.preset(preset)
+    assert default_selection(config) == (metric, bar)
+    assert metric in eval_metrics(config.replace(track_coverage=True))
+
+
+def test_a_mission_run_keeps_the_best_by_its_metric_and_resumes_from_it(tmp_path):
+    """On retask best.zip is the validation with the highest command efficiency (no
+    easterly bar), its sidecar names the metric, and previous_best reads it back only for
+    the same metric."""
+    from training.callbacks import previous_best
+
+    torch.set_num_threads(1)
+    config = SwarmConfig.preset("retask", n_agents=N, max_steps=12, side=120,
+                                track_coverage=False)
+    env = make_env(config, HP, seed=0)
+    model = make_model(env, HP, seed=0)
+    evaluator = HeldOutEvalCallback(config, HP, every=2 * 4 * N, seeds=(5,),
+                                    best_path=tmp_path / "best.zip", min_easterly=None)
+    assert evaluator.select_by == "command_efficiency"
+    model.learn(8 * 4 * N, callback=[evaluator])
+    assert len(evaluator.history) == 4
+    best = max(evaluator.history, key=lambda r: r["command_efficiency"])
+    assert evaluator.best == best
+    again = previous_best(tmp_path / "best.zip", (5,), None, "command_efficiency")
+    assert again == best
+    assert previous_best(tmp_path / "best.zip", (5,), None, "spacing_in_tolerance") is None
+    with pytest.raises(ValueError, match="select_by='cohesion' is invalid"):
+        HeldOutEvalCallback(config, HP, every=10, select_by="cohesion")

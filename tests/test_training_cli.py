@@ -87,3 +87,12 @@ def test_bad_flags_are_refused_with_the_field_name(tmp_path):
     assert done.returncode == 2 and "n_swarms=0" in done.stdout
     done = swarm("compare", "--policies", "nosuch", "--no-figure", *WORLD, cwd=tmp_path)
     assert done.returncode == 2 and "nosuch" in done.stdout
+
+
+def test_bad_selection_is_refused_before_training(tmp_path):
+    done = swarm("train", *WORLD, "--select-by", "cohesion", "--total-timesteps", "10",
+                 cwd=tmp_path)
+    assert done.returncode == 2 and "--select-by='cohesion' is invalid" in done.stdout
+    assert not (tmp_path / "runs").exists()
+    done = swarm("train", *WORLD, "--min-easterly", "far", cwd=tmp_path)
+    assert done.returncode == 2 and "'far' is invalid" in done.stderr

@@ -9,8 +9,9 @@
 - :class:`HeldOutEvalCallback` runs, every ``every`` timesteps, episodes of
   the current policy (most likely actions) on validation seeds the training
   swarms never use, logs their final metrics under ``eval/`` (the learning
-  curve of what ``swarm compare`` measures), and keeps the best policy so far
-  that moves at least ``min_easterly`` inches east.
+  curve of what ``swarm compare`` measures), and keeps the best policy so far by
+  the world's own metric (spacing on the paper's runs), among those that move at
+  least ``min_easterly`` inches east where east is the goal (:func:`default_selection`).
 - :class:`EntropyScheduleCallback` decays PPO's entropy weight linearly to 0
   over training (``HyperParams.ent_schedule = "linear"``).
 - :class:`ProgressWeightCallback` adapts the progress reward's weight so the
@@ -176,32 +177,53 @@ EVAL_SEEDS: tuple[int, ...] = (999_999, 999_998)
 ``swarm compare`` tests on 1000..1004, so these are neither."""
 
 
+def default_selection(config: SwarmConfig) -> tuple[str, float | None]:
+    """(metric, min_easterly) that ``best.zip`` is chosen by in ``config``'s world: its own
+    mission metric (the first of ``task.metrics``) if it has one, else the spacing within
+    tolerance; among the policies moving at least 300 inches east where east is the goal
+    (a world without operator commands and without contamination), else with no such bar."""
+    metric = config.task.metrics[0] if config.task.metrics else "spacing_in_tolerance"
+    east_is_the_goal = not config.task.commands and not config.layers.has_contamination
+    return metric, (300.0 if east_is_the_goal else None)
+
+
+def eval_metrics(config: SwarmConfig) -> tuple[str, ...]:
+    """The metrics a validation row holds: LOGGED_METRICS, then the world's mission metrics."""
+    return LOGGED_METRICS + tuple(m for m in config.task.metrics if m not in LOGGED_METRICS)
+
+
 class HeldOutEvalCallback(BaseCallback):
     """Deterministic episodes on validation seeds every ``every`` timesteps (``eval/...``).
 
-    Logs the means over ``seeds`` of the final metrics. With ``best_path``, it also keeps
-    the best policy so far there (:func:`save_model`): the one with the highest spacing
-    within tolerance among those whose mean easterly motion is at least ``min_easterly``
-    inches (early stopping on validation seeds; the test seeds stay untouched). ``best``:
-    the row to beat at the start (a resumed run's :func:`previous_best`), so a resumed run
-    replaces ``best.zip`` only with a better validated policy.
+    Logs the means over ``seeds`` of the final metrics (:func:`eval_metrics`). With
+    ``best_path``, it also keeps the best policy so far there (:func:`save_model`): the one
+    with the highest ``select_by`` metric among those whose mean easterly motion is at least
+    ``min_easterly`` inches (None: no such bar; both default to :func:`default_selection`)
+    (early stopping on validation seeds; the test seeds stay untouched). ``best``: the row
+    to beat at the start (a resumed run's :func:`previous_best`), so a resumed run replaces
+    ``best.zip`` only with a better validated policy.
     """
 
     def __init__(self, config: SwarmConfig, hparams: HyperParams, every: int,
                  seeds: tuple[int, ...] = EVAL_SEEDS, best_path: str | Path | None = None,
-                 min_easterly: float = 300.0, best: dict[str, float] | None = None,
-                 verbose: int = 0) -> None:
+                 min_easterly: float | None = 300.0, best: dict[str, float] | None = None,
+                 verbose: int = 0, select_by: str | None = None) -> None:
         super().__init__(verbose)
         if not (isinstance(every, int) and every >= 1):
             raise ValueError(f"eval every={every!r} is invalid: allowed an int >= 1")
         if len(seeds) == 0:
             raise ValueError("eval seeds is empty: allowed one or more ints >= 0")
         self.config = config.replace(track_coverage=True)
+        self.metrics = eval_metrics(self.config)
+        self.select_by = default_selection(config)[0] if select_by is None else select_by
+        if self.select_by not in self.metrics:
+            raise ValueError(f"select_by={self.select_by!r} is invalid: allowed one of "
+                             f"{self.metrics}")
         self.hparams = hparams
         self.every = every
         self.seeds = tuple(int(s) for s in seeds)
         self.best_path = Path(best_path) if best_path is not None else None
-        self.min_easterly = float(min_easterly)
+        self.min_easterly = None if min_easterly is None else float(min_easterly)
         self.best: dict[str, float] | None = best
         """The row of the best evaluation so far (None: none qualified yet); a resumed run
         starts from the one of the ``best.zip`` already there (:func:`previous_best`)."""
@@ -225,19 +247,20 @@ class HeldOutEvalCallback(BaseCallback):
                                self.model.get_vec_normalize_env(), deterministic=True)
         finals = [run_episode(self.config, policy, seed).final for seed in self.seeds]
         row = {"timesteps": float(self.model.num_timesteps)}
-        for name in LOGGED_METRICS:
+        for name in self.metrics:
             row[name] = float(np.mean([getattr(f, name) for f in finals]))
             self.logger.record(f"eval/{name}", row[name])
         self.history.append(row)
-        qualifies = row["easterly"] >= self.min_easterly
+        key = self.select_by
+        qualifies = self.min_easterly is None or row["easterly"] >= self.min_easterly
         if self.best_path is not None and qualifies and (
-                self.best is None or row["spacing_in_tolerance"] > self.best["spacing_in_tolerance"]):
+                self.best is None or row[key] > self.best[key]):
             self.best = row
             save_model(self.model, self.best_path, self.config, self.hparams,
-                       extra={"selected_by": {"seeds": list(self.seeds),
+                       extra={"selected_by": {"seeds": list(self.seeds), "metric": key,
                                               "min_easterly": self.min_easterly, **row}})
         if self.best is not None:
-            self.logger.record("eval/best_spacing_in_tolerance", self.best["spacing_in_tolerance"])
+            self.logger.record(f"eval/best_{key}", self.best[key])
         return row
 
     def _on_rollout_end(self) -> None:
@@ -247,11 +270,14 @@ class HeldOutEvalCallback(BaseCallback):
 
 
 def previous_best(best_path: str | Path, seeds: tuple[int, ...] = EVAL_SEEDS,
-                  min_easterly: float = 300.0) -> dict[str, float] | None:
+                  min_easterly: float | None = 300.0,
+                  select_by: str = "spacing_in_tolerance") -> dict[str, float] | None:
     """The evaluation row of the ``best.zip`` at ``best_path`` (its sidecar's
-    ``selected_by``), when it was selected on the same ``seeds`` and still qualifies
-    (easterly >= ``min_easterly``); None otherwise (no best.zip, an unreadable one, or one
-    chosen by another rule: the first qualifying evaluation then replaces it)."""
+    ``selected_by``), when it was selected on the same ``seeds`` by the same metric
+    (``select_by``; a sidecar without one was chosen by spacing) and still qualifies
+    (easterly >= ``min_easterly``, None: no bar); None otherwise (no best.zip, an
+    unreadable one, or one chosen by another rule: the first qualifying evaluation then
+    replaces it)."""
     try:
         meta = read_metadata(best_path)
     except (FileNotFoundError, ValueError):
@@ -259,12 +285,14 @@ def previous_best(best_path: str | Path, seeds: tuple[int, ...] = EVAL_SEEDS,
     chosen = meta.get("selected_by")
     if not isinstance(chosen, dict) or list(chosen.get("seeds", ())) != list(seeds):
         return None
+    if chosen.get("metric", "spacing_in_tolerance") != select_by:
+        return None
     try:
         row = {"timesteps": float(chosen["timesteps"]),
-               **{name: float(chosen[name]) for name in LOGGED_METRICS}}
+               **{name: float(chosen[name]) for name in (*LOGGED_METRICS, select_by)}}
     except (KeyError, TypeError, ValueError):
         return None
-    return row if row["easterly"] >= min_easterly else None
+    return row if min_easterly is None or row["easterly"] >= min_easterly else None
 
 
 class SaveCallback(BaseCallback):

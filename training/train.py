@@ -9,8 +9,10 @@ live-slot buffer, and writes to ``out_dir``:
   loadable with :class:`training.model_policy.ModelPolicy` for evaluation;
 - ``checkpoints/step_<timesteps>.zip`` (+ sidecars) every ``checkpoint_every``;
 - ``best.zip`` (+ sidecars): of the policies evaluated every ``eval_every``
-  timesteps on validation seeds, the one with the most spacing within
-  tolerance among those moving at least ``min_easterly`` inches east;
+  timesteps on validation seeds, the one with the highest ``select_by`` metric (the
+  world's own: spacing within tolerance on the paper's runs, cohesion, command
+  efficiency, on-contour or mapped fraction on the missions) among those moving at
+  least ``min_easterly`` inches east where east is the goal;
 - ``progress.csv`` and TensorBoard event files: SB3's losses plus the swarm
   metrics of every ended episode (``swarm/...``) and ``time/agent_samples_per_s``;
 - ``learning_curve.png``: spacing within tolerance, efficiency and easterly
@@ -100,6 +102,37 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
         group.add_argument("--reward-" + term.name.replace("_", "-"), dest=f"reward_{term.name}", type=float,
                            default=None, help=f"Weight of the {term.name!r} reward term, "
                            f"{term.doc} (default: RewardConfig's, {term.default_weight:g}).")
+
+
+def _row_text(row: dict[str, float]) -> str:
+    """A validation row as one line: spacing, efficiency, easterly, then mission metrics."""
+    from .callbacks import LOGGED_METRICS
+
+    mission = "".join(f", {name} {value:.3f}" for name, value in row.items()
+                      if name not in LOGGED_METRICS and name != "timesteps")
+    return (f"spacing within tolerance {row['spacing_in_tolerance']:.3f}, efficiency "
+            f"{row['efficiency']:.3f}, easterly {row['easterly']:.1f} in{mission}")
+
+
+def check_select_by(select_by: str | None, config: SwarmConfig) -> None:
+    """ValueError naming --select-by and the allowed metrics if ``config``'s validation
+    rows have no such metric."""
+    from .callbacks import eval_metrics
+
+    allowed = eval_metrics(config.replace(track_coverage=True))
+    if select_by is not None and select_by not in allowed:
+        raise ValueError(f"--select-by={select_by!r} is invalid: allowed one of {allowed}")
+
+
+def _easterly_bar(text: str) -> float | None | str:
+    """``--min-easterly``: inches, ``none``, or ``world`` (the world's default)."""
+    if text.strip().lower() in ("none", "world"):
+        return None if text.strip().lower() == "none" else "world"
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: allowed a number of inches, "
+                                         "'none' or 'world'") from None
 
 
 def config_from_args(args: argparse.Namespace) -> SwarmConfig:
@@ -294,8 +327,14 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
           resume: str | Path | None = None, checkpoint_every: int | None = None,
           progress_bar: bool = False, log_formats: tuple[str, ...] = ("csv", "tensorboard"),
           plot: bool = True, eval_every: int | None = None,
-          min_easterly: float = 300.0) -> TrainResult:
-    """Train, save and return a :class:`TrainResult` (module docstring for the files)."""
+          min_easterly: float | None | str = "world", select_by: str | None = None
+          ) -> TrainResult:
+    """Train, save and return a :class:`TrainResult` (module docstring for the files).
+
+    ``best.zip`` is chosen by ``select_by`` (None: the world's own metric) among the
+    policies moving at least ``min_easterly`` inches east (None: no bar; ``"world"``: 300
+    where east is the world's goal, else none; :func:`~training.callbacks.default_selection`).
+    """
     from stable_baselines3.common.callbacks import CallbackList
 
     from .atomic_files import remove_stale_temps
@@ -306,6 +345,7 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
         ProgressWeightCallback,
         SaveCallback,
         SwarmMetricsCallback,
+        default_selection,
         previous_best,
         save_model,
     )
@@ -340,10 +380,13 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
         callbacks.append(EntropyScheduleCallback(hparams.ent_coef))
     evaluator = None
     if eval_every:
-        best = (previous_best(out / "best.zip", EVAL_SEEDS, min_easterly)
+        world_metric, world_bar = default_selection(config)
+        metric = world_metric if select_by is None else select_by
+        bar = world_bar if min_easterly == "world" else min_easterly
+        best = (previous_best(out / "best.zip", EVAL_SEEDS, bar, metric)
                 if source is not None else None)  # a resumed run keeps what it had found
         evaluator = HeldOutEvalCallback(config, hparams, eval_every, best_path=out / "best.zip",
-                                        min_easterly=min_easterly, best=best)
+                                        min_easterly=bar, best=best, select_by=metric)
         callbacks.append(evaluator)
     if checkpoint_every:
         callbacks.append(SaveCallback(out / "checkpoints", checkpoint_every, config, hparams))
@@ -395,9 +438,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="Timesteps between validation episodes (two seeds, most likely "
                           "actions), logged as eval/... and feeding best.zip (0: none; "
                           "default: 1,000,000).")
-    run.add_argument("--min-easterly", type=float, default=300.0,
-                     help="best.zip keeps the evaluated policy with the most spacing among "
-                          "those moving at least this far east, inches (default: 300).")
+    run.add_argument("--select-by", default=None, metavar="METRIC",
+                     help="best.zip keeps the evaluated policy with the highest of this "
+                          "metric (a SwarmMetrics field: spacing_in_tolerance, efficiency, "
+                          "easterly, ... or the world's mission metric; default: the "
+                          "world's own metric, spacing on the paper's runs).")
+    run.add_argument("--min-easterly", type=_easterly_bar, default="world",
+                     metavar="INCHES|none",
+                     help="... among those moving at least this far east, inches, or none "
+                          "(default: 300 where east is the world's goal, none in a world "
+                          "with commands or contamination).")
     run.add_argument("--no-progress", dest="progress", action="store_false",
                      help="No progress bar.")
     run.add_argument("--compare-supersuit", action="store_true",
@@ -434,6 +484,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         source = check_train_inputs(args.total_timesteps, args.seed, args.checkpoint_every,
                                     args.resume, hparams)
+        check_select_by(args.select_by, config)
         check_output_folder(out, "--out")
     except (ValueError, FileNotFoundError) as err:
         print(f"swarm train: {err}")
@@ -444,7 +495,7 @@ def run(args: argparse.Namespace) -> int:
         result = train(config, hparams, args.total_timesteps, args.seed, out,
                        resume=source, checkpoint_every=args.checkpoint_every or None,
                        progress_bar=args.progress, eval_every=args.eval_every or None,
-                       min_easterly=args.min_easterly)
+                       min_easterly=args.min_easterly, select_by=args.select_by)
     except KeyboardInterrupt:
         print(f"swarm train: interrupted before the model could be saved; {out} keeps its "
               f"checkpoints (continue with: swarm train --resume {out} ...)", file=sys.stderr)
@@ -462,13 +513,9 @@ def run(args: argparse.Namespace) -> int:
               f"{last['spacing_in_tolerance']:.3f}, efficiency {last['efficiency']:.3f}, "
               f"easterly {last['easterly']:.1f} in")
     if result.evaluations:
-        final = result.evaluations[-1]
-        print(f"validation episodes (most likely actions): spacing within tolerance "
-              f"{final['spacing_in_tolerance']:.3f}, efficiency {final['efficiency']:.3f}, "
-              f"easterly {final['easterly']:.1f} in")
+        print(f"validation episodes (most likely actions): {_row_text(result.evaluations[-1])}")
     if result.best is not None:
-        print(f"best.zip (at {result.best['timesteps']:,.0f} agent-samples): spacing within "
-              f"tolerance {result.best['spacing_in_tolerance']:.3f}, efficiency "
-              f"{result.best['efficiency']:.3f}, easterly {result.best['easterly']:.1f} in")
+        print(f"best.zip (at {result.best['timesteps']:,.0f} agent-samples): "
+              f"{_row_text(result.best)}")
     print(f"model: {result.model_path}")
     return 0
