@@ -90,3 +90,32 @@ def test_clashing_policy_names_are_told_apart(tmp_path, monkeypatch):
     assert set(to_json({"imperfect": runs}, [0])["presets"]["imperfect"]) == set(specs)
     with pytest.raises(ValueError, match="'east' is given twice"):
         compare(CONFIG, ["east", "paper", "east"], seeds=[0])
+
+
+def test_paper_with_remedies_is_the_controller_with_those_options():
+    """``paper:residual_decay=0.9,angle_gain=-0.5`` acts as paper_controller with those
+    options over a whole episode; bad specs are refused naming the allowed options."""
+    from baselines import paper_controller
+    from swarm_env import Swarm, SwarmConfig
+    from training.evaluation import policy_factory
+
+    config = SwarmConfig.preset("imperfect", n_agents=40, max_steps=30, side=150)
+    name, factory = policy_factory("paper:residual_decay=0.9,angle_gain=-0.5")
+    assert name == "paper:residual_decay=0.9,angle_gain=-0.5"
+    ours, theirs = factory(config), paper_controller(config, residual_decay=0.9,
+                                                     angle_gain=-0.5)
+    plain = paper_controller(config)
+    swarm = Swarm(config)
+    obs = swarm.reset(seed=3)
+    differs = False
+    while not swarm.done:
+        a = np.asarray(ours(obs))
+        assert np.array_equal(a, np.asarray(theirs(obs)))
+        differs |= not np.array_equal(a, np.asarray(plain(obs)))
+        obs, *_ = swarm.step(a)
+    assert differs, "the remedies change the actions"
+    for bad in ("paper:", "paper:foo=1", "paper:residual_decay", "paper:angle_gain=0,angle_gain=1"):
+        with pytest.raises(ValueError, match="residual_decay"):
+            policy_factory(bad)
+    with pytest.raises(ValueError, match=r"residual_decay=2 is invalid.*\[0, 1\)"):
+        policy_factory("paper:residual_decay=2")

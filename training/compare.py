@@ -124,8 +124,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--presets", nargs="+", choices=PRESETS, default=["imperfect"],
                         help="Worlds to compare on (default: imperfect).")
     parser.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES),
-                        help="Policy specs: paper, random, east, model:PATH, pretrained:NAME, "
-                             "rllib:PATH or module:function "
+                        help="Policy specs: paper, random, east, paper:residual_decay=0.9,"
+                             "angle_gain=-0.5 (the paper's remedies), model:PATH, "
+                             "pretrained:NAME, rllib:PATH or module:function "
                              f"(default: {' '.join(DEFAULT_POLICIES)}).")
     parser.add_argument("--model", action="append", default=[], metavar="PATH",
                         help="A trained model (.zip or run directory, or pretrained:NAME); "

@@ -5,7 +5,8 @@ obs_dim) -> actions (N,)), built for a world by a *factory* ``config ->
 Policy``. The built-in names (:data:`POLICIES`): ``paper`` (the scripted SPF
 controller, ``baselines.paper_controller``, with a mission's wandering where the mission
 says so: ``baselines.mission_baselines.baseline_for``), ``random``, ``east`` (always
-move east); ``model:PATH`` loads a trained model (:class:`ModelPolicy`),
+move east); ``paper:residual_decay=0.9,angle_gain=-0.5`` is ``paper`` with the paper's
+remedies for noisy sensing (any of the two options); ``model:PATH`` loads a trained model (:class:`ModelPolicy`),
 ``pretrained:NAME`` one shipped with the package (:mod:`training.pretrained`), ``rllib:PATH``
 an RLlib checkpoint of ``swarm train-rllib`` (:class:`training.rllib.policy.RllibPolicy`);
 ``package.module:function`` calls ``function(config)`` for a user's own
@@ -52,6 +53,30 @@ POLICIES: dict[str, PolicyFactory] = {
 """Built-in policy names -> factories."""
 
 
+def _paper_with(spec: str) -> PolicyFactory:
+    """The factory of ``paper:NAME=VALUE,...``: the world's scripted baseline with the
+    paper's remedies as options (``residual_decay``, ``angle_gain``); ValueError naming the
+    spec and the allowed options."""
+    from baselines.cli_common import CONTROLLER_OPTIONS, parse_value
+
+    options: dict[str, object] = {}
+    for item in spec[len("paper:"):].split(","):
+        name, sep, text = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or name not in CONTROLLER_OPTIONS or name in options:
+            raise ValueError(f"policy {spec!r} is invalid: allowed 'paper:NAME=VALUE,...' with "
+                             f"each NAME once, one of {list(CONTROLLER_OPTIONS)}")
+        options[name] = parse_value(text)
+
+    def build(config: SwarmConfig) -> Policy:
+        from baselines.mission_baselines import baseline_for
+
+        return baseline_for(config, **options)
+
+    build(SwarmConfig())  # a bad value is refused now, naming the option, not mid-run
+    return build
+
+
 def register_policy(name: str, factory: PolicyFactory) -> None:
     """Make ``name`` usable wherever a policy name is (e.g. ``swarm compare --policies``)."""
     if not isinstance(name, str) or not name or ":" in name:
@@ -60,11 +85,14 @@ def register_policy(name: str, factory: PolicyFactory) -> None:
 
 
 def policy_factory(spec: str, deterministic: bool = True) -> tuple[str, PolicyFactory]:
-    """(display name, factory) of a policy spec: a name of POLICIES, ``model:PATH``,
+    """(display name, factory) of a policy spec: a name of POLICIES,
+    ``paper:OPTION=VALUE,...`` (the remedies: ``residual_decay``, ``angle_gain``), ``model:PATH``,
     ``pretrained:NAME`` (a policy shipped with the package), ``rllib:PATH`` (a ``swarm
     train-rllib`` run or checkpoint) or ``module:function``."""
     if spec in POLICIES:
         return spec, POLICIES[spec]
+    if spec.startswith("paper:"):
+        return spec, _paper_with(spec)
     if spec.startswith("model:"):
         path = spec[len("model:"):]
 
