@@ -119,3 +119,15 @@ def test_paper_with_remedies_is_the_controller_with_those_options():
             policy_factory(bad)
     with pytest.raises(ValueError, match=r"residual_decay=2 is invalid.*\[0, 1\)"):
         policy_factory("paper:residual_decay=2")
+
+
+def test_the_tradeoff_figure_draws_every_policy(tmp_path):
+    from training.tradeoff_figure import draw_tradeoff
+
+    config = SwarmConfig.preset("imperfect", n_agents=30, max_steps=10, side=120)
+    runs = compare(config, ["paper", "east"], [0, 1])
+    path = draw_tradeoff("t", runs, tmp_path / "bars.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 5000
+    with pytest.raises(ValueError, match="metric 'cohesion' is missing"):
+        draw_tradeoff("t", runs, tmp_path / "no.png", metrics=("efficiency", "cohesion"))
+    assert not (tmp_path / "no.png").exists()

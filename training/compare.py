@@ -145,14 +145,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Figure path (default: runs/compare-<preset>.png; several presets "
                              "get -<preset> appended).")
     parser.add_argument("--no-figure", action="store_true", help="Do not draw the figure.")
+    parser.add_argument("--bars", default=None, metavar="PATH",
+                        help="Also draw the trade-off figure here: efficiency, spacing, covered "
+                             "and swept area per policy, as bars (several presets get "
+                             "-<preset> appended).")
     parser.add_argument("--threads", type=int, default=1, help="Torch and numba threads.")
 
 
-def _figure_path(args: argparse.Namespace, preset: str) -> Path:
+def _figure_path(args: argparse.Namespace, preset: str, given: str | None = None) -> Path:
     safe = preset.replace("+", "_")
-    if args.figure is None:
+    given = args.figure if given is None else given
+    if given is None:
         return Path("runs") / f"compare-{safe}.png"
-    path = Path(args.figure)
+    path = Path(given)
     if len(args.presets) == 1:
         return path
     return path.with_name(f"{path.stem}-{safe}{path.suffix or '.png'}")
@@ -185,6 +190,13 @@ def run(args: argparse.Namespace) -> int:
 
             path = draw_comparison(preset, runs, _figure_path(args, preset))
             print(f"figure: {path}")
+        if args.bars:
+            from .tradeoff_figure import draw_tradeoff
+
+            n = len(runs[0].seeds) if runs else 0
+            path = draw_tradeoff(f"{preset}, {n} seeds: what each policy buys", runs,
+                                 _figure_path(args, preset, args.bars))
+            print(f"bars: {path}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(to_json(results, args.seeds), indent=2) + "\n")
