@@ -36,7 +36,7 @@ def test_entropy_decays_linearly_eval_logs_and_checkpoints_load(tmp_path):
     row = evaluator.history[-1]
     assert 0 <= row["spacing_in_tolerance"] <= 1 and row["alive"] == N
     assert row["covered_area"] > 0, "the evaluation world tracks coverage"
-    best = max(evaluator.history, key=lambda r: r["spacing_in_tolerance"])
+    best = max(evaluator.history, key=lambda r: (r["spacing_in_tolerance"], r["easterly"]))
     assert evaluator.best == best
     assert ModelPolicy(tmp_path / "best.zip").name == f"model:{tmp_path.name}/best"
     assert never.best is None and not (tmp_path / "never.zip").exists()
@@ -149,7 +149,7 @@ def test_a_mission_run_keeps_the_best_by_its_metric_and_resumes_from_it(tmp_path
     assert evaluator.select_by == "command_efficiency"
     model.learn(8 * 4 * N, callback=[evaluator])
     assert len(evaluator.history) == 4
-    best = max(evaluator.history, key=lambda r: r["command_efficiency"])
+    best = max(evaluator.history, key=lambda r: (r["command_efficiency"], r["easterly"]))
     assert evaluator.best == best
     again = previous_best(tmp_path / "best.zip", (5,), None, "command_efficiency")
     assert again == best

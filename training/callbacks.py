@@ -197,8 +197,9 @@ class HeldOutEvalCallback(BaseCallback):
 
     Logs the means over ``seeds`` of the final metrics (:func:`eval_metrics`). With
     ``best_path``, it also keeps the best policy so far there (:func:`save_model`): the one
-    with the highest ``select_by`` metric among those whose mean easterly motion is at least
-    ``min_easterly`` inches (None: no such bar; both default to :func:`default_selection`)
+    with the highest ``select_by`` metric (ties: the most easterly) among those whose mean
+    easterly motion is at least ``min_easterly`` inches (None: no such bar; both default to
+    :func:`default_selection`)
     (early stopping on validation seeds; the test seeds stay untouched). ``best``: the row
     to beat at the start (a resumed run's :func:`previous_best`), so a resumed run replaces
     ``best.zip`` only with a better validated policy.
@@ -254,7 +255,8 @@ class HeldOutEvalCallback(BaseCallback):
         key = self.select_by
         qualifies = self.min_easterly is None or row["easterly"] >= self.min_easterly
         if self.best_path is not None and qualifies and (
-                self.best is None or row[key] > self.best[key]):
+                self.best is None or (row[key], row["easterly"])
+                > (self.best[key], self.best["easterly"])):
             self.best = row
             save_model(self.model, self.best_path, self.config, self.hparams,
                        extra={"selected_by": {"seeds": list(self.seeds), "metric": key,
