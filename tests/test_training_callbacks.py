@@ -69,6 +69,20 @@ def test_progress_weight_follows_the_easterly_target():
     down.on_rollout_end()
     assert down.weight == pytest.approx(up.weight * np.exp(0.5 * (20.0 - 30.0) / 20.0))
     assert env.reward_weights["progress"] == down.weight
+    # The linear schedule: the rate times the fraction of training left (a quarter here).
+    slow = ProgressWeightCallback(metrics, target=20.0, rate=0.5, low=0.05, schedule="linear")
+    slow.init_callback(model)
+    slow.on_training_start(locals(), globals())
+    before = slow.weight
+    model._current_progress_remaining = 0.25
+    slow.on_rollout_end()
+    assert slow.weight == pytest.approx(before * np.exp(0.25 * 0.5 * (20.0 - 30.0) / 20.0))
+    model._current_progress_remaining = 0.0
+    frozen = slow.weight
+    slow.on_rollout_end()
+    assert slow.weight == frozen, "no rate left at the last timestep"
+    with pytest.raises(ValueError, match="schedule='cosine' is invalid"):
+        ProgressWeightCallback(metrics, target=20.0, schedule="cosine")
 
 
 def test_a_resumed_run_starts_from_the_adapted_progress_weight(tmp_path):

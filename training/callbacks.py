@@ -123,19 +123,25 @@ class ProgressWeightCallback(BaseCallback):
     After each rollout in which swarm episodes ended (as seen by ``metrics``), the
     progress weight becomes ``w * exp(rate * (target - easterly) / target)``, clipped to
     ``[low, high]``: it grows while the swarms lag, shrinks while they march past the
-    target, so the policy buys spacing with exactly the slack the target leaves.
-    Logged as ``train/progress_weight``.
+    target, so the policy buys spacing with exactly the slack the target leaves. With
+    ``schedule="linear"`` the rate decays to 0 with the fraction of training left (as the
+    learning rate does), so the weight settles instead of chasing the policy's lag to the
+    end. Logged as ``train/progress_weight``.
     """
 
     def __init__(self, metrics: SwarmMetricsCallback, target: float, rate: float = 0.5,
-                 low: float = 0.02, high: float = 1.0, verbose: int = 0) -> None:
+                 low: float = 0.02, high: float = 1.0, verbose: int = 0,
+                 schedule: str = "constant") -> None:
         super().__init__(verbose)
         if not (target > 0 and rate > 0 and 0 < low <= high):
             raise ValueError(f"target={target!r}, rate={rate!r}, low={low!r}, high={high!r} "
                              "are invalid: allowed target > 0, rate > 0, 0 < low <= high")
+        if schedule not in ("constant", "linear"):
+            raise ValueError(f"schedule={schedule!r} is invalid: allowed 'constant' or 'linear'")
         self.metrics = metrics
         self.target = float(target)
         self.rate = float(rate)
+        self.schedule = schedule
         self.low, self.high = float(low), float(high)
         self.weight = 0.0
 
@@ -151,7 +157,9 @@ class ProgressWeightCallback(BaseCallback):
         ended = self.metrics.last_ended
         if ended:
             easterly = float(np.mean([m.easterly for m in ended]))
-            step = self.rate * (self.target - easterly) / self.target
+            rate = self.rate * (self.model._current_progress_remaining
+                                if self.schedule == "linear" else 1.0)
+            step = rate * (self.target - easterly) / self.target
             self.weight = min(max(self.weight * float(np.exp(step)), self.low), self.high)
             self.training_env.set_reward_weight("progress", self.weight)
         self.logger.record("train/progress_weight", self.weight)

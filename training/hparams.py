@@ -78,6 +78,10 @@ class HyperParams:
               "so their mean easterly motion stays near this many inches (None: fixed weight).")
     easterly_rate: float = _doc(0.15, "How fast that weight adapts: it is multiplied by "
                                       "exp(rate * (target - easterly) / target) each time.")
+    easterly_schedule: str = _doc("constant", "Schedule of that rate, one of "
+                                              f"{LR_SCHEDULES} (linear: decays to 0 at the "
+                                              "last timestep, so the weight settles as the "
+                                              "learning rate does).")
     masked: bool = _doc(False, "Train sb3-contrib's MaskablePPO with the action masks "
                                "(moves into occupied cells are never sampled).")
     threads: int = _doc(1, "Torch and numba threads of this process.")
@@ -116,6 +120,8 @@ class HyperParams:
         check(is_int(self.n_stack) and 1 <= self.n_stack <= 64, "n_stack", "an int in 1..64")
         check(is_real(self.easterly_rate) and self.easterly_rate > 0, "easterly_rate",
               "a number > 0")
+        check(self.easterly_schedule in LR_SCHEDULES, "easterly_schedule",
+              f"one of {LR_SCHEDULES}")
         check(self.easterly_target is None
               or (is_real(self.easterly_target) and self.easterly_target > 0),
               "easterly_target", "None or a number > 0 (inches)")
@@ -157,6 +163,7 @@ def _optional_float(text: str) -> float | None:
 
 
 _CHOICES: dict[str, tuple[str, ...]] = {"lr_schedule": LR_SCHEDULES, "ent_schedule": LR_SCHEDULES,
+                                        "easterly_schedule": LR_SCHEDULES,
                                         "activation": ACTIVATIONS, "frame": FRAMES}
 
 

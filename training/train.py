@@ -375,7 +375,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     callbacks = [LiveSlotCallback(), metrics]
     if hparams.easterly_target is not None:
         callbacks.append(ProgressWeightCallback(metrics, hparams.easterly_target,
-                                                hparams.easterly_rate))
+                                                hparams.easterly_rate,
+                                                schedule=hparams.easterly_schedule))
     if hparams.ent_schedule == "linear":
         callbacks.append(EntropyScheduleCallback(hparams.ent_coef))
     evaluator = None
