@@ -96,3 +96,20 @@ def test_bad_selection_is_refused_before_training(tmp_path):
     assert not (tmp_path / "runs").exists()
     done = swarm("train", *WORLD, "--min-easterly", "far", cwd=tmp_path)
     assert done.returncode == 2 and "'far' is invalid" in done.stderr
+
+
+def test_set_changes_the_world_trained_on_and_refuses_what_it_cannot():
+    from swarm_env.cli import build_parser
+    from training.train import config_from_args
+
+    parse = build_parser().parse_args
+    config = config_from_args(parse(["train", "--set", "side=280", "--set",
+                                     "mean_detection_range=60"]))
+    assert config.dispersion.side == 280 and config.sensing.mean_detection_range == 60
+    for item, message in [("n_agents=5", "use --n-agents"), ("max_steps=5", "use --max-steps"),
+                          ("residual_decay=0.9", "option of the scripted controller"),
+                          ("coverage=1", "use --reward-coverage"),
+                          ("nosuch=1", "unknown configuration field 'nosuch'"),
+                          ("side", "FIELD=VALUE")]:
+        with pytest.raises(ValueError, match=message):
+            config_from_args(parse(["train", "--set", item]))

@@ -98,6 +98,10 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
                        help="Robots per swarm, N (default: the preset's 350).")
     group.add_argument("--max-steps", type=int, default=None,
                        help="Episode length, steps (default: the preset's 500).")
+    group.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                       help="Any other field of the world, by its flat name (repeatable): "
+                            "--set side=280 drops the swarm in a 280-inch square, --set "
+                            "mean_detection_range=60 ... (as in swarm table1).")
     for term in REWARD_TERMS:
         group.add_argument("--reward-" + term.name.replace("_", "-"), dest=f"reward_{term.name}", type=float,
                            default=None, help=f"Weight of the {term.name!r} reward term, "
@@ -135,6 +139,27 @@ def _easterly_bar(text: str) -> float | None | str:
                                          "'none' or 'world'") from None
 
 
+def world_sets(items: list[str]) -> dict[str, Any]:
+    """``--set FIELD=VALUE`` items -> world overrides; ValueError naming a malformed,
+    reserved (``--n-agents``, ``--max-steps``) or unknown field, or a controller option."""
+    from baselines.cli_common import CONTROLLER_OPTIONS, parse_sets
+
+    reserved = {"n_agents": "--n-agents", "max_steps": "--max-steps"}
+    for item in items:
+        name = item.partition("=")[0].strip().replace("-", "_")
+        if name in reserved:
+            raise ValueError(f"--set {name}=... is invalid: use {reserved[name]} instead")
+    sets = parse_sets(items)
+    for name in sets:
+        if name in CONTROLLER_OPTIONS:
+            raise ValueError(f"--set {name}=... is invalid: {name} is an option of the scripted "
+                             "controller, not of the world trained on")
+        if name in TERM_NAMES:
+            raise ValueError(f"--set {name}=... is invalid: use --reward-"
+                             f"{name.replace('_', '-')} instead")
+    return sets
+
+
 def config_from_args(args: argparse.Namespace) -> SwarmConfig:
     """The :class:`SwarmConfig` of the world flags (unset flags keep the preset's values).
 
@@ -150,6 +175,7 @@ def config_from_args(args: argparse.Namespace) -> SwarmConfig:
         value = getattr(args, f"reward_{name}")
         if value is not None:
             overrides[name] = value
+    overrides.update(world_sets(getattr(args, "set", [])))
     config = SwarmConfig.preset(args.preset, **overrides)
     return config.replace(track_coverage=config.rewards.coverage != 0.0)
 
