@@ -48,3 +48,24 @@ def test_compare_takes_it_as_a_model_and_names_the_shipped_ones(capsys, tmp_path
                  "--seeds", "1", "--max-steps", "20", "--n-agents", "60", "--no-figure",
                  "--json", str(tmp_path / "c.json")]) == 0
     assert "| pretrained:imperfect |" in capsys.readouterr().out
+
+
+MISSION_CHECKS = {
+    # mission: (its own metric, shortened episode)
+    "obstacles": ("easterly", 200),
+    "retask": ("command_efficiency", 300),
+}
+
+
+@pytest.mark.parametrize("mission", sorted(MISSION_CHECKS))
+def test_each_shipped_mission_policy_beats_its_scripted_baseline(mission):
+    """Each mission's shipped policy loads by the mission's name and beats the mission's
+    scripted baseline (``paper``) on the mission's own metric, on a held-out seed."""
+    metric, steps = MISSION_CHECKS[mission]
+    assert mission in pretrained.names()
+    config = SwarmConfig.preset(mission, max_steps=steps)
+    name, factory = policy_factory(f"pretrained:{mission}")
+    model = run_policy(name, factory, config, [1000]).finals[0]
+    paper = run_policy("paper", policy_factory("paper")[1], config, [1000]).finals[0]
+    assert getattr(model, metric) > getattr(paper, metric) + 0.1 * abs(getattr(paper, metric))
+    assert ModelPolicy(f"pretrained:{mission}").trained_config.task == config.task
