@@ -113,3 +113,13 @@ def test_set_changes_the_world_trained_on_and_refuses_what_it_cannot():
                           ("side", "FIELD=VALUE")]:
         with pytest.raises(ValueError, match=message):
             config_from_args(parse(["train", "--set", item]))
+
+
+def test_coverage_tracking_stays_on_where_the_mission_metric_needs_it():
+    from swarm_env.cli import build_parser
+    from training.train import config_from_args
+
+    parse = build_parser().parse_args
+    assert not config_from_args(parse(["train"])).track_coverage
+    assert config_from_args(parse(["train", "--reward-coverage", "0.1"])).track_coverage
+    assert config_from_args(parse(["train", "--preset", "mapping"])).track_coverage

@@ -163,8 +163,9 @@ def world_sets(items: list[str]) -> dict[str, Any]:
 def config_from_args(args: argparse.Namespace) -> SwarmConfig:
     """The :class:`SwarmConfig` of the world flags (unset flags keep the preset's values).
 
-    Coverage tracking is turned off unless the coverage reward is used (it costs time
-    and only feeds that reward and the swept-area metric).
+    Coverage tracking is turned off unless the coverage reward or the world's metrics
+    (``mapped_fraction``) use it (it costs time and only feeds those and the swept-area
+    metric).
     """
     overrides: dict[str, Any] = {}
     if args.n_agents is not None:
@@ -177,7 +178,8 @@ def config_from_args(args: argparse.Namespace) -> SwarmConfig:
             overrides[name] = value
     overrides.update(world_sets(getattr(args, "set", [])))
     config = SwarmConfig.preset(args.preset, **overrides)
-    return config.replace(track_coverage=config.rewards.coverage != 0.0)
+    needs_coverage = config.rewards.coverage != 0.0 or "mapped_fraction" in config.task.metrics
+    return config.replace(track_coverage=needs_coverage)
 
 
 # -- building blocks ---------------------------------------------------------------------------
