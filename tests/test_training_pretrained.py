@@ -54,6 +54,7 @@ MISSION_CHECKS = {
     # mission: (its own metric, shortened episode)
     "obstacles": ("easterly", 200),
     "retask": ("command_efficiency", 300),
+    "perimeter": ("on_contour", 700),
 }
 
 
