@@ -70,3 +70,23 @@ def test_each_shipped_mission_policy_beats_its_scripted_baseline(mission):
     paper = run_policy("paper", policy_factory("paper")[1], config, [1000]).finals[0]
     assert getattr(model, metric) > getattr(paper, metric) + 0.1 * abs(getattr(paper, metric))
     assert ModelPolicy(f"pretrained:{mission}").trained_config.task == config.task
+
+
+def test_the_shipped_mapping_policy_maps_more_than_the_paper_controller():
+    """The mapping world cut down to run in seconds: 300 robots dropped at the plumes' edge
+    for 300 steps (the mapped fraction is computed once, at the end)."""
+    from baselines.mission_baselines import baseline_for
+    from swarm_env import Swarm
+
+    assert "mapping" in pretrained.names()
+    config = SwarmConfig.preset("mapping", n_agents=300, max_steps=300, origin=(1300, 500),
+                                side=520)
+    mapped = {}
+    for name, policy in [("model", ModelPolicy("pretrained:mapping", config=config)),
+                         ("paper", baseline_for(config))]:
+        swarm = Swarm(config)
+        obs = swarm.reset(seed=1000)
+        while not swarm.done:
+            obs, *_ = swarm.step(policy(obs))
+        mapped[name] = swarm.metrics().mapped_fraction
+    assert mapped["model"] > 1.1 * mapped["paper"] > 0, mapped
