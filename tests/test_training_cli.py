@@ -32,7 +32,8 @@ def run_dir(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("train")
     done = swarm("train", *WORLD, *SMALL, "--total-timesteps", "3000", "--seed", "1",
                  "--out", "run", "--checkpoint-every", "1000", "--eval-every", "1500",
-                 "--no-progress", "--reward-spacing", "2.0", "--min-easterly", "-100", cwd=root)
+                 "--no-progress", "--reward-spacing", "2.0", "--min-easterly", "-100",
+                 "--eval-seeds", "3", cwd=root)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "agent-samples/s" in done.stdout and "validation episodes" in done.stdout
     return root / "run"
@@ -54,7 +55,8 @@ def test_train_writes_model_logs_and_checkpoints(run_dir):
     assert (run_dir / "learning_curve.png").stat().st_size > 0
     assert (run_dir / "learning_curve_minutes.png").stat().st_size > 0
     best = json.loads((run_dir / "best.json").read_text())
-    assert best["selected_by"]["seeds"] and best["timesteps"] <= meta["timesteps"]
+    assert best["selected_by"]["seeds"] == [999_999, 999_998, 999_997]
+    assert best["timesteps"] <= meta["timesteps"]
 
 
 def test_resume_continues_to_the_total(run_dir):
@@ -123,3 +125,14 @@ def test_coverage_tracking_stays_on_where_the_mission_metric_needs_it():
     assert not config_from_args(parse(["train"])).track_coverage
     assert config_from_args(parse(["train", "--reward-coverage", "0.1"])).track_coverage
     assert config_from_args(parse(["train", "--preset", "mapping"])).track_coverage
+
+
+def test_eval_seeds_count_down_from_999999_and_bad_counts_are_refused(tmp_path):
+    from training.callbacks import EVAL_SEEDS, eval_seeds
+
+    assert eval_seeds(3) == (999_999, 999_998, 999_997) and EVAL_SEEDS == eval_seeds(2)
+    assert not set(eval_seeds(64)) & set(range(1000, 1005)), "never a test seed"
+    done = swarm("train", *WORLD, "--eval-seeds", "0", "--total-timesteps", "10", cwd=tmp_path)
+    assert done.returncode == 2 and "--eval-seeds=0 is invalid: allowed an int in 1..64" \
+        in done.stdout
+    assert not (tmp_path / "runs").exists()

@@ -180,9 +180,22 @@ class EntropyScheduleCallback(BaseCallback):
         return True
 
 
-EVAL_SEEDS: tuple[int, ...] = (999_999, 999_998)
-"""Validation seeds of the held-out episodes: training seeds its swarms seed + k (small) and
-``swarm compare`` tests on 1000..1004, so these are neither."""
+MAX_EVAL_SEEDS: int = 64
+"""The most validation seeds a run may ask for (``--eval-seeds``)."""
+
+
+def eval_seeds(k: int) -> tuple[int, ...]:
+    """The first ``k`` validation seeds, 999999 counting down (ValueError naming
+    ``--eval-seeds`` unless 1 <= k <= MAX_EVAL_SEEDS)."""
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= MAX_EVAL_SEEDS:
+        raise ValueError(f"--eval-seeds={k!r} is invalid: allowed an int in 1..{MAX_EVAL_SEEDS}")
+    return tuple(999_999 - i for i in range(k))
+
+
+EVAL_SEEDS: tuple[int, ...] = eval_seeds(2)
+"""The default validation seeds of the held-out episodes: training seeds its swarms seed + k
+(small) and ``swarm compare`` tests on 1000..1004, so these (and every seed of
+:func:`eval_seeds`) are neither."""
 
 
 def default_selection(config: SwarmConfig) -> tuple[str, float | None]:

@@ -128,6 +128,13 @@ def check_select_by(select_by: str | None, config: SwarmConfig) -> None:
         raise ValueError(f"--select-by={select_by!r} is invalid: allowed one of {allowed}")
 
 
+def check_eval_seeds(k: int) -> None:
+    """ValueError naming --eval-seeds and the allowed counts (callbacks.eval_seeds)."""
+    from .callbacks import eval_seeds
+
+    eval_seeds(k)
+
+
 def _easterly_bar(text: str) -> float | None | str:
     """``--min-easterly``: inches, ``none``, or ``world`` (the world's default)."""
     if text.strip().lower() in ("none", "world"):
@@ -355,8 +362,8 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
           resume: str | Path | None = None, checkpoint_every: int | None = None,
           progress_bar: bool = False, log_formats: tuple[str, ...] = ("csv", "tensorboard"),
           plot: bool = True, eval_every: int | None = None,
-          min_easterly: float | None | str = "world", select_by: str | None = None
-          ) -> TrainResult:
+          min_easterly: float | None | str = "world", select_by: str | None = None,
+          n_eval_seeds: int = 2) -> TrainResult:
     """Train, save and return a :class:`TrainResult` (module docstring for the files).
 
     ``best.zip`` is chosen by ``select_by`` (None: the world's own metric) among the
@@ -367,13 +374,13 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
 
     from .atomic_files import remove_stale_temps
     from .callbacks import (
-        EVAL_SEEDS,
         EntropyScheduleCallback,
         HeldOutEvalCallback,
         ProgressWeightCallback,
         SaveCallback,
         SwarmMetricsCallback,
         default_selection,
+        eval_seeds,
         previous_best,
         save_model,
     )
@@ -412,10 +419,12 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
         world_metric, world_bar = default_selection(config)
         metric = world_metric if select_by is None else select_by
         bar = world_bar if min_easterly == "world" else min_easterly
-        best = (previous_best(out / "best.zip", EVAL_SEEDS, bar, metric)
+        seeds = eval_seeds(n_eval_seeds)
+        best = (previous_best(out / "best.zip", seeds, bar, metric)
                 if source is not None else None)  # a resumed run keeps what it had found
-        evaluator = HeldOutEvalCallback(config, hparams, eval_every, best_path=out / "best.zip",
-                                        min_easterly=bar, best=best, select_by=metric)
+        evaluator = HeldOutEvalCallback(config, hparams, eval_every, seeds=seeds,
+                                        best_path=out / "best.zip", min_easterly=bar, best=best,
+                                        select_by=metric)
         callbacks.append(evaluator)
     if checkpoint_every:
         callbacks.append(SaveCallback(out / "checkpoints", checkpoint_every, config, hparams))
@@ -464,9 +473,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--checkpoint-every", type=int, default=4_000_000,
                      help="Timesteps between checkpoints (0: none; default: 4,000,000).")
     run.add_argument("--eval-every", type=int, default=1_000_000,
-                     help="Timesteps between validation episodes (two seeds, most likely "
-                          "actions), logged as eval/... and feeding best.zip (0: none; "
-                          "default: 1,000,000).")
+                     help="Timesteps between validation episodes (most likely actions), "
+                          "logged as eval/... and feeding best.zip (0: none; default: "
+                          "1,000,000).")
+    run.add_argument("--eval-seeds", type=int, default=2, metavar="K",
+                     help="Validation episodes each time, on seeds 999999 counting down "
+                          "(default: 2; more make a settled policy visible and cost an "
+                          "episode each).")
     run.add_argument("--select-by", default=None, metavar="METRIC",
                      help="best.zip keeps the evaluated policy with the highest of this "
                           "metric (a SwarmMetrics field: spacing_in_tolerance, efficiency, "
@@ -514,6 +527,7 @@ def run(args: argparse.Namespace) -> int:
         source = check_train_inputs(args.total_timesteps, args.seed, args.checkpoint_every,
                                     args.resume, hparams)
         check_select_by(args.select_by, config)
+        check_eval_seeds(args.eval_seeds)
         check_output_folder(out, "--out")
     except (ValueError, FileNotFoundError) as err:
         print(f"swarm train: {err}")
@@ -524,7 +538,8 @@ def run(args: argparse.Namespace) -> int:
         result = train(config, hparams, args.total_timesteps, args.seed, out,
                        resume=source, checkpoint_every=args.checkpoint_every or None,
                        progress_bar=args.progress, eval_every=args.eval_every or None,
-                       min_easterly=args.min_easterly, select_by=args.select_by)
+                       min_easterly=args.min_easterly, select_by=args.select_by,
+                       n_eval_seeds=args.eval_seeds)
     except KeyboardInterrupt:
         print(f"swarm train: interrupted before the model could be saved; {out} keeps its "
               f"checkpoints (continue with: swarm train --resume {out} ...)", file=sys.stderr)
