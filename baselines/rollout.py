@@ -50,7 +50,8 @@ def run_episode(config: SwarmConfig, policy: Policy, seed: int, record_every: in
 
     ``record_every`` / ``snapshot_every``: steps between recorded metrics /
     position snapshots (0: only the first and the last step; both are always
-    recorded). ``progress(step, max_steps)`` is called after every step;
+    recorded; the mission metrics only at the first and the last step, None between, since
+    some cost a pass over the whole map). ``progress(step, max_steps)`` is called after every step;
     ``on_step(swarm)`` after the reset and after every step (to record more of the
     episode: the world's layers, the centroid, the swept area; it must not change the swarm).
     The policy is reset with the same ``seed``, so the episode is reproducible.
@@ -69,7 +70,7 @@ def run_episode(config: SwarmConfig, policy: Policy, seed: int, record_every: in
         t = swarm.t
         last = swarm.done
         if last or (record_every and t % record_every == 0):
-            rows.append(swarm.metrics())
+            rows.append(swarm.metrics(mission=last))
         if last or (snapshot_every and t % snapshot_every == 0):
             snapshots.append((t, _present_positions(swarm)))
         if on_step is not None:

@@ -595,9 +595,10 @@ class Swarm:
         out[~s.present] = 0.0
         return out
 
-    def metrics(self) -> SwarmMetrics:
+    def metrics(self, mission: bool = True) -> SwarmMetrics:
         """The episode so far, over the agents active now (SPEC.md, Table 1 and spacing),
-        and the mission metrics the config's ``task.metrics`` names."""
+        and the mission metrics the config's ``task.metrics`` names (``mission=False``:
+        None, skipping what can cost a pass over the whole map, e.g. ``mapped_fraction``)."""
         s = self._require_reset()
         live = s.active
         cols = motion_columns(s.x[live] - s.start_x[live], s.y[live] - s.start_y[live],
@@ -611,7 +612,7 @@ class Swarm:
             if self.config.track_coverage
             else 0,
             swept_area=s.swept.total, blocked_moves=s.blocked_total, **cols,
-            **self._mission_metrics(s))
+            **(self._mission_metrics(s) if mission else {}))
 
     def _mission_metrics(self, s: SwarmState) -> dict[str, float]:
         """The metrics of ``config.task.metrics`` (``mission_metrics.METRICS``), by name."""

@@ -291,3 +291,22 @@ def test_a_preset_keeps_its_density_at_any_size(name: str, n: int) -> None:
 
 def test_paper_density_side_at_2000_agents() -> None:
     assert SwarmConfig.preset("imperfect", n_agents=2000).dispersion.side == 956  # 400 sqrt(40/7)
+
+
+def test_episodes_compute_mission_metrics_at_the_ends_only() -> None:
+    """run_episode's intermediate rows skip the mission metrics (None), which can cost a pass
+    over the whole map; the first and last rows have them, and Swarm.metrics(mission=False)
+    leaves every other field as it is."""
+    from baselines import paper_controller, run_episode
+
+    cfg = SwarmConfig.preset("mapping", n_agents=60, side=200, max_steps=20)
+    result = run_episode(cfg, paper_controller(cfg), seed=3, record_every=5)
+    mapped = result.series["mapped_fraction"]
+    assert mapped[0] is not None and mapped[-1] is not None
+    assert all(v is None for v in mapped[1:-1]) and len(mapped) == 5
+    assert result.final.mapped_fraction == mapped[-1]
+    swarm = Swarm(cfg)
+    swarm.reset(seed=3)
+    full, light = swarm.metrics(), swarm.metrics(mission=False)
+    assert light.mapped_fraction is None and full.mapped_fraction is not None
+    assert dataclasses.replace(light, mapped_fraction=full.mapped_fraction) == full
