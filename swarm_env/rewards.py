@@ -34,9 +34,9 @@ class RewardTerm:
     the sensor net over the acting agents), ``along`` float32 inches moved along the
     operator's command, ``gap`` float32 inches from the mission's contour after the move,
     ``approach`` float32 inches that gap shrank this step and ``contour_band`` (inches,
-    ``task.contour_band``). ``along``, ``gap`` and ``approach``
-    are computed only where a term that reads them has a non-zero weight (else
-    ``TaskSignals.zeros``: no motion along a command, no agent on a contour).
+    ``task.contour_band``). ``along``, ``gap`` and ``approach`` are computed only where a
+    term that reads them has a non-zero weight (else ``TaskSignals.zeros``: no motion along
+    a command, no agent on a contour).
     """
 
     name: str
@@ -47,10 +47,6 @@ class RewardTerm:
     """What a non-zero weight needs of the world: ``"coverage"`` (``track_coverage``),
     ``"command"`` (``task.commands``) or ``"contour"`` (exactly one plume in
     ``layers.plumes``: the contour ``task.contour_level`` of it); None: nothing."""
-
-    @property
-    def needs_coverage(self) -> bool:
-        return self.needs == "coverage"
 
 
 _ZERO = np.float32(0.0)
