@@ -58,9 +58,17 @@ def draw_comparison(preset: str, runs: Sequence[PolicyRuns], out_path: str | Pat
             ax.legend(fontsize=8)
     fig.suptitle(f"{preset}: {len(runs[0].seeds)} seeds, swarms at the end of seed "
                  f"{runs[0].seeds[0]}", fontsize=11)
+    return save_figure(fig, out_path, dpi=100)
+
+
+def save_figure(fig, out_path: str | Path, dpi: int) -> Path:
+    """Lay out ``fig``, write it as a PNG at ``out_path`` (its folder made if need be), close
+    it; returns the path."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from .compare_figure import save_figure
 from .evaluation import PolicyRuns
 
 TRADEOFF_METRICS: tuple[str, ...] = ("efficiency", "spacing_in_tolerance", "covered_area",
@@ -53,9 +54,4 @@ def draw_tradeoff(title: str, runs: Sequence[PolicyRuns], out_path: str | Path,
     axes[0][0].set_yticks(list(range(len(names))), names, fontsize=8)
     axes[0][0].invert_yaxis()
     fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out_path, dpi=110)
