@@ -116,6 +116,13 @@ class Swarm:
         self._arena_ints = (int(arena[0]), int(arena[1])) if arena else (-1, -1)
         self._tracks_command = "command_efficiency" in self.config.task.metrics
         needed = {t.needs for t in REWARD_TERMS if getattr(w, t.name) != 0}
+        self.computed_terms: frozenset[str] = frozenset(
+            t.name for t in REWARD_TERMS
+            if t.needs is None or t.needs in needed
+            or (t.needs == "coverage" and self.config.track_coverage))
+        """The reward terms this world computes (the rest are 0 whatever their weight): those
+        needing nothing, coverage where tracked, a mission term where its world weighs one
+        of its kind."""
         self._rewards_command = "command" in needed
         self._contour: tuple[float, float, float] | None = None
         """(centre x, centre y, radius) inches of the contour the contour terms reward."""
@@ -399,9 +406,11 @@ class Swarm:
         if cfg.track_coverage:  # may refuse a swarm spread too far: before anything changes
             waking = s.dormant & (s.activation <= s.t + 1)
             s.swept.reserve(new_x, new_y, s.present & (moved | waking))
-        task = self._task_signals(s, new_x, new_y)
-        if self._tracks_command:
-            self._track_command(s, new_x, new_y, moved)
+        along = (self._along_command(s, new_x, new_y)
+                 if self._tracks_command or self._rewards_command else None)
+        task = self._task_signals(s, new_x, new_y, along)
+        if along is not None and self._tracks_command:
+            self._track_command(s, along, new_x, new_y, moved)
         dx = np.empty_like(s.x)
         kernels.commit_moves(s.x, s.y, new_x, new_y, moved, acts, s.heading, s.x_motion,
                              s.y_motion, dx)
@@ -463,17 +472,25 @@ class Swarm:
         members = ids[:starts[-1]]
         return np.concatenate([members, np.flatnonzero(woke)]) if woke.any() else members
 
-    def _task_signals(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray
-                      ) -> TaskSignals:
+    def _along_command(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray
+                       ) -> np.ndarray:
+        """(N,) float64 inches each agent moves along the command in force this step."""
+        cos_a, sin_a = self.command(s.t)
+        dx = (new_x - s.x).astype(np.float64)
+        dy = (new_y - s.y).astype(np.float64)
+        return dx * cos_a + dy * sin_a
+
+    def _task_signals(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray,
+                      along_command: np.ndarray | None) -> TaskSignals:
         """The mission reward terms' inputs of this step's moves (before they commit): only
-        those a term with a non-zero weight reads, zeros for the rest."""
+        those a term with a non-zero weight reads, zeros for the rest. ``along_command``:
+        :meth:`_along_command`'s, where computed."""
         if not self._rewards_command and self._contour is None:
             return self._no_task_signals
         none = self._no_task_signals
         along, gap, approach = none.along, none.gap, none.approach
         if self._rewards_command:
-            cos_a, sin_a = self.command(s.t)
-            along = ((new_x - s.x) * cos_a + (new_y - s.y) * sin_a).astype(np.float32)
+            along = along_command.astype(np.float32)
         if self._contour is not None:
             cx, cy, radius = self._contour
             before = np.abs(np.hypot(s.x - cx, s.y - cy) - radius)
@@ -482,15 +499,13 @@ class Swarm:
             approach = (before - after).astype(np.float32)
         return TaskSignals(along, gap, approach, self.config.task.contour_band)
 
-    def _track_command(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray,
-                       moved: np.ndarray) -> None:
-        """The command-efficiency bookkeeping of this step's moves (before they commit)."""
-        cos_a, sin_a = self.command(s.t)
-        dx = (new_x - s.x).astype(np.float64)
-        dy = (new_y - s.y).astype(np.float64)
-        s.along_command += dx * cos_a + dy * sin_a
-        s.path_length += np.where(moved, np.where((dx != 0) & (dy != 0), math.sqrt(2.0), 1.0),
-                                  0.0)
+    def _track_command(self, s: SwarmState, along: np.ndarray, new_x: np.ndarray,
+                       new_y: np.ndarray, moved: np.ndarray) -> None:
+        """The command-efficiency bookkeeping of this step's moves (before they commit);
+        ``along``: :meth:`_along_command`'s."""
+        s.along_command += along
+        diagonal = (new_x != s.x) & (new_y != s.y)
+        s.path_length += np.where(moved, np.where(diagonal, math.sqrt(2.0), 1.0), 0.0)
 
     def _age(self, s: SwarmState, acted: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """Stage 2: the clock advances, lifetimes run out, dormant agents wake.

@@ -244,15 +244,12 @@ class SwarmSlots:
         if not (isinstance(value, (int, float)) and not isinstance(value, bool)
                 and np.isfinite(value)):
             raise ValueError(f"{name} weight={value!r} is invalid: allowed a finite number")
-        if name == "coverage" and value != 0 and not self.config.track_coverage:
-            raise ValueError(f"coverage weight={value!r} is invalid: allowed 0 when the "
-                             "swarms do not track coverage (SwarmConfig.track_coverage=False)")
-        needs = {t.name: t.needs for t in TERMS}[name]
-        if value != 0 and needs in ("command", "contour") and not any(
-                getattr(self.config.rewards, t.name) != 0 for t in TERMS if t.needs == needs):
-            raise ValueError(f"{name} weight={value!r} is invalid: allowed 0 when the world's "
-                             f"weights of the {needs} terms are all 0 (the core computes a "
-                             "mission term only where its world weighs it)")
+        if value != 0 and name not in self.swarms[0].computed_terms:
+            needs = next(t.needs for t in TERMS if t.name == name)
+            why = ("the swarms do not track coverage (SwarmConfig.track_coverage=False)"
+                   if needs == "coverage" else f"the world's weights of the {needs} terms are "
+                   "all 0 (the core computes a mission term only where its world weighs it)")
+            raise ValueError(f"{name} weight={value!r} is invalid: allowed 0 when {why}")
         weights = self.reward_weights
         weights[name] = float(value)
         self._weights = weights
