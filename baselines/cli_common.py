@@ -47,9 +47,12 @@ def parse_value(text: str) -> Any:
     return tuple(value) if isinstance(value, list) else value
 
 
-def parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
+def parse_sets(items: Sequence[str] | None,
+               reserved: dict[str, str] | None = None) -> dict[str, Any]:
     """``["FIELD=VALUE", ...]`` -> {field: value}; ValueError on a malformed, reserved or
-    unknown item (the message lists the allowed names, controller options included)."""
+    unknown item (the message lists the allowed names, controller options included).
+    ``reserved``: field -> the flag to use instead (default: ``--n-agents``, ``--steps``)."""
+    reserved = _RESERVED if reserved is None else reserved
     allowed = allowed_set_names()
     out: dict[str, Any] = {}
     for item in items or ():
@@ -58,8 +61,8 @@ def parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
         if not sep or not name:
             raise ValueError(f"--set {item!r} is invalid: allowed FIELD=VALUE with FIELD one of "
                              f"{allowed}")
-        if name in _RESERVED:
-            raise ValueError(f"--set {name}=... is invalid: use {_RESERVED[name]} instead")
+        if name in reserved:
+            raise ValueError(f"--set {name}=... is invalid: use {reserved[name]} instead")
         if name not in allowed:
             raise ValueError(f"unknown configuration field {name!r}: allowed {allowed}")
         out[name] = parse_value(text)

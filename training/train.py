@@ -128,13 +128,6 @@ def check_select_by(select_by: str | None, config: SwarmConfig) -> None:
         raise ValueError(f"--select-by={select_by!r} is invalid: allowed one of {allowed}")
 
 
-def check_eval_seeds(k: int) -> None:
-    """ValueError naming --eval-seeds and the allowed counts (callbacks.eval_seeds)."""
-    from .callbacks import eval_seeds
-
-    eval_seeds(k)
-
-
 def _easterly_bar(text: str) -> float | None | str:
     """``--min-easterly``: inches, ``none``, or ``world`` (the world's default)."""
     if text.strip().lower() in ("none", "world"):
@@ -151,12 +144,7 @@ def world_sets(items: list[str]) -> dict[str, Any]:
     reserved (``--n-agents``, ``--max-steps``) or unknown field, or a controller option."""
     from baselines.cli_common import CONTROLLER_OPTIONS, parse_sets
 
-    reserved = {"n_agents": "--n-agents", "max_steps": "--max-steps"}
-    for item in items:
-        name = item.partition("=")[0].strip().replace("-", "_")
-        if name in reserved:
-            raise ValueError(f"--set {name}=... is invalid: use {reserved[name]} instead")
-    sets = parse_sets(items)
+    sets = parse_sets(items, reserved={"n_agents": "--n-agents", "max_steps": "--max-steps"})
     for name in sets:
         if name in CONTROLLER_OPTIONS:
             raise ValueError(f"--set {name}=... is invalid: {name} is an option of the scripted "
@@ -514,6 +502,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from baselines.cli_common import check_output_folder
 
+    from .callbacks import eval_seeds
     from .interrupt import EXIT_CODES
     from .run_files import run_dir_of
 
@@ -527,7 +516,7 @@ def run(args: argparse.Namespace) -> int:
         source = check_train_inputs(args.total_timesteps, args.seed, args.checkpoint_every,
                                     args.resume, hparams)
         check_select_by(args.select_by, config)
-        check_eval_seeds(args.eval_seeds)
+        eval_seeds(args.eval_seeds)  # ValueError naming --eval-seeds
         check_output_folder(out, "--out")
     except (ValueError, FileNotFoundError) as err:
         print(f"swarm train: {err}")
