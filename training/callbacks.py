@@ -37,7 +37,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from swarm_env.config import SwarmConfig
 
 from .atomic_files import write_files
-from .hparams import HyperParams
+from .hparams import LR_SCHEDULES, HyperParams
 from .run_files import metadata_text, read_metadata, sidecar_paths
 
 LOGGED_METRICS: tuple[str, ...] = (
@@ -136,8 +136,8 @@ class ProgressWeightCallback(BaseCallback):
         if not (target > 0 and rate > 0 and 0 < low <= high):
             raise ValueError(f"target={target!r}, rate={rate!r}, low={low!r}, high={high!r} "
                              "are invalid: allowed target > 0, rate > 0, 0 < low <= high")
-        if schedule not in ("constant", "linear"):
-            raise ValueError(f"schedule={schedule!r} is invalid: allowed 'constant' or 'linear'")
+        if schedule not in LR_SCHEDULES:
+            raise ValueError(f"schedule={schedule!r} is invalid: allowed one of {LR_SCHEDULES}")
         self.metrics = metrics
         self.target = float(target)
         self.rate = float(rate)
