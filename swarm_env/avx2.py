@@ -10,7 +10,9 @@ write those steps as LLVM vector IR that maps onto AVX2:
 
 * ``scan_run_narrow``: the scan over int32 copies of the grid's coordinates and ids
   (``narrow_grid``: 8 lanes a register, native multiplies and compares), the range
-  test and the compaction of the candidates in range in the same pass. The compress is
+  test, the drop of those behind every sector's reach (two int32 cross products with the
+  rays of ``cell_grid.behind_cones``; kept within the nearest-neighbour radius) and the
+  compaction of the others in the same pass. The compress is
   ``vpermd`` with a permutation from a table (``COMPRESS_8``: for each 8-bit mask, the
   lanes kept, in order), then a full-width store: unselected lanes land after the kept
   ones and are overwritten by the next block.
@@ -39,11 +41,15 @@ kernel does not take: the scalar loops run, with the same results; under
 NUMBA_DISABLE_JIT too). These steps would also run on AVX-512 CPUs (unmeasured), but
 there ``simd`` is used.
 
-Where the time goes (N = 2,000, ``imperfect``, one thread, AMD EPYC Zen 3, measured on a
-loaded machine by removing stages, so ns per observer relative to a 456 ns whole): per
-observer set-up 37, scan 96 (scalar: 170), detection pass ~175 (scalar with compaction:
-260; mostly the emulated 64-bit multiplies of ``splitmix64``), pseudo-angles 35, sector
-minima 55, writing the outputs 61. The detection pass is the next thing to make faster.
+Where the time goes (N = 2,000, ``imperfect``, one thread, AMD EPYC Zen 3 without
+AVX-512, about 445 ns per observer): a ``perf record -e cpu-clock`` profile of the kernel's
+machine code, by address range, gives the scan 39 % (most of it the compress: the mask, the
+permutation row's load, ``vpermd``, the stores and the running count), the detection pass
+17 %, the sector minima 13 %, writing the outputs 12 %, the pseudo-angles 8 % and the
+per-observer set-up 5 %. The cell shape hardly matters now: 8 x 64 to 32 x 64 inch cells
+time within 1 % of 16 x 128, 16 x 32 7 % slower (the scan's per-run cost against its
+overscan). The drop of candidates behind the sectors (the scan's cones) took 4 % off a
+step at N = 2,000 and 5 % at 100,000 (in-process A/B against the same kernel with no cone).
 """
 
 from __future__ import annotations
@@ -204,31 +210,42 @@ def _fmin(builder: ir.IRBuilder, a: ir.Value, b: ir.Value) -> ir.Value:
 
 
 @intrinsic
-def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, table, d2_out, id_out,
-                    offset_out, kept, adjacency):
+def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, cone, table,
+                    d2_out, id_out, offset_out, kept, adjacency):
     """Scan the run of grid members ``first .. first + length - 1`` (int32 copies, read in
     whole blocks of 8): append at ``kept`` the squared distance, id and narrow packed offset
-    (``OFFSET_BIAS32``) of each member in range (0 < d2 <= r2, int32); returns the new count.
+    (``OFFSET_BIAS32``) of each member in range (0 < d2 <= r2, int32) that is not behind the
+    observer (``cone``) or is within the nearest-neighbour radius (d2 <= nn_r2); returns the
+    new count.
 
     ``xi``, ``yi``: the observer's coordinates relative to the grid's origin (int64, within
-    int32); ``table``: ``COMPRESS_8``; ``adjacency``: (8,) int64 running lanes of the
-    adjacency bits (``cell_grid._scan_run``). The outputs need room for kept + 8.
+    int32); ``cone``: (5,) int64 ``behind_cones`` row of the observer's heading (a member at
+    offset d is behind when cross(a, d) > 0 and (or, ``union``) cross(b, d) < 0; a = b = 0:
+    none is); ``table``: ``COMPRESS_8``; ``adjacency``: (8,) int64 running lanes of the
+    adjacency bits (``cell_grid._scan_run``), of every member in range. The outputs need
+    room for kept + 8.
     """
     i64 = types.int64
-    sig = i64(xs, ys, ids, i64, i64, i64, i64, i64, table, d2_out, id_out, offset_out, i64,
-              adjacency)
+    sig = i64(xs, ys, ids, i64, i64, i64, i64, i64, i64, cone, table, d2_out, id_out,
+              offset_out, i64, adjacency)
 
     def codegen(context, builder, signature, args):
         xs_p, ys_p, ids_p = (_data(context, builder, signature.args[k], args[k])
                              for k in range(3))
-        first, length, xi, yi, r2 = args[3:8]
+        first, length, xi, yi, r2, nn_r2 = args[3:9]
+        cone_p = _data(context, builder, signature.args[9], args[9])
         table_p, d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k])
-                                      for k in range(8, 12))
-        kept_in = args[12]
-        adj_p = _data(context, builder, signature.args[13], args[13])
+                                      for k in range(10, 14))
+        kept_in = args[14]
+        adj_p = _data(context, builder, signature.args[15], args[15])
         xi_v = _splat(builder, builder.trunc(xi, _I32), _V8_I32)
         yi_v = _splat(builder, builder.trunc(yi, _I32), _V8_I32)
         r2_v = _splat(builder, builder.trunc(r2, _I32), _V8_I32)
+        nn_r2_v = _splat(builder, builder.trunc(nn_r2, _I32), _V8_I32)
+        ax, ay, bx, by = (_splat(builder, builder.trunc(builder.load(builder.gep(
+            cone_p, [ir.Constant(_I64, k)])), _I32), _V8_I32) for k in range(4))
+        union = builder.icmp_signed("!=", builder.load(builder.gep(
+            cone_p, [ir.Constant(_I64, 4)])), ir.Constant(_I64, 0))
         length_v = _splat(builder, builder.trunc(length, _I32), _V8_I32)
         iota = ir.Constant(_V8_I32, list(range(8)))
         zero = _const(_V8_I32, 0)
@@ -247,7 +264,16 @@ def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, table, d2
             in_run = builder.icmp_signed("<", builder.add(
                 _splat(builder, builder.trunc(skip, _I32), _V8_I32), iota), length_v)
             real = builder.and_(in_run, builder.icmp_signed(">", d2, zero))
-            valid = builder.and_(real, builder.icmp_signed("<=", d2, r2_v))
+            # Behind the observer, beyond every sector's reach: in no sector (the members
+            # out of range wrap the int32 cross products, and are dropped anyway).
+            past_a = builder.icmp_signed(">", builder.sub(builder.mul(ax, dy),
+                                                          builder.mul(ay, dx)), zero)
+            short_of_b = builder.icmp_signed("<", builder.sub(builder.mul(bx, dy),
+                                                              builder.mul(by, dx)), zero)
+            behind = builder.select(union, builder.or_(past_a, short_of_b),
+                                    builder.and_(past_a, short_of_b))
+            seen = builder.or_(builder.not_(behind), builder.icmp_signed("<=", d2, nn_r2_v))
+            valid = builder.and_(builder.and_(real, builder.icmp_signed("<=", d2, r2_v)), seen)
             adjacent = builder.and_(real, builder.icmp_signed("<=", d2, _const(_V8_I32, 2)))
             any_adjacent = builder.icmp_unsigned("!=", builder.bitcast(adjacent, _I8),
                                                  ir.Constant(_I8, 0))

@@ -21,7 +21,9 @@ Three builds of the kernel's inner steps give the same bits: the scalar loops (a
 and plain Python), the 8-lane int64 steps of :mod:`swarm_env.simd` (``vector``, CPUs with
 AVX-512) and the int32 steps of :mod:`swarm_env.avx2` (``narrow``, CPUs with AVX2 but not
 AVX-512). The narrow build scans int32 copies of the grid (coordinates relative to its
-origin, ``avx2.narrow_grid``), compacting those in range with a permutation table; then,
+origin, ``avx2.narrow_grid``), compacting those in range with a permutation table (less
+those behind every sector's reach, ``behind_cones``, unless near enough to be the nearest
+neighbour; their detection draws are counter-based, so no other draw changes); then,
 under imperfect sensing, draws detection for those only and compacts again (the nearest
 neighbour taken in the same pass); then gives pseudo-angles to the detected ones within
 the sectors' span and takes the per-sector minima sector by sector. Measured on an AMD EPYC
@@ -379,7 +381,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                  offsets, edges, imperfect, thresholds, bearings, b_reach, key, out,
                  nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, obstacles,
                  obstacles_x0, obstacles_y0, adjacent, occluders, occluders_x0, occluders_y0,
-                 vector, narrow):
+                 cones, vector, narrow):
     """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
 
     Per observer: phase 1 walks the grid rows that cross its sensing disc (each
@@ -415,6 +417,9 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     no occlusion): each sector's nearest detected candidate is checked, and while it is
     hidden it is forgotten and the next nearest taken (the exact rule of
     ``_nearest_in_sector``), so only a few short segments are walked per observer.
+    ``cones``: (8, 5) int64 ``behind_cones`` per heading: the narrow scan drops the
+    candidates behind every sector's reach (unless within ``nn_radius``) before their
+    detection draws (the draws are counter-based, so the others' bits do not change).
     ``vector``: True to scan and compact the candidates and take the sector minima with the
     8-lane steps of ``simd`` (where ``simd.VECTOR_STEPS``), None for the scalar loops (a kernel
     compiled for None has no vector steps); ``narrow`` (with vector None): True for the int32
@@ -512,7 +517,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                 b = starts[row * width + col_hi + 1]
                 if narrowed:  # int32 lanes: scan and compact those in range
                     n = scan_run_narrow(narrow_x, narrow_y, narrow_ids, a, b - a, xi - origin_x,
-                                        yi - origin_y, r2_cells, COMPRESS_8, d2s, js, deltas32,
+                                        yi - origin_y, r2_cells, nn_r2_narrow,
+                                        cones[own_heading[u]], COMPRESS_8, d2s, js, deltas32,
                                         n, acc[LANES:])
                     continue
                 if vector is not None:  # scan, draw and compact in one pass
@@ -625,6 +631,38 @@ def sector_edges(sector_lo: np.ndarray, sector_hi: np.ndarray,
     q = pseudo_angle_array(np.cos(angles), np.sin(angles))
     q = np.where(angles >= math.pi, q + 4.0, np.where(angles < -math.pi, q - 4.0, q))
     return np.ascontiguousarray(q, dtype=np.float64)
+
+
+CONE_SCALE = 4096
+"""Length of the integer rays of ``behind_cones`` (their direction is within 2e-4 rad)."""
+CONE_MARGIN = 0.01
+"""Radians between a sector's reach and the cone's edge (far above the rays' rounding)."""
+NO_CONE = np.zeros((8, 5), np.int64)
+"""``behind_cones`` that drop nothing."""
+
+
+def behind_cones(sector_lo: np.ndarray, sector_hi: np.ndarray, offset_bound: float
+                 ) -> np.ndarray:
+    """(8, 5) int64: per heading k (angle k pi / 4), the integer rays a, b (ax, ay, bx, by,
+    ``CONE_SCALE`` long) and ``union`` of the cone behind the observer that no sector can
+    reach, with sectors at ``sector_lo``, ``sector_hi`` radians from the heading, each turned
+    by at most ``offset_bound`` radians: from a, counter-clockwise, to b, ``CONE_MARGIN``
+    inside the reach. An offset d is in it when cross(a, d) > 0 and cross(b, d) < 0 (or,
+    with union = 1, a cone wider than pi); all zeros (``NO_CONE``) when the sectors may
+    reach all round."""
+    reach_hi = float(np.max(sector_hi)) + offset_bound + CONE_MARGIN
+    reach_lo = float(np.min(sector_lo)) - offset_bound - CONE_MARGIN
+    width = reach_lo + 2.0 * math.pi - reach_hi
+    if width <= 2.0 * CONE_MARGIN:
+        return NO_CONE.copy()
+    cones = np.zeros((8, 5), np.int64)
+    for k in range(8):
+        a = k * math.pi / 4.0 + reach_hi
+        b = k * math.pi / 4.0 + reach_lo + 2.0 * math.pi
+        cones[k] = (round(CONE_SCALE * math.cos(a)), round(CONE_SCALE * math.sin(a)),
+                    round(CONE_SCALE * math.cos(b)), round(CONE_SCALE * math.sin(b)),
+                    int(width > math.pi))
+    return cones
 
 
 def pseudo_angle_array(x: np.ndarray, y: np.ndarray) -> np.ndarray:

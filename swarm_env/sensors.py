@@ -280,7 +280,7 @@ class NeighbourDetector:
         self._band = np.int64(1) << np.int64(shift_y)  # observer_order's band: a row of cells
         self._shared_edges = cell_grid.sector_edges(self.sector_lo, self.sector_hi,
                                                     np.zeros((1, self.n_sectors)))
-        self._edge_cache: tuple[np.ndarray, np.ndarray] | None = None
+        self._edge_cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._tables: tuple[np.ndarray, np.ndarray, np.int64] | None = None
 
     def columns(self) -> tuple[str, ...]:
@@ -318,7 +318,7 @@ class NeighbourDetector:
             self._observe_hashed(ctx, state, out)
             return
         min_cx, min_cy, width, height, starts, ids, xs, ys = grid
-        edges = self._edges(state)
+        edges, cones = self._edges(state)
         thresholds, bearings, b_reach = self._dense_tables()
         max_range = self.sensing.max_range
         n = len(ctx.x)
@@ -336,7 +336,7 @@ class NeighbourDetector:
                HEADING_CS, self.sector_lo, self.sector_hi, state, edges, self.sensing.imperfect,
                thresholds, bearings, b_reach, np.uint64(ctx.key), out,
                float(ctx.nearest_radius if want_nearest else 0.0), nearest, want_adjacent,
-               MOVES, *ctx.blocked_args(), adjacent, *self._occluders(ctx),
+               MOVES, *ctx.blocked_args(), adjacent, *self._occluders(ctx), cones,
                True if self.vector_steps else None, True if self.narrow_steps else None)
         if want_nearest:
             ctx.nearest_sq = nearest
@@ -361,13 +361,17 @@ class NeighbourDetector:
             return _NO_OCCLUSION
         return ctx.world.occlusion_args
 
-    def _edges(self, offsets: np.ndarray) -> np.ndarray:
-        """Sector edges as pseudo-angles for these offsets (cached while the same array is used)."""
+    def _edges(self, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(sector edges as pseudo-angles, ``cell_grid.behind_cones``) for these offsets
+        (cached while the same array is used)."""
         if self._edge_cache is None or self._edge_cache[0] is not offsets:
             edges = (cell_grid.sector_edges(self.sector_lo, self.sector_hi, offsets)
                      if offsets.any() else self._shared_edges)
-            self._edge_cache = (offsets, edges)
-        return self._edge_cache[1]
+            bound = float(np.abs(offsets).max()) if offsets.size else 0.0
+            cones = (cell_grid.behind_cones(self.sector_lo, self.sector_hi, bound)
+                     if math.isfinite(bound) else cell_grid.NO_CONE)
+            self._edge_cache = (offsets, edges, cones)
+        return self._edge_cache[1], self._edge_cache[2]
 
     def _dense_tables(self) -> tuple[np.ndarray, np.ndarray, np.int64]:
         """(detection thresholds, atan2 table, its reach) for the dense kernel: built on

@@ -60,7 +60,10 @@ def test_narrow_grid_copies_or_gives_up() -> None:
 def test_kernel_with_and_without_narrow_steps_gives_the_same_bits(layout: str) -> None:
     """Lattices put many candidates exactly on sector edges (the exact rule settles them);
     8 x 45 degrees reach straight behind (the seam); clustered agents share cells and stand
-    next to each other (adjacency, d2 ties, the nearest); offsets 0, 2 and 30 degrees."""
+    next to each other (adjacency, d2 ties, the nearest); offsets 0, 2 and 30 degrees. The
+    narrow scan drops candidates behind the sectors' reach (``behind_cones``): a cone of
+    135 degrees (the paper's), 180 (4 x 45), wider than 180 (2 x 60) and none (7 x 50
+    with offsets of 6 degrees reach all round, as do 4 x 90 and 8 x 45)."""
     rng = np.random.default_rng(3)
     if layout == "lattice":
         side = 30
@@ -77,7 +80,8 @@ def test_kernel_with_and_without_narrow_steps_gives_the_same_bits(layout: str) -
         flat = rng.choice(1500 * 1500, size=2500, replace=False)
         x, y = (flat % 1500 - 700).astype(np.int64), (flat // 1500 + 10**6).astype(np.int64)
         configs = [{}, {"max_offset_deg": 30.0, "mean_detection_range": 200.0},
-                   {"max_range": 300.0}]
+                   {"max_range": 300.0}, {"n_sectors": 2, "sector_width_deg": 60.0},
+                   {"n_sectors": 7, "sector_width_deg": 50.0, "max_offset_deg": 6.0}]
     heading = rng.integers(0, 8, len(x)).astype(np.int64)
     visible = rng.random(len(x)) < 0.9
     for extra in configs:
