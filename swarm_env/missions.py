@@ -88,6 +88,20 @@ class Mission:
         return getattr(importlib.import_module(module), attr)
 
 
+def scaled_steps(base: SwarmConfig, n_agents: int) -> int:
+    """``base``'s episode length stretched as its drop's side grows at its density:
+    round(max_steps * sqrt(n_agents / base n_agents)), at least 1 (the paper's runs:
+    500 steps at 350 robots, 1,195 at 2,000, 2,673 at 10,000).
+
+    At a fixed density the swarm's side grows as sqrt(N), and so do the distances its
+    robots must travel to spread out and the time a local controller needs to spread a
+    crowd from its edge inward: the paper's scripted controller under perfect sensing holds
+    spacing 0.89 at 350 robots in 500 steps, 0.72 at 2,000 and 0.35 at 10,000 in 500
+    steps, and 0.91 at 2,000 in 1,195 steps, 0.91 at 10,000 in 2,000 (docs/training.md,
+    "Any swarm size"). A command schedule (``retask``) keeps its steps."""
+    return max(1, round(base.max_steps * math.sqrt(n_agents / base.n_agents)))
+
+
 def density_side(base: SwarmConfig, n_agents: int) -> int:
     """The side of the drop square that holds ``n_agents`` at ``base``'s density (its
     ``n_agents`` in a square of its ``side``), inches, at least 1."""

@@ -131,3 +131,25 @@ def test_the_tradeoff_figure_draws_every_policy(tmp_path):
     with pytest.raises(ValueError, match="metric 'cohesion' is missing"):
         draw_tradeoff("t", runs, tmp_path / "no.png", metrics=("efficiency", "cohesion"))
     assert not (tmp_path / "no.png").exists()
+
+
+def test_scaled_episodes_stretch_with_the_drops_side():
+    """``--max-steps scaled``: 500 sqrt(N / 350) for the paper's runs, any int as it is,
+    bad values refused naming what is allowed."""
+    import argparse
+
+    from swarm_env.missions import scaled_steps
+    from training.compare import _max_steps, _preset_configs
+
+    base = SwarmConfig.preset("imperfect")
+    assert [scaled_steps(base, n) for n in (350, 2000, 10000)] == [500, 1195, 2673]
+    configs = _preset_configs(["imperfect", "perfect"], 2000, "scaled")
+    assert {c.max_steps for c in configs.values()} == {1195}
+    assert configs["imperfect"].dispersion.side == 956  # the density kept as well
+    assert _preset_configs(["imperfect"], None, "scaled")["imperfect"].max_steps == 500
+    assert _preset_configs(["imperfect"], 2000, 70)["imperfect"].max_steps == 70
+    assert _preset_configs(["imperfect"], 2000, None)["imperfect"].max_steps == 500
+    assert _max_steps("scaled") == "scaled" and _max_steps("12") == 12
+    for bad in ("0", "-3", "long", "1.5"):
+        with pytest.raises(argparse.ArgumentTypeError, match="allowed an int >= 1 or 'scaled'"):
+            _max_steps(bad)

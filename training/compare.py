@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm_env.config import PRESETS, SwarmConfig
+from swarm_env.missions import scaled_steps
 
 from .evaluation import TABLE_METRICS, PolicyRuns, policy_factory, run_policy
 
@@ -135,8 +136,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Evaluation seeds (default: 1000..1004).")
     parser.add_argument("--n-agents", type=int, default=None,
                         help="Robots per swarm (default: the preset's 350).")
-    parser.add_argument("--max-steps", type=int, default=None,
-                        help="Episode length (default: the preset's 500).")
+    parser.add_argument("--max-steps", type=_max_steps, default=None,
+                        help="Episode length: steps, or 'scaled' (the preset's, stretched as "
+                             "the drop's side grows with --n-agents: 500 sqrt(N / 350) for the "
+                             "paper's runs; swarm_env.missions.scaled_steps) (default: the "
+                             "preset's 500).")
     parser.add_argument("--stochastic", dest="deterministic", action="store_false",
                         help="Models sample their actions (seeded) instead of taking the most "
                              "likely one.")
@@ -150,6 +154,43 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "and swept area per policy, as bars (several presets get "
                              "-<preset> appended).")
     parser.add_argument("--threads", type=int, default=1, help="Torch and numba threads.")
+
+
+SCALED = "scaled"
+"""``--max-steps scaled``: the preset's episode stretched with the swarm's side."""
+
+
+def _max_steps(text: str) -> int | str:
+    """``--max-steps``: a positive int, or ``SCALED``."""
+    if text == SCALED:
+        return SCALED
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"invalid value {text!r}: allowed an int >= 1 or "
+                                         f"{SCALED!r}")
+    return value
+
+
+def _preset_configs(presets: list[str], n_agents: int | None,
+                    max_steps: int | str | None) -> dict[str, SwarmConfig]:
+    """Each preset's config at ``n_agents`` (its density kept) and ``max_steps`` (an int, or
+    ``SCALED``: ``missions.scaled_steps``; None: the preset's)."""
+    configs = {}
+    for preset in presets:
+        overrides: dict[str, Any] = {}
+        if n_agents is not None:
+            overrides["n_agents"] = n_agents
+        if max_steps == SCALED:
+            base = SwarmConfig.preset(preset)
+            overrides["max_steps"] = scaled_steps(base, base.n_agents if n_agents is None
+                                                  else n_agents)
+        elif max_steps is not None:
+            overrides["max_steps"] = max_steps
+        configs[preset] = SwarmConfig.preset(preset, **overrides)
+    return configs
 
 
 def _figure_path(args: argparse.Namespace, preset: str, given: str | None = None) -> Path:
@@ -166,16 +207,11 @@ def _figure_path(args: argparse.Namespace, preset: str, given: str | None = None
 def run(args: argparse.Namespace) -> int:
     from .train import set_threads
 
-    overrides: dict[str, Any] = {}
-    if args.n_agents is not None:
-        overrides["n_agents"] = args.n_agents
-    if args.max_steps is not None:
-        overrides["max_steps"] = args.max_steps
     policies = list(args.policies) + [path if path.startswith("pretrained:") else f"model:{path}"
                                       for path in args.model]
     try:
         set_threads(args.threads)
-        configs = {p: SwarmConfig.preset(p, **overrides) for p in args.presets}
+        configs = _preset_configs(args.presets, args.n_agents, args.max_steps)
         check_inputs(args, policies)
         results = {p: compare(c, policies, args.seeds, args.deterministic)
                    for p, c in configs.items()}
