@@ -8,6 +8,8 @@ The ``swarm table1``, ``swarm figures`` and ``swarm spread`` sub-commands live i
 ``baselines.table1``, ``baselines.figures`` and ``baselines.spread``.
 """
 
+from swarm_env.numba_cache import drop_stale_caches, package_modules
+
 from .behaviours import NO_ACTION, Behaviour, CollisionAvoidance, GroupFormation, Wandering
 from .controller import (
     PAPER_OPTIONS,
@@ -19,6 +21,8 @@ from .controller import (
 from .forces import ForceField, ForceFunction, PairForceField, net_force
 from .layout import ObsLayout
 from .rollout import EpisodeResult, run_episode
+
+drop_stale_caches(package_modules("baselines"))  # before any kernel compiles
 
 __all__ = [
     "NO_ACTION", "PAPER_OPTIONS", "Behaviour", "CollisionAvoidance", "DictPolicy",

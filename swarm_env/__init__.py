@@ -23,6 +23,7 @@ from .dispersions import PositionsError
 from .layers import GridLayer, LayersConfig, ObstacleField, Plume, PlumeField, TerrainField, World
 from .metrics import TABLE1_COLUMNS, SwarmMetrics
 from .missions import MISSIONS, Mission, mission
+from .numba_cache import drop_stale_caches, package_modules
 from .pettingzoo_env import ENV_ID, SwarmParallelEnv, env, parallel_env
 from .policies import ConstantPolicy, Policy, RandomPolicy
 from .render import SwarmRenderer
@@ -38,6 +39,8 @@ from .sensors import (
 )
 from .state import SwarmState
 from .vector_env import VECTOR_ENV_ID, SwarmVectorEnv, vector_env
+
+drop_stale_caches(package_modules("swarm_env"))  # before any kernel compiles: numba_cache
 
 __version__ = "0.1.0"
 

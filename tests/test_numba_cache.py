@@ -1,0 +1,113 @@
+"""Numba caches are dropped when any source of the packages changes (``swarm_env.numba_cache``)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+import types
+from pathlib import Path
+
+from swarm_env import numba_cache
+
+
+def _fake_module(name: str, cache_dir: Path) -> types.ModuleType:
+    """A module holding one object shaped like a ``cache=True`` dispatcher."""
+    module = types.ModuleType(name)
+
+    def kernel() -> None:
+        """A stand-in kernel."""
+
+    kernel.__module__ = name
+    dispatcher = types.SimpleNamespace(py_func=kernel,
+                                       _cache=types.SimpleNamespace(_cache_path=str(cache_dir)))
+    module.kernel = dispatcher
+    return module
+
+
+def test_cache_files_go_when_the_stamp_changes(tmp_path) -> None:
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    for name in ("m.f-1.py311.nbi", "m.f-1.py311.1.nbc", "m.cpython-311.pyc"):
+        (cache / name).write_text("x")
+    module = _fake_module("m", cache)
+    deleted = numba_cache.drop_stale_caches([module], stamp="one")
+    assert sorted(p.name for p in deleted) == ["m.f-1.py311.1.nbc", "m.f-1.py311.nbi"]
+    assert sorted(p.name for p in cache.iterdir()) == ["m.cpython-311.pyc",
+                                                       numba_cache.STAMP_NAME]
+    (cache / "m.g-2.py311.nbi").write_text("x")  # compiled since, under the same sources
+    assert numba_cache.drop_stale_caches([module], stamp="one") == []
+    assert [p.name for p in numba_cache.drop_stale_caches([module], stamp="two")] == [
+        "m.g-2.py311.nbi"]
+    assert (cache / numba_cache.STAMP_NAME).read_text() == "two"
+
+
+def test_a_missing_cache_directory_is_made_with_its_stamp(tmp_path) -> None:
+    cache = tmp_path / "not_yet"
+    assert numba_cache.drop_stale_caches([_fake_module("m", cache)], stamp="s") == []
+    assert (cache / numba_cache.STAMP_NAME).read_text() == "s"
+
+
+def test_the_stamp_follows_every_source_file(tmp_path) -> None:
+    package = tmp_path / "pkg"
+    (package / "sub").mkdir(parents=True)
+    (package / "a.py").write_text("A = 1\n")
+    (package / "sub" / "b.py").write_text("B = 1\n")
+    first = numba_cache.sources_stamp([package])
+    assert numba_cache.sources_stamp([package]) == first
+    (package / "sub" / "b.py").write_text("B = 2\n")
+    assert numba_cache.sources_stamp([package]) != first
+
+
+def test_the_packages_caches_are_stamped_on_import() -> None:
+    dirs = numba_cache.cache_dirs(numba_cache.package_modules("swarm_env"))
+    assert dirs, "no cache=True kernel found in swarm_env"
+    for directory in dirs:
+        assert (directory / numba_cache.STAMP_NAME).read_text() == numba_cache.current_stamp()
+
+
+def test_an_edit_to_an_inlined_helper_reaches_the_cached_kernel(tmp_path) -> None:
+    """Numba keys a cache on the kernel's own file only: after an edit to a helper it
+    inlines, the cached kernel still runs the old helper; the guard recompiles it."""
+    package = tmp_path / "pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    helper = package / "helper.py"
+    helper.write_text("from numba import njit\n\n\n@njit(inline='always')\ndef value():\n"
+                      "    return 1\n")
+    (package / "user.py").write_text(textwrap.dedent("""\
+        from numba import njit
+
+        from .helper import value
+
+
+        @njit(cache=True)
+        def kernel():
+            return value()
+        """))
+    script = textwrap.dedent(f"""\
+        import sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        import pkg.user
+        from pathlib import Path
+        from swarm_env import numba_cache
+        if sys.argv[1] == "guard":
+            stamp = numba_cache.sources_stamp([Path({str(package)!r})])
+            numba_cache.drop_stale_caches([pkg.user], stamp=stamp)
+        print(pkg.user.kernel())
+        """)
+    env = {**os.environ, "NUMBA_CACHE_DIR": ""}
+    env.pop("NUMBA_CACHE_DIR")
+
+    def run(mode: str) -> str:
+        done = subprocess.run([sys.executable, "-c", script, mode], capture_output=True,
+                              text=True, timeout=300, env=env, check=False)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.strip()
+
+    assert run("guard") == "1"  # compiled and cached, the stamp written
+    helper.write_text(helper.read_text().replace("return 1", "return 2"))
+    assert run("none") == "1", "numba now sees the helper's edit: the guard may go"
+    assert run("guard") == "2"
+    assert run("none") == "2"  # the fresh cache, kept
