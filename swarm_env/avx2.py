@@ -50,6 +50,11 @@ per-observer set-up 5 %. The cell shape hardly matters now: 8 x 64 to 32 x 64 in
 time within 1 % of 16 x 128, 16 x 32 7 % slower (the scan's per-run cost against its
 overscan). The drop of candidates behind the sectors (the scan's cones) took 4 % off a
 step at N = 2,000 and 5 % at 100,000 (in-process A/B against the same kernel with no cone).
+The scan's and the pseudo-angle pass's tests as sign bits read by one ``vmovmskps`` /
+``vmovmskpd`` (``_sign_bits``; as vectors of i1, each compare was packed to 16-bit lanes:
+3 instructions more a compare) took the kernel from 468-517 to 432-448 ns per observer
+(alternating processes, the least of 200 calls each); in the detection pass they measured
+no faster, and it keeps its i1 masks.
 """
 
 from __future__ import annotations
@@ -184,8 +189,27 @@ def _gather(builder: ir.IRBuilder, table: ir.Value, index: ir.Value) -> ir.Value
                                  _const(_V4_I64, 0)])
 
 
+_V8_F32 = ir.VectorType(ir.FloatType(), 8)
+
+
+def _sign_bits(builder: ir.IRBuilder, lanes: ir.Value) -> ir.Value:
+    """The sign bits of 8 x int32 (or 4 x int64) lanes as an int64 bit mask (``vmovmskps``,
+    ``vmovmskpd``; elsewhere a compare and a bitcast). The kernels build their tests as sign
+    bits (x < y: the sign of x - y where that cannot wrap) and combine them bitwise: as
+    vectors of i1, AVX2's lowering packs each compare to 16-bit lanes first."""
+    count = lanes.type.count
+    if AVX2_STEPS:
+        floats = _V8_F32 if count == 8 else _V4_F64
+        name = "llvm.x86.avx.movmsk.ps.256" if count == 8 else "llvm.x86.avx.movmsk.pd.256"
+        movmsk = _declare(builder, name, _I32, [floats])
+        return builder.zext(builder.call(movmsk, [builder.bitcast(lanes, floats)]), _I64)
+    negative = builder.icmp_signed("<", lanes, ir.Constant(lanes.type, [0] * count))
+    return builder.zext(builder.bitcast(negative, ir.IntType(count)), _I64)
+
+
 def _mask_bits(builder: ir.IRBuilder, mask: ir.Value, bits: ir.IntType) -> ir.Value:
-    """A vector of i1 as an int64 bit mask (a ``vmovmskps``)."""
+    """A vector of i1 as an int64 bit mask (the detection pass's: there the sign bits of
+    ``_sign_bits`` measured no faster)."""
     return builder.zext(builder.bitcast(mask, bits), _I64)
 
 
@@ -240,8 +264,11 @@ def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, co
         adj_p = _data(context, builder, signature.args[15], args[15])
         xi_v = _splat(builder, builder.trunc(xi, _I32), _V8_I32)
         yi_v = _splat(builder, builder.trunc(yi, _I32), _V8_I32)
-        r2_v = _splat(builder, builder.trunc(r2, _I32), _V8_I32)
-        nn_r2_v = _splat(builder, builder.trunc(nn_r2, _I32), _V8_I32)
+        # d2 <= r2 as the sign of d2 - (r2 + 1) (r2 < MAX_RANGE**2: no wrap)
+        r2_v = _splat(builder, builder.trunc(builder.add(r2, ir.Constant(_I64, 1)), _I32),
+                      _V8_I32)
+        nn_r2_v = _splat(builder, builder.trunc(builder.add(nn_r2, ir.Constant(_I64, 1)), _I32),
+                         _V8_I32)
         ax, ay, bx, by = (_splat(builder, builder.trunc(builder.load(builder.gep(
             cone_p, [ir.Constant(_I64, k)])), _I32), _V8_I32) for k in range(4))
         union = builder.icmp_signed("!=", builder.load(builder.gep(
@@ -261,23 +288,25 @@ def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, co
             dy = builder.sub(_vload(builder, ys_p, start, _V8_I32, 4), yi_v)
             agent = _vload(builder, ids_p, start, _V8_I32, 4)
             d2 = builder.add(builder.mul(dx, dx), builder.mul(dy, dy))
-            in_run = builder.icmp_signed("<", builder.add(
-                _splat(builder, builder.trunc(skip, _I32), _V8_I32), iota), length_v)
-            real = builder.and_(in_run, builder.icmp_signed(">", d2, zero))
+            # The tests as sign bits of int32 lanes (x < y: the sign of x - y, exact for the
+            # lanes in range), combined bitwise and read by one movmsk: as i1 vectors, AVX2
+            # lowering packs every compare to 16-bit lanes first.
+            in_run = builder.sub(builder.add(_splat(builder, builder.trunc(skip, _I32),
+                                                    _V8_I32), iota), length_v)
+            real = builder.and_(in_run, builder.sub(zero, d2))  # in the run, d2 > 0
             # Behind the observer, beyond every sector's reach: in no sector (the members
             # out of range wrap the int32 cross products, and are dropped anyway).
-            past_a = builder.icmp_signed(">", builder.sub(builder.mul(ax, dy),
-                                                          builder.mul(ay, dx)), zero)
-            short_of_b = builder.icmp_signed("<", builder.sub(builder.mul(bx, dy),
-                                                              builder.mul(by, dx)), zero)
+            past_a = builder.sub(zero, builder.sub(builder.mul(ax, dy), builder.mul(ay, dx)))
+            short_of_b = builder.sub(builder.mul(bx, dy), builder.mul(by, dx))
             behind = builder.select(union, builder.or_(past_a, short_of_b),
                                     builder.and_(past_a, short_of_b))
-            seen = builder.or_(builder.not_(behind), builder.icmp_signed("<=", d2, nn_r2_v))
-            valid = builder.and_(builder.and_(real, builder.icmp_signed("<=", d2, r2_v)), seen)
-            adjacent = builder.and_(real, builder.icmp_signed("<=", d2, _const(_V8_I32, 2)))
-            any_adjacent = builder.icmp_unsigned("!=", builder.bitcast(adjacent, _I8),
-                                                 ir.Constant(_I8, 0))
+            seen = builder.or_(builder.not_(behind), builder.sub(d2, nn_r2_v))
+            valid = builder.and_(builder.and_(real, builder.sub(d2, r2_v)), seen)
+            adjacent_sign = builder.and_(real, builder.sub(d2, _const(_V8_I32, 3)))
+            any_adjacent = builder.icmp_unsigned("!=", _sign_bits(builder, adjacent_sign),
+                                                 ir.Constant(_I64, 0))
             with builder.if_then(any_adjacent, likely=False):  # rare: neighbours 1 cell away
+                adjacent = builder.icmp_signed("<", adjacent_sign, zero)
                 dx64 = builder.sext(dx, _V8_I64)
                 dy64 = builder.sext(dy, _V8_I64)
                 code = builder.and_(builder.shl(builder.add(builder.add(dx64, builder.mul(
@@ -290,7 +319,7 @@ def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, co
                 builder.store(builder.or_(builder.load(adj_slot), bit), adj_slot)
             offset = builder.or_(builder.add(dx, bias), builder.shl(builder.add(dy, bias),
                                                                      _const(_V8_I32, 16)))
-            mask = _mask_bits(builder, valid, _I8)
+            mask = _sign_bits(builder, valid)
             order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32,
                            4)
             kept = builder.load(kept_slot)
@@ -438,17 +467,20 @@ def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span
             d2 = _vload(builder, d2_p, start, _V4_I32, 4)
             agent = _vload(builder, id_p, start, _V4_I32, 4)
             packed = _vload(builder, off_p, start, _V4_I32, 4)
-            valid = builder.icmp_signed("<", builder.add(_splat(builder, builder.trunc(
-                start, _I32), _V4_I32), iota), n_v)
             key = builder.or_(builder.shl(builder.zext(d2, _V4_I64), _const(_V4_I64, 32)),
                               builder.zext(agent, _V4_I64))
             dx = builder.sub(builder.and_(packed, _const(_V4_I32, 0xFFFF)), bias)
             dy = builder.sub(builder.lshr(packed, _const(_V4_I32, 16)), bias)
             qv = pseudo_angle_ir(builder, builder.sitofp(dx, _V4_F64),
                                  builder.sitofp(dy, _V4_F64), hc_v, hs_v)
-            keep = builder.and_(valid, builder.and_(builder.fcmp_ordered(">=", qv, lo_v),
-                                                    builder.fcmp_ordered("<", qv, hi_v)))
-            mask = _mask_bits(builder, keep, _I4)
+            # span_lo <= q < span_hi as sign bits: q - lo >= +0 exactly when q >= lo (a
+            # flushed underflow keeps its sign), q - hi < 0 when q < hi (infinite edges too);
+            # the lanes past n (any q, NaN too) are masked by the sign of lane - n.
+            above_lo = builder.not_(builder.bitcast(builder.fsub(qv, lo_v), _V4_I64))
+            below_hi = builder.bitcast(builder.fsub(qv, hi_v), _V4_I64)
+            in_n = builder.sext(builder.sub(builder.add(_splat(builder, builder.trunc(
+                start, _I32), _V4_I32), iota), n_v), _V4_I64)
+            mask = _sign_bits(builder, builder.and_(in_n, builder.and_(above_lo, below_hi)))
             order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32,
                            4)
             kept = builder.load(kept_slot)
