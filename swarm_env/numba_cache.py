@@ -44,8 +44,8 @@ def package_roots() -> list[Path]:
     """The directories of ``PACKAGES`` that are on the path (one without the other is fine)."""
     roots = []
     for name in PACKAGES:
-        spec = sys.modules.get(name)
-        path = getattr(spec, "__file__", None) if spec is not None else None
+        module = sys.modules.get(name)
+        path = getattr(module, "__file__", None) if module is not None else None
         if path is None:
             import importlib.util
 
