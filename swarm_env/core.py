@@ -39,7 +39,7 @@ import numpy as np
 
 from . import grid_moves, kernels, mission_metrics, simd
 from .config import COMPASS, SwarmConfig, direction_degrees
-from .coverage import SweptArea, arrival_kinds, covered_area
+from .coverage import SweptArea, covered_area
 from .directions import EAST, MOVES, N_ACTIONS
 from .dispersions import (
     PositionsError,
@@ -404,8 +404,8 @@ class Swarm:
         acted = s.active.copy()
         new_x, new_y, moved, blocked = self._move(s, acts, acted)
         if cfg.track_coverage:  # may refuse a swarm spread too far: before anything changes
-            waking = s.dormant & (s.activation <= s.t + 1)
-            s.swept.reserve(new_x, new_y, s.present & (moved | waking))
+            s.swept.reserve_step(new_x, new_y, s.present, moved, s.dormant, s.activation,
+                                 s.t + 1)
         along = (self._along_command(s, new_x, new_y)
                  if self._tracks_command or self._rewards_command else None)
         task = self._task_signals(s, new_x, new_y, along)
@@ -416,12 +416,12 @@ class Swarm:
                              s.y_motion, dx)
         s.x, s.y = new_x, new_y
         s.blocked_total += int(np.count_nonzero(blocked))
+        had_dormant = s.n_dormant > 0  # else none can wake
         died, woke, n_died = self._age(s, acted)
         new_cells = 0
         if cfg.track_coverage:  # a mover adds the crescent its move uncovered, a waker its disc
-            came_by = arrival_kinds(woke, moved, s.active, acts)
-            new_cells = s.swept.add_arrivals(s.x, s.y, came_by, self._stamp_order(s, woke),
-                                             reserved=True)
+            new_cells = s.swept.add_step(s.x, s.y, self._stamp_order(s, woke, had_dormant),
+                                         woke, moved, s.active, acts)
         observers = s.active | died if n_died else s.active
         obs, nearest = self._observe(observers, self._next_key())
         rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest, task)
@@ -463,14 +463,18 @@ class Swarm:
         return new_x, new_y, moved, blocked
 
     @staticmethod
-    def _stamp_order(s: SwarmState, woke: np.ndarray) -> np.ndarray | None:
-        """The agents to stamp coverage for in spatial order (the start-of-step grid's, which
-        holds every agent active then, plus those that woke), or None (by index)."""
+    def _stamp_order(s: SwarmState, woke: np.ndarray, may_have_woken: bool = True
+                     ) -> np.ndarray:
+        """(K,) int64: the agents to stamp coverage for, in spatial order where known (the
+        start-of-step grid's, which holds every agent active then, plus those that woke),
+        else every agent by index. ``may_have_woken``: False when no agent was dormant."""
         if s.move_grid is None:
-            return None
+            return np.arange(s.x.shape[0], dtype=np.int64)
         starts, ids = s.move_grid[1][4], s.move_grid[1][5]
         members = ids[:starts[-1]]
-        return np.concatenate([members, np.flatnonzero(woke)]) if woke.any() else members
+        if may_have_woken and woke.any():
+            return np.concatenate([members, np.flatnonzero(woke)])
+        return members
 
     def _along_command(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray
                        ) -> np.ndarray:

@@ -153,6 +153,22 @@ def _swar_popcount(v: np.uint64) -> int:
 _popcount = njit(inline="always")(_swar_popcount) if config.DISABLE_JIT else _ctpop
 
 
+@njit(cache=True, inline="always")
+def _stamp_one(flat, width, tile_x0, tile_y0, xi, yi, k, starts, tile_dx, tile_dy, masks):
+    """Set the cells of the ``TileStamps`` of kind k at (xi, yi) in the flat tiles; returns
+    how many bits went from 0 to 1."""
+    new = np.int64(0)
+    base = ((yi >> 3) - tile_y0) * width + (xi >> 3) - tile_x0
+    g = k * 64 + (yi & 7) * 8 + (xi & 7)
+    for e in range(starts[g], starts[g + 1]):
+        p = np.uint64(base + tile_dy[e] * width + tile_dx[e])  # unsigned: no wraparound
+        w = flat[p]
+        m = masks[e]
+        new += _popcount(m & ~w)
+        flat[p] = w | m
+    return new
+
+
 @njit(cache=True)
 def stamp_tiles(words, tile_x0, tile_y0, x, y, order, came_by, starts, tile_dx, tile_dy,
                 masks):
@@ -170,30 +186,47 @@ def stamp_tiles(words, tile_x0, tile_y0, x, y, order, came_by, starts, tile_dx, 
     for u in range(order.shape[0]):
         i = order[u]
         k = came_by[i]
-        if k < 0:
-            continue
-        xi = x[i]
-        yi = y[i]
-        base = ((yi >> 3) - tile_y0) * width + (xi >> 3) - tile_x0
-        g = k * 64 + (yi & 7) * 8 + (xi & 7)
-        for e in range(starts[g], starts[g + 1]):
-            p = np.uint64(base + tile_dy[e] * width + tile_dx[e])  # unsigned: no wraparound
-            w = flat[p]
-            m = masks[e]
-            new += _popcount(m & ~w)
-            flat[p] = w | m
+        if k >= 0:
+            new += _stamp_one(flat, width, tile_x0, tile_y0, x[i], y[i], k, starts, tile_dx,
+                              tile_dy, masks)
     return new
 
 
 @njit(cache=True)
-def arrival_kinds(woke, moved, active, actions):
-    """(N,) int64 ``came_by`` of a step (``SweptArea.add_arrivals``): 0 for an agent that
-    woke (its whole disc), its action 1..8 for an active agent that moved (the crescent),
-    -1 for the others."""
-    out = np.empty(woke.shape[0], np.int64)
-    for i in range(woke.shape[0]):
-        out[i] = 0 if woke[i] else (actions[i] if moved[i] and active[i] else -1)
-    return out
+def stamp_step(words, tile_x0, tile_y0, x, y, order, woke, moved, active, actions, starts,
+               tile_dx, tile_dy, masks):
+    """``stamp_tiles`` of one step's arrivals, each agent's kind taken in the same pass (no
+    ``came_by`` array): 0 (its whole disc) for an agent that woke, its action 1..8 (the
+    crescent) for an active agent that moved, nothing for the others."""
+    width = words.shape[1]
+    flat = words.reshape(-1)
+    new = np.int64(0)
+    for u in range(order.shape[0]):
+        i = order[u]
+        k = 0 if woke[i] else (actions[i] if moved[i] and active[i] else -1)
+        if k >= 0:
+            new += _stamp_one(flat, width, tile_x0, tile_y0, x[i], y[i], k, starts, tile_dx,
+                              tile_dy, masks)
+    return new
+
+
+@njit(cache=True)
+def arrival_bounds(x, y, present, moved, dormant, activation, t_next):
+    """(min_x, min_y, max_x, max_y, count) of the cells of the agents that will stamp this
+    step: present, and moved or waking (dormant with activation <= t_next); count 0: none.
+    ``cell_grid.bounding_cells`` of that member mask, without making it."""
+    count = 0
+    top = np.int64(0x7FFFFFFFFFFFFFFF)
+    min_x = min_y = top
+    max_x = max_y = -top
+    for i in range(x.shape[0]):  # selects, not branches: the compiler vectorises this loop
+        m = present[i] & (moved[i] | (dormant[i] & (activation[i] <= t_next)))
+        min_x = min(min_x, x[i] if m else top)
+        max_x = max(max_x, x[i] if m else -top)
+        min_y = min(min_y, y[i] if m else top)
+        max_y = max(max_y, y[i] if m else -top)
+        count += np.int64(m)
+    return min_x, min_y, max_x, max_y, count
 
 
 class _TiledBitmap:
@@ -272,7 +305,13 @@ def _tile_box(x: np.ndarray, y: np.ndarray, member: np.ndarray,
     """Tile box [tx0, tx1) x [ty0, ty1) of every cell within ``reach`` of a member agent
     (a stamp writes whole words, so the tiles of clipped cells must exist too); None if
     there is no member."""
-    min_x, min_y, max_x, max_y, count = bounding_cells(x, y, member, np.int64(0), np.int64(0))
+    return _tiles_of(bounding_cells(x, y, member, np.int64(0), np.int64(0)), reach)
+
+
+def _tiles_of(bounds: tuple[int, int, int, int, int],
+              reach: int) -> tuple[int, int, int, int] | None:
+    """``_tile_box`` of (min_x, min_y, max_x, max_y, count) cell bounds; None if count 0."""
+    min_x, min_y, max_x, max_y, count = bounds
     if count == 0:
         return None
     return ((int(min_x) - reach) >> _SHIFT, (int(min_y) - reach) >> _SHIFT,
@@ -324,6 +363,30 @@ class SweptArea:
         if tiles is not None:
             self._bitmap.grow(tiles)
 
+    def reserve_step(self, x: np.ndarray, y: np.ndarray, present: np.ndarray,
+                     moved: np.ndarray, dormant: np.ndarray, activation: np.ndarray,
+                     t_next: int) -> None:
+        """``reserve`` for one step's arrivals at (x, y): the present agents that moved or
+        wake at ``t_next`` (dormant, activation <= t_next), in one pass over the agents."""
+        bounds = arrival_bounds(x, y, present, moved, dormant, activation, np.int64(t_next))
+        tiles = self._plan_tiles(_tiles_of(bounds, self._stamps.reach))
+        if tiles is not None:
+            self._bitmap.grow(tiles)
+
+    def add_step(self, x: np.ndarray, y: np.ndarray, order: np.ndarray, woke: np.ndarray,
+                 moved: np.ndarray, active: np.ndarray, actions: np.ndarray) -> int:
+        """``add_arrivals(x, y, came_by, order, reserved=True)`` of one step after
+        ``reserve_step``, came_by taken in the same pass (``stamp_step``); returns the newly
+        swept cells."""
+        if not self._bitmap.words.size:
+            return 0
+        st = self._stamps
+        held = self._bitmap.tiles
+        new = int(stamp_step(self._bitmap.words, held[0], held[1], x, y, order, woke, moved,
+                             active, actions, st.starts, st.tile_dx, st.tile_dy, st.masks))
+        self.total += new
+        return new
+
     def add(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> int:
         """Stamp the whole discs of the member agents; returns the number of newly swept
         cells."""
@@ -357,7 +420,11 @@ class SweptArea:
     def _plan(self, x: np.ndarray, y: np.ndarray,
               member: np.ndarray) -> tuple[int, int, int, int] | None:
         """The tile box the bitmap must grow to (None: it holds the members' discs already)."""
-        need = _tile_box(x, y, member, self._stamps.reach)
+        return self._plan_tiles(_tile_box(x, y, member, self._stamps.reach))
+
+    def _plan_tiles(self, need: tuple[int, int, int, int] | None
+                    ) -> tuple[int, int, int, int] | None:
+        """``_plan`` of the tile box the stamps need (None: no member)."""
         bitmap = self._bitmap
         if need is None or bitmap.holds(need):
             return None
