@@ -3,9 +3,11 @@
 Scenario: each preset as it comes (``--presets``, default ``imperfect``) at N agents, so
 at the preset's own density (the paper's runs: 350 agents per 400 x 400 inches, the drop
 square scaled as 400 sqrt(N / 350)) with coverage tracking on, random actions; a second
-column times the same world with ``track_coverage=False``. Each (preset, N) runs in a
-fresh subprocess so that its peak resident memory is its own; compilation is warmed up
-before timing. The table's header names the CPU, the vector extensions numba compiles for
+column times the same world with ``track_coverage=False``, paired with a coverage-on one in
+a process of their own (``measure_coverage_pair``: alternating chunks, so that the
+machine's drift does not make coverage's share). Each (preset, N) runs in a fresh
+subprocess so that its peak resident memory is its own; compilation is warmed up before
+timing. The table's header names the CPU, the vector extensions numba compiles for
 and the threads. ``--against magent2`` times MAgent2 in the same child, beside ours
 (:mod:`swarm_env.bench_magent2`). Prints agent-steps per second; ``--json PATH`` (or ``-``)
 writes the same figures. ``--repeats K`` times every figure K times and keeps the fastest
@@ -69,6 +71,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "fastest this CPU runs; all give the same bits)")
     parser.add_argument("--json", metavar="PATH", help="write the figures as JSON ('-': stdout)")
     parser.add_argument("--_child", nargs=2, metavar=("PRESET", "N"), help=argparse.SUPPRESS)
+    parser.add_argument("--_child-coverage", nargs=2, metavar=("PRESET", "N"),
+                        help=argparse.SUPPRESS)
 
 
 def bench_config(preset: str, n: int, track_coverage: bool | None = None) -> Any:
@@ -141,11 +145,6 @@ def measure(preset: str, n: int, agent_steps: float, min_steps: int, skip: list[
         "preset": preset, "sensing_path": sensing_path(), "n_agents": n, "steps": n_steps,
         "repeats": repeats, "track_coverage": config.track_coverage, "side": config.dispersion.side,
         "reset_s": reset_s, "step_s": step_s, "swarm_step_agent_steps_per_s": n / step_s}
-    if "coverage_off" not in skip and config.track_coverage and _can_turn_off_coverage(config):
-        off_s = _time_world(bench_config(preset, n, track_coverage=False), n, n_steps,
-                            repeats)[0]
-        result["coverage_off_agent_steps_per_s"] = n / off_s
-        result["coverage_share"] = 1.0 - off_s / step_s
     if "scripted" not in skip:
         result.update(_measure_scripted(swarm, preset, n, n_steps, repeats))
     del swarm
@@ -157,6 +156,50 @@ def measure(preset: str, n: int, agent_steps: float, min_steps: int, skip: list[
 
         result.update(bench_magent2.measure(n, n_steps, repeats, skip))
     return result
+
+
+def wants_coverage_pair(preset: str, n: int, skip: list[str]) -> bool:
+    """Whether the coverage-off figures are measured for this (preset, N): asked for, and
+    the world tracks coverage and can run without it."""
+    config = bench_config(preset, n)
+    return "coverage_off" not in skip and config.track_coverage and _can_turn_off_coverage(
+        config)
+
+
+def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: int,
+                          repeats: int = 1) -> dict[str, Any]:
+    """Coverage's share of a step, in one process: a coverage-on and a coverage-off swarm
+    of the same world alternate chunks of ``EPISODE_STEPS`` steps (each from a fresh
+    episode, in the order on, off, off, on, ...), ``repeats`` times the steps of
+    ``measure``. The machine's drift then moves both alike: the share is 1 - 1 / the
+    median of the chunks' on / off time ratios, and ``coverage_off_agent_steps_per_s`` the
+    off swarm's median chunk. Two swarms are held, so this runs in a process of its own
+    (the main one's peak memory holds one)."""
+    import numpy as np
+
+    from .core import Swarm
+
+    n_steps = max(min_steps, int(agent_steps // n))
+    chunk = min(EPISODE_STEPS, n_steps)
+    worlds = [Swarm(bench_config(preset, n, track_coverage=on)) for on in (True, False)]
+    actions = np.random.default_rng(0).integers(0, 9, size=(8, n)).astype(np.int64)
+    for swarm in worlds:
+        swarm.reset(seed=0)
+        swarm.step(actions[0])  # warm-up (compilation)
+    per_step: list[list[float]] = [[], []]
+    rounds = max(1, repeats * n_steps // chunk)
+    for r in range(rounds):
+        for w in ((0, 1) if r % 2 == 0 else (1, 0)):
+            swarm = worlds[w]
+            swarm.reset(seed=0)
+            start = time.perf_counter()
+            for k in range(chunk):
+                swarm.step(actions[k % 8])
+            per_step[w].append((time.perf_counter() - start) / chunk)
+    on, off = (np.array(times) for times in per_step)
+    return {"coverage_off_agent_steps_per_s": n / float(np.median(off)),
+            "coverage_share": 1.0 - 1.0 / float(np.median(on / off)),
+            "coverage_pair_chunks": int(rounds), "coverage_pair_chunk_steps": int(chunk)}
 
 
 def _can_turn_off_coverage(config: Any) -> bool:
@@ -202,8 +245,12 @@ def _measure_parallel_env(config: Any, n: int, n_steps: int, repeats: int) -> di
     return {"parallel_env_agent_steps_per_s": n * n_steps / elapsed}
 
 
-def _child_command(args: argparse.Namespace, preset: str, n: int) -> list[str]:
-    cmd = [sys.executable, "-m", "swarm_env.cli", "bench", "--_child", preset, str(n),
+def _child_command(args: argparse.Namespace, preset: str, n: int,
+                   pair: bool = False) -> list[str]:
+    """The command of the child that measures (preset, n): ``measure``, or with ``pair``
+    ``measure_coverage_pair``."""
+    cmd = [sys.executable, "-m", "swarm_env.cli", "bench",
+           "--_child-coverage" if pair else "--_child", preset, str(n),
            "--agent-steps", str(args.agent_steps), "--min-steps", str(args.min_steps),
            "--repeats", str(args.repeats)]
     if args.skip:
@@ -285,6 +332,11 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(measure(preset, n, args.agent_steps, args.min_steps, args.skip,
                                  args.repeats, args.against)))
         return 0
+    if args._child_coverage is not None:
+        preset, n = args._child_coverage[0], int(args._child_coverage[1])
+        print(json.dumps(measure_coverage_pair(preset, n, args.agent_steps, args.min_steps,
+                                               args.repeats)))
+        return 0
     from . import machine
 
     description = machine.describe(args.threads)
@@ -300,12 +352,15 @@ def run(args: argparse.Namespace) -> int:
     rows = []
     for path, preset, n in ((p, s, n) for p in args.sensing_path for s in args.presets
                             for n in args.sizes):
-        proc = subprocess.run(_child_command(args, preset, n), capture_output=True, text=True,
-                              env={**child_env, "SWARM_SENSING_PATH": path}, check=False)
-        if proc.returncode != 0:
-            print(proc.stderr, file=sys.stderr)
-            return proc.returncode
-        row = json.loads(proc.stdout.strip().splitlines()[-1])
+        row: dict[str, Any] = {}
+        for pair in (False, True) if wants_coverage_pair(preset, n, args.skip) else (False,):
+            proc = subprocess.run(_child_command(args, preset, n, pair), capture_output=True,
+                                  text=True, env={**child_env, "SWARM_SENSING_PATH": path},
+                                  check=False)
+            if proc.returncode != 0:
+                print(proc.stderr, file=sys.stderr)
+                return proc.returncode
+            row.update(json.loads(proc.stdout.strip().splitlines()[-1]))
         rows.append(row)
         print(_row_text(row, columns), flush=True)
         for error in row.get("magent2_errors", []):
