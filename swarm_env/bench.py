@@ -172,9 +172,10 @@ def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: in
     of the same world alternate chunks of ``EPISODE_STEPS`` steps (each from a fresh
     episode, in the order on, off, off, on, ...), ``repeats`` times the steps of
     ``measure``. The machine's drift then moves both alike: the share is 1 - 1 / the
-    median of the chunks' on / off time ratios, and ``coverage_off_agent_steps_per_s`` the
-    off swarm's median chunk. Two swarms are held, so this runs in a process of its own
-    (the main one's peak memory holds one)."""
+    median of the chunks' on / off time ratios (the table's coverage-off column is
+    ``Swarm.step``'s figure without it: ``with_coverage_off``); the pair's own median rates
+    are kept too. Two swarms are held, so this runs in a process of its own (the main one's
+    peak memory holds one)."""
     import numpy as np
 
     from .core import Swarm
@@ -197,9 +198,19 @@ def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: in
                 swarm.step(actions[k % 8])
             per_step[w].append((time.perf_counter() - start) / chunk)
     on, off = (np.array(times) for times in per_step)
-    return {"coverage_off_agent_steps_per_s": n / float(np.median(off)),
-            "coverage_share": 1.0 - 1.0 / float(np.median(on / off)),
+    return {"coverage_share": 1.0 - 1.0 / float(np.median(on / off)),
+            "coverage_pair_on_agent_steps_per_s": n / float(np.median(on)),
+            "coverage_pair_off_agent_steps_per_s": n / float(np.median(off)),
             "coverage_pair_chunks": int(rounds), "coverage_pair_chunk_steps": int(chunk)}
+
+
+def with_coverage_off(row: dict[str, Any]) -> dict[str, Any]:
+    """The row with its coverage-off column: ``Swarm.step``'s figure without coverage's
+    share (the pair's own rates ran at another moment, and the machine drifts)."""
+    if "coverage_share" in row and "swarm_step_agent_steps_per_s" in row:
+        row["coverage_off_agent_steps_per_s"] = (row["swarm_step_agent_steps_per_s"]
+                                                 / (1.0 - row["coverage_share"]))
+    return row
 
 
 def _can_turn_off_coverage(config: Any) -> bool:
@@ -361,7 +372,7 @@ def run(args: argparse.Namespace) -> int:
                 print(proc.stderr, file=sys.stderr)
                 return proc.returncode
             row.update(json.loads(proc.stdout.strip().splitlines()[-1]))
-        rows.append(row)
+        rows.append(with_coverage_off(row))
         print(_row_text(row, columns), flush=True)
         for error in row.get("magent2_errors", []):
             print(f"  ({error})", flush=True)

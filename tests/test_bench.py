@@ -39,6 +39,9 @@ def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture
         assert row["coverage_share"] < 1.0
         # measured as a pair in a process of its own, in alternating chunks from fresh episodes
         assert row["coverage_pair_chunks"] >= 2 and row["coverage_pair_chunk_steps"] >= 2
+        assert row["coverage_off_agent_steps_per_s"] == pytest.approx(
+            row["swarm_step_agent_steps_per_s"] / (1.0 - row["coverage_share"]))
+        assert row["coverage_pair_on_agent_steps_per_s"] > 0
     # the drop square keeps the paper's density: 400 sqrt(N / 350)
     assert [r["side"] for r in rows[:2]] == [135, 234]
     assert written["machine"]["cpu"] and written["machine"]["threads"] == 1
