@@ -38,6 +38,8 @@ AGAINST = ("magent2",)
 
 EPISODE_STEPS = 100
 """Timed steps between two (untimed) resets, so the swarm stays near its drop density."""
+MIN_PAIR_ROUNDS = 8
+"""Fewest chunks each swarm of ``measure_coverage_pair`` runs (a median needs a few)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -169,9 +171,9 @@ def wants_coverage_pair(preset: str, n: int, skip: list[str]) -> bool:
 def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: int,
                           repeats: int = 1) -> dict[str, Any]:
     """Coverage's share of a step, in one process: a coverage-on and a coverage-off swarm
-    of the same world alternate chunks of ``EPISODE_STEPS`` steps (each from a fresh
-    episode, in the order on, off, off, on, ...), ``repeats`` times the steps of
-    ``measure``. The machine's drift then moves both alike: the share is 1 - 1 / the
+    of the same world alternate chunks of up to ``EPISODE_STEPS`` steps (in the order on,
+    off, off, on, ...; a fresh episode every ``EPISODE_STEPS`` steps, as in ``measure``),
+    ``repeats`` times the steps of ``measure``, at least ``MIN_PAIR_ROUNDS`` chunks each. The machine's drift then moves both alike: the share is 1 - 1 / the
     median of the chunks' on / off time ratios (the table's coverage-off column is
     ``Swarm.step``'s figure without it: ``with_coverage_off``); the pair's own median rates
     are kept too. Two swarms are held, so this runs in a process of its own (the main one's
@@ -188,15 +190,19 @@ def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: in
         swarm.reset(seed=0)
         swarm.step(actions[0])  # warm-up (compilation)
     per_step: list[list[float]] = [[], []]
-    rounds = max(1, repeats * n_steps // chunk)
+    since_reset = [0, 0]
+    rounds = max(MIN_PAIR_ROUNDS, repeats * n_steps // chunk)
     for r in range(rounds):
         for w in ((0, 1) if r % 2 == 0 else (1, 0)):
             swarm = worlds[w]
-            swarm.reset(seed=0)
+            if since_reset[w] + chunk > EPISODE_STEPS:  # as the main timing: a fresh episode
+                swarm.reset(seed=0)
+                since_reset[w] = 0
             start = time.perf_counter()
             for k in range(chunk):
-                swarm.step(actions[k % 8])
+                swarm.step(actions[(since_reset[w] + k) % 8])
             per_step[w].append((time.perf_counter() - start) / chunk)
+            since_reset[w] += chunk
     on, off = (np.array(times) for times in per_step)
     return {"coverage_share": 1.0 - 1.0 / float(np.median(on / off)),
             "coverage_pair_on_agent_steps_per_s": n / float(np.median(on)),
