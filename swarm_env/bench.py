@@ -173,11 +173,13 @@ def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: in
     """Coverage's share of a step, in one process: a coverage-on and a coverage-off swarm
     of the same world alternate chunks of up to ``EPISODE_STEPS`` steps (in the order on,
     off, off, on, ...; a fresh episode every ``EPISODE_STEPS`` steps, as in ``measure``),
-    ``repeats`` times the steps of ``measure``, at least ``MIN_PAIR_ROUNDS`` chunks each. The machine's drift then moves both alike: the share is 1 - 1 / the
-    median of the chunks' on / off time ratios (the table's coverage-off column is
-    ``Swarm.step``'s figure without it: ``with_coverage_off``); the pair's own median rates
-    are kept too. Two swarms are held, so this runs in a process of its own (the main one's
-    peak memory holds one)."""
+    ``repeats`` times the steps of ``measure``, at least ``MIN_PAIR_ROUNDS`` chunks each.
+
+    The machine's drift then moves both alike: the share is 1 - 1 / the median of the
+    chunks' on / off time ratios (the table's coverage-off column is ``Swarm.step``'s
+    figure without it: ``with_coverage_off``); the pair's own median rates are kept too.
+    Two swarms are held, so this runs in a process of its own (the main one's peak memory
+    holds one)."""
     import numpy as np
 
     from .core import Swarm
