@@ -416,12 +416,11 @@ class Swarm:
                              s.y_motion, dx)
         s.x, s.y = new_x, new_y
         s.blocked_total += int(np.count_nonzero(blocked))
-        had_dormant = s.n_dormant > 0  # else none can wake
-        died, woke, n_died = self._age(s, acted)
+        died, woke, n_died, n_woke = self._age(s, acted)
         new_cells = 0
         if cfg.track_coverage:  # a mover adds the crescent its move uncovered, a waker its disc
-            new_cells = s.swept.add_step(s.x, s.y, self._stamp_order(s, woke, had_dormant),
-                                         woke, moved, s.active, acts)
+            new_cells = s.swept.add_step(s.x, s.y, self._stamp_order(s, woke, n_woke), woke,
+                                         moved, s.active, acts)
         observers = s.active | died if n_died else s.active
         obs, nearest = self._observe(observers, self._next_key())
         rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest, task)
@@ -463,18 +462,15 @@ class Swarm:
         return new_x, new_y, moved, blocked
 
     @staticmethod
-    def _stamp_order(s: SwarmState, woke: np.ndarray, may_have_woken: bool = True
-                     ) -> np.ndarray:
+    def _stamp_order(s: SwarmState, woke: np.ndarray, n_woke: int) -> np.ndarray:
         """(K,) int64: the agents to stamp coverage for, in spatial order where known (the
-        start-of-step grid's, which holds every agent active then, plus those that woke),
-        else every agent by index. ``may_have_woken``: False when no agent was dormant."""
+        start-of-step grid's, which holds every agent active then, plus the ``n_woke`` that
+        woke), else every agent by index."""
         if s.move_grid is None:
             return np.arange(s.x.shape[0], dtype=np.int64)
         starts, ids = s.move_grid[1][4], s.move_grid[1][5]
         members = ids[:starts[-1]]
-        if may_have_woken and woke.any():
-            return np.concatenate([members, np.flatnonzero(woke)])
-        return members
+        return np.concatenate([members, np.flatnonzero(woke)]) if n_woke else members
 
     def _along_command(self, s: SwarmState, new_x: np.ndarray, new_y: np.ndarray
                        ) -> np.ndarray:
@@ -511,9 +507,10 @@ class Swarm:
         diagonal = (new_x != s.x) & (new_y != s.y)
         s.path_length += np.where(moved, np.where(diagonal, math.sqrt(2.0), 1.0), 0.0)
 
-    def _age(self, s: SwarmState, acted: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    def _age(self, s: SwarmState, acted: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, int, int]:
         """Stage 2: the clock advances, lifetimes run out, dormant agents wake.
-        Returns (died, woke (N,) bool, number died)."""
+        Returns (died, woke (N,) bool, number died, number woke)."""
         s.t += 1
         died = np.empty(self.n_agents, dtype=bool)
         woke = np.empty(self.n_agents, dtype=bool)
@@ -526,7 +523,7 @@ class Swarm:
         if self._tracks_command and n_woke:
             s.along_command[woke] = 0.0
             s.path_length[woke] = 0.0
-        return died, woke, n_died
+        return died, woke, n_died, n_woke
 
     def _rewards(self, acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray, new_cells: int,
                  nearest: np.ndarray, task: TaskSignals

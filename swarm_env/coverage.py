@@ -19,6 +19,7 @@ spread very far apart needs ``track_coverage=False``.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -359,9 +360,7 @@ class SweptArea:
         """Grow the bitmap to hold the member agents' discs now (``CoverageError``, and
         nothing changed, if too big), so that stamping them later need not plan
         (``add_arrivals(..., reserved=True)``); the swept cells stay as they are."""
-        tiles = self._plan(x, y, member)
-        if tiles is not None:
-            self._bitmap.grow(tiles)
+        self._grow_to(_tile_box(x, y, member, self._stamps.reach))
 
     def reserve_step(self, x: np.ndarray, y: np.ndarray, present: np.ndarray,
                      moved: np.ndarray, dormant: np.ndarray, activation: np.ndarray,
@@ -369,23 +368,14 @@ class SweptArea:
         """``reserve`` for one step's arrivals at (x, y): the present agents that moved or
         wake at ``t_next`` (dormant, activation <= t_next), in one pass over the agents."""
         bounds = arrival_bounds(x, y, present, moved, dormant, activation, np.int64(t_next))
-        tiles = self._plan_tiles(_tiles_of(bounds, self._stamps.reach))
-        if tiles is not None:
-            self._bitmap.grow(tiles)
+        self._grow_to(_tiles_of(bounds, self._stamps.reach))
 
     def add_step(self, x: np.ndarray, y: np.ndarray, order: np.ndarray, woke: np.ndarray,
                  moved: np.ndarray, active: np.ndarray, actions: np.ndarray) -> int:
         """``add_arrivals(x, y, came_by, order, reserved=True)`` of one step after
         ``reserve_step``, came_by taken in the same pass (``stamp_step``); returns the newly
         swept cells."""
-        if not self._bitmap.words.size:
-            return 0
-        st = self._stamps
-        held = self._bitmap.tiles
-        new = int(stamp_step(self._bitmap.words, held[0], held[1], x, y, order, woke, moved,
-                             active, actions, st.starts, st.tile_dx, st.tile_dy, st.masks))
-        self.total += new
-        return new
+        return self._stamp(stamp_step, x, y, order, woke, moved, active, actions)
 
     def add(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> int:
         """Stamp the whole discs of the member agents; returns the number of newly swept
@@ -406,25 +396,33 @@ class SweptArea:
             if not self._bitmap.words.size and not member.any():
                 return 0
             self.reserve(x, y, member)
+        if order is None:
+            order = np.arange(x.shape[0], dtype=np.int64)
+        return self._stamp(stamp_tiles, x, y, order, came_by)
+
+    def _stamp(self, kernel: Callable[..., int], x: np.ndarray, y: np.ndarray, order: np.ndarray,
+               *kinds: np.ndarray) -> int:
+        """Run a stamping kernel (``stamp_tiles`` or ``stamp_step``, ``kinds`` its per-agent
+        arrays) over the bitmap reserved for it; add and return the newly swept cells."""
         if not self._bitmap.words.size:
             return 0
         st = self._stamps
         held = self._bitmap.tiles
-        if order is None:
-            order = np.arange(x.shape[0], dtype=np.int64)
-        new = int(stamp_tiles(self._bitmap.words, held[0], held[1], x, y, order, came_by,
-                              st.starts, st.tile_dx, st.tile_dy, st.masks))
+        new = int(kernel(self._bitmap.words, held[0], held[1], x, y, order, *kinds, st.starts,
+                         st.tile_dx, st.tile_dy, st.masks))
         self.total += new
         return new
 
-    def _plan(self, x: np.ndarray, y: np.ndarray,
-              member: np.ndarray) -> tuple[int, int, int, int] | None:
-        """The tile box the bitmap must grow to (None: it holds the members' discs already)."""
-        return self._plan_tiles(_tile_box(x, y, member, self._stamps.reach))
+    def _grow_to(self, need: tuple[int, int, int, int] | None) -> None:
+        """Grow the bitmap to hold the tile box ``need`` (``_plan``; None: no member)."""
+        tiles = self._plan(need)
+        if tiles is not None:
+            self._bitmap.grow(tiles)
 
-    def _plan_tiles(self, need: tuple[int, int, int, int] | None
-                    ) -> tuple[int, int, int, int] | None:
-        """``_plan`` of the tile box the stamps need (None: no member)."""
+    def _plan(self, need: tuple[int, int, int, int] | None
+              ) -> tuple[int, int, int, int] | None:
+        """The tile box the bitmap must grow to for the tile box ``need`` the stamps need
+        (None: it holds them already, or no member)."""
         bitmap = self._bitmap
         if need is None or bitmap.holds(need):
             return None

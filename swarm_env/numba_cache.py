@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.util
 import os
 import sys
 from collections.abc import Iterable
@@ -41,19 +42,11 @@ def sources_stamp(roots: Iterable[Path]) -> str:
 
 
 def package_roots() -> list[Path]:
-    """The directories of ``PACKAGES`` that are on the path (one without the other is fine)."""
-    roots = []
-    for name in PACKAGES:
-        module = sys.modules.get(name)
-        path = getattr(module, "__file__", None) if module is not None else None
-        if path is None:
-            import importlib.util
-
-            found = importlib.util.find_spec(name)
-            path = found.origin if found is not None else None
-        if path is not None:
-            roots.append(Path(path).parent)
-    return roots
+    """The directories of ``PACKAGES`` that are on the path (one without the other is fine;
+    ``find_spec`` answers an imported one from ``sys.modules``, and imports nothing else)."""
+    specs = (importlib.util.find_spec(name) for name in PACKAGES)
+    return [Path(spec.origin).parent for spec in specs
+            if spec is not None and spec.origin is not None]
 
 
 def cache_dirs(modules: Iterable[ModuleType]) -> set[Path]:
