@@ -49,7 +49,8 @@ permutation row's load, ``vpermd``, the stores and the running count), the detec
 per-observer set-up 5 %. The cell shape hardly matters now: 8 x 64 to 32 x 64 inch cells
 time within 1 % of 16 x 128, 16 x 32 7 % slower (the scan's per-run cost against its
 overscan). The drop of candidates behind the sectors (the scan's cones) took 4 % off a
-step at N = 2,000 and 5 % at 100,000 (in-process A/B against the same kernel with no cone).
+step at N = 2,000 and 5 % at 100,000 (``imperfect`` as it comes, coverage on; in-process
+A/B against the same kernel with no cone).
 The scan's and the pseudo-angle pass's tests as sign bits read by one ``vmovmskps`` /
 ``vmovmskpd`` (``_sign_bits``; as vectors of i1, each compare was packed to 16-bit lanes:
 3 instructions more a compare) took the kernel from 468-517 to 432-448 ns per observer
