@@ -22,6 +22,7 @@ COMMANDS: dict[str, str] = {
     "train-rllib": "training.rllib",
     "train-benchmarl": "training.benchmarl_cli",
     "compare": "training.compare",
+    "imitate": "training.imitation",
 }
 """Sub-command -> module implementing it."""
 

@@ -569,12 +569,7 @@ class Swarm:
         """
         s = self._state
         n = self.n_agents
-        ctx = SensingContext(x=s.x, y=s.y, heading=s.heading, types=s.types,
-                             observer=observer, visible=s.active, key=key,
-                             grid_cell=self._grid_cell, present=s.present,
-                             arena=self._arena_ints, nearest_radius=self._nearest_radius,
-                             occupants_visible=s.n_dormant == 0, world=s.world,
-                             command=self.command(s.t) if self._has_commands else None)
+        ctx = self._sensing_context(s, observer, key, self._nearest_radius)
         obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         for sensor, state, cols in zip(self.sensors, s.sensor_states, self.obs_slices.values()):
             sensor.observe(ctx, state, obs[:, cols])
@@ -594,6 +589,45 @@ class Swarm:
         s.move_grid = grid if grid is not None and ctx.visible_are_all_occupants() else None
         s.occupancy = ctx.occupancy_table() if s.move_grid is None else None
         return obs, nearest
+
+    def _sensing_context(self, s: SwarmState, observer: np.ndarray, key: np.uint64,
+                         nearest_radius: float | None) -> SensingContext:
+        """What the sensors read of the world now: the agents ``observer`` (N,) bool see the
+        active ones; ``key`` seeds the detection draws."""
+        return SensingContext(x=s.x, y=s.y, heading=s.heading, types=s.types,
+                              observer=observer, visible=s.active, key=key,
+                              grid_cell=self._grid_cell, present=s.present,
+                              arena=self._arena_ints, nearest_radius=nearest_radius,
+                              occupants_visible=s.n_dormant == 0, world=s.world,
+                              command=self.command(s.t) if self._has_commands else None)
+
+    def observe_with(self, sensors: Sequence[Sensor], sensor_states: Sequence[Any],
+                     key: int = 0) -> np.ndarray:
+        """obs (N, sum of the sensors' widths) float32: the world now as other sensors would
+        report it to the active agents (rows of the others are zero); the swarm does not
+        change and its random stream is not drawn from.
+
+        For privileged observations (a teacher that sees without error, an asymmetric
+        critic): ``sensors`` e.g. ``default_sensors(config)`` of the same world with
+        ``imperfect=False``, ``sensor_states`` their ``init_state`` values; ``key`` (an int in
+        0..2**64-1) seeds the detection draws of sensors that make any.
+        """
+        s = self._require_reset()
+        sensors, sensor_states = tuple(sensors), tuple(sensor_states)
+        if len(sensors) != len(sensor_states):
+            raise ValueError(f"sensor_states has {len(sensor_states)} entries: allowed one per "
+                             f"sensor ({len(sensors)})")
+        if isinstance(key, bool) or not isinstance(key, (int, np.integer)) \
+                or not 0 <= int(key) < 2**64:
+            raise ValueError(f"key={key!r} is invalid: allowed an int in 0..2**64-1")
+        ctx = self._sensing_context(s, s.active, np.uint64(key), None)
+        widths = [sensor.width for sensor in sensors]
+        obs = np.zeros((self.n_agents, sum(widths)), dtype=np.float32)
+        start = 0
+        for sensor, state, width in zip(sensors, sensor_states, widths):
+            sensor.observe(ctx, state, obs[:, start:start + width])
+            start += width
+        return obs
 
     @property
     def action_mask(self) -> np.ndarray:

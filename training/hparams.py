@@ -162,7 +162,7 @@ def _optional_float(text: str) -> float | None:
     return None if text.strip().lower() in ("none", "") else float(text)
 
 
-_CHOICES: dict[str, tuple[str, ...]] = {"lr_schedule": LR_SCHEDULES, "ent_schedule": LR_SCHEDULES,
+FIELD_CHOICES: dict[str, tuple[str, ...]] = {"lr_schedule": LR_SCHEDULES, "ent_schedule": LR_SCHEDULES,
                                         "easterly_schedule": LR_SCHEDULES,
                                         "activation": ACTIVATIONS, "frame": FRAMES}
 
@@ -178,12 +178,16 @@ def fields_from_dict(cls: type[_D], values: dict[str, Any], what: str) -> _D:
 
 
 def add_field_arguments(group: Any, cls: type, choices: dict[str, tuple[str, ...]],
-                        optional_floats: tuple[str, ...] = ()) -> None:
+                        optional_floats: tuple[str, ...] = (),
+                        only: tuple[str, ...] | None = None, defaults: Any = None) -> None:
     """One ``--flag`` per field of the documented dataclass ``cls`` (its ``help`` metadata
     and default): booleans as ``--x / --no-x``, ``optional_floats`` as ``FLOAT|none``,
-    ``choices`` where given."""
-    defaults = cls()
+    ``choices`` where given; ``only``: just these fields; ``defaults``: an instance whose
+    values are the defaults (``cls()`` if None)."""
+    defaults = cls() if defaults is None else defaults
     for f in dataclasses.fields(cls):
+        if only is not None and f.name not in only:
+            continue
         flag = "--" + f.name.replace("_", "-")
         default = getattr(defaults, f.name)
         text = f"{f.metadata['help']} (default: {default})"
@@ -206,7 +210,7 @@ def fields_from_args(cls: type[_D], args: argparse.Namespace) -> _D:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """One ``--flag`` per :class:`HyperParams` field (``--n-steps``, ``--no-stagger``, ...)."""
     group = parser.add_argument_group("PPO and training hyper-parameters")
-    add_field_arguments(group, HyperParams, _CHOICES, ("target_kl", "easterly_target"))
+    add_field_arguments(group, HyperParams, FIELD_CHOICES, ("target_kl", "easterly_target"))
 
 
 def from_args(args: argparse.Namespace) -> HyperParams:
