@@ -20,6 +20,7 @@ from training.imitation import (
     ImitationParams,
     LabelledSamples,
     Teacher,
+    WeightAverage,
     episode_seeds,
     imitate,
     settled,
@@ -72,11 +73,38 @@ def test_aggregate_keeps_the_newest_and_passes_over_every_row_once():
     ("iterations", 0), ("episodes", 1.5), ("beta_iterations", True), ("epochs", -1),
     ("batch_size", 0), ("max_samples", 0), ("eval_seeds", 0), ("learning_rate", 0.0),
     ("learning_rate", float("nan")), ("lr_schedule", "cosine"), ("no_west", 1),
-    ("teacher", ""),
+    ("teacher", ""), ("ema_decay", 1.0), ("ema_decay", -0.1),
 ])
 def test_bad_parameters_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=f"{field}="):
         ImitationParams(**{field: value})
+
+
+def test_weight_average_follows_the_weights_and_swaps_back():
+    import torch
+
+    weight = torch.nn.Parameter(torch.zeros(3))
+    average = WeightAverage([weight], decay=0.5)
+    with torch.no_grad():
+        weight.fill_(1.0)
+    average.update()  # decay min(0.5, 1/10) = 0.1: 0 * 0.1 + 1 * 0.9
+    np.testing.assert_allclose(average.average[0].numpy(), 0.9, rtol=1e-6)
+    with torch.no_grad():
+        weight.fill_(3.0)
+    for _ in range(40):  # decay 0.5 from update 8 on: the average converges to 3
+        average.update()
+    assert abs(float(average.average[0][0]) - 3.0) < 1e-6
+    with torch.no_grad():
+        weight.fill_(-2.0)
+    average.swap()
+    assert float(weight[0]) == pytest.approx(3.0) and float(average.average[0][0]) == -2.0
+    average.swap()
+    assert float(weight[0]) == -2.0
+    off = WeightAverage([weight], decay=0.0)  # decay 0: the average is the last weights
+    with torch.no_grad():
+        weight.fill_(5.0)
+    off.update()
+    assert float(off.average[0][0]) == 5.0
 
 
 def test_schedules():

@@ -13,7 +13,10 @@ visits (DAgger; Ross, Gordon and Bagnell 2011). Iteration i:
    probability beta_i = max(0, 1 - i / beta_iterations), else its own sampled action;
 2. labels every active agent's features of every step with the teacher's action there, and
    adds them to the aggregate (float16 features; the newest ``max_samples`` kept);
-3. trains ``epochs`` passes over the aggregate (Adam, minibatches of ``batch_size``);
+3. trains ``epochs`` passes over the aggregate (Adam, minibatches of ``batch_size``),
+   folding the weights after every step into their exponential moving average
+   (:class:`WeightAverage`, ``ema_decay``); the average is the student that acts in the
+   next iteration's episodes, is validated and is saved;
 4. validates the student (most likely actions) on ``eval_seeds`` seeds (999999 counting
    down, as ``swarm train``), logs a row and saves ``checkpoints/iteration_<i>.zip``.
 
@@ -93,6 +96,9 @@ class ImitationParams:
     max_samples: int = _doc(3_000_000, "Newest labelled samples kept (float16 features: "
                                        "n_stack * frame width * 2 bytes each).")
     eval_seeds: int = _doc(5, "Validation episodes per iteration, seeds 999999 counting down.")
+    ema_decay: float = _doc(0.9995, "Decay of the weights' exponential moving average per "
+                                    "minibatch (the average is validated and saved; 0: the "
+                                    "raw weights).")
 
     def __post_init__(self) -> None:
         def check(ok: bool, name: str, allowed: str) -> None:
@@ -109,6 +115,8 @@ class ImitationParams:
         check(is_real(self.learning_rate) and self.learning_rate > 0, "learning_rate",
               "a number > 0")
         check(self.lr_schedule in LR_SCHEDULES, "lr_schedule", f"one of {LR_SCHEDULES}")
+        check(is_real(self.ema_decay) and 0 <= self.ema_decay < 1, "ema_decay",
+              "a number in [0, 1)")
 
     def beta(self, iteration: int) -> float:
         """The teacher's share of the actions taken in iteration ``iteration`` (0-based)."""
@@ -200,6 +208,42 @@ class ImitationResult:
     """One row per iteration (the columns of ``progress.csv``)."""
 
 
+class WeightAverage:
+    """An exponential moving average of ``params`` (torch tensors), updated per minibatch.
+
+    The decay of update t is min(``decay``, (1 + t) / (10 + t)), so the early average is
+    not held back by the initial weights. :meth:`swap` exchanges the average and the raw
+    weights in place: the student acts, validates and is saved with the average, and trains
+    its raw weights.
+    """
+
+    def __init__(self, params: list[Any], decay: float) -> None:
+        self.params = list(params)
+        self.decay = float(decay)
+        self.average = [p.detach().clone() for p in self.params]
+        self.updates = 0
+
+    def update(self) -> None:
+        """Fold the current weights into the average."""
+        import torch
+
+        decay = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        self.updates += 1
+        with torch.no_grad():
+            for average, param in zip(self.average, self.params):
+                average.mul_(decay).add_(param.detach(), alpha=1.0 - decay)
+
+    def swap(self) -> None:
+        """Exchange the weights in place with the average (twice: back as they were)."""
+        import torch
+
+        with torch.no_grad():
+            for average, param in zip(self.average, self.params):
+                raw = param.detach().clone()
+                param.copy_(average)
+                average.copy_(raw)
+
+
 def student_logits(policy: Any, features: Any) -> Any:
     """The SB3 policy's action logits (M, 9) of a (M, dim) float32 tensor."""
     return policy.action_net(policy.mlp_extractor.forward_actor(features))
@@ -237,9 +281,11 @@ def collect_episode(config: SwarmConfig, policy: Any, hparams: HyperParams,
 
 
 def train_epochs(policy: Any, optimizer: Any, samples: LabelledSamples, epochs: int,
-                 batch_size: int, rng: np.random.Generator) -> tuple[float, float]:
-    """``epochs`` passes of cross-entropy over ``samples``; returns (mean loss, accuracy) of
-    the last pass (accuracy: the student's most likely action is the teacher's)."""
+                 batch_size: int, rng: np.random.Generator,
+                 average: WeightAverage | None = None) -> tuple[float, float]:
+    """``epochs`` passes of cross-entropy over ``samples`` (``average`` updated after each
+    step); returns (mean loss, accuracy) of the last pass (accuracy: the student's most
+    likely action is the teacher's)."""
     import torch
 
     loss_sum = hits = 0.0
@@ -252,6 +298,8 @@ def train_epochs(policy: Any, optimizer: Any, samples: LabelledSamples, epochs: 
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
+            if average is not None:
+                average.update()
             loss_sum += float(loss.detach()) * len(y)
             hits += float((logits.detach().argmax(1) == target).sum())
     return loss_sum / len(samples), hits / len(samples)
@@ -308,6 +356,7 @@ def imitate(config: SwarmConfig, params: ImitationParams, hparams: HyperParams =
     policy = model.policy
     actor = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
     optimizer = torch.optim.Adam(actor, lr=params.learning_rate)
+    average = WeightAverage(actor, params.ema_decay)
     eval_config = config.replace(track_coverage=True)
     metrics = eval_metrics(eval_config)
     rng = np.random.default_rng(seed)
@@ -330,8 +379,10 @@ def imitate(config: SwarmConfig, params: ImitationParams, hparams: HyperParams =
             finals.append(final)
         for group in optimizer.param_groups:
             group["lr"] = params.lr(i)
+        average.swap()  # the raw weights in place to train
         loss, accuracy = train_epochs(policy, optimizer, samples, params.epochs,
-                                      params.batch_size, rng)
+                                      params.batch_size, rng, average)
+        average.swap()  # the average in place to act, validate and be saved
         model.num_timesteps = labelled
         student = LearnedPolicy(model, hparams, eval_config, deterministic=True)
         checks = [run_episode(eval_config, student, s).final for s in validation]
