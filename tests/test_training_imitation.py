@@ -112,7 +112,7 @@ def test_schedules():
                              learning_rate=1.0)
     assert [params.beta(i) for i in range(4)] == [1.0, 0.5, 0.0, 0.0]
     assert [params.lr(i) for i in range(4)] == [1.0, 0.75, 0.5, 0.25]
-    assert ImitationParams(learning_rate=2e-3).lr(7) == 2e-3
+    assert ImitationParams(learning_rate=2e-3, lr_schedule="constant").lr(7) == 2e-3
 
 
 def test_episode_seeds_avoid_test_and_validation_seeds():

@@ -21,9 +21,10 @@ CURVE_METRICS: tuple[tuple[str, str], ...] = (
     ("easterly", "easterly motion (inches)"),
 )
 SOURCES: tuple[tuple[str, str], ...] = (
-    ("swarm", "training episodes (sampled actions)"),
-    ("eval", "validation episodes (2 seeds, most likely actions)"),
+    ("swarm", "training episodes ({training})"),
+    ("eval", "validation episodes ({eval_seeds} seed{s}, most likely actions)"),
 )
+"""The curves' sources (progress.csv's column prefix) and their legends' templates."""
 
 
 def read_curve(csv_path: str | Path, source: str = "swarm") -> dict[str, np.ndarray]:
@@ -57,9 +58,11 @@ X_AXES: dict[str, tuple[str, float, str]] = {
 
 
 def plot_learning_curve(csv_path: str | Path, out_path: str | Path,
-                        x: str = "samples") -> Path:
+                        x: str = "samples", eval_seeds: int = 2,
+                        training: str = "sampled actions") -> Path:
     """Draw the learning curve of ``csv_path`` into ``out_path`` (PNG) against agent-samples
-    (``x="samples"``) or wall-clock minutes (``x="minutes"``); returns the path."""
+    (``x="samples"``) or wall-clock minutes (``x="minutes"``); returns the path. The
+    legends say how many seeds each validation took and how the training episodes acted."""
     if x not in X_AXES:
         raise ValueError(f"x={x!r} is invalid: allowed one of {tuple(X_AXES)}")
     column, scale, xlabel = X_AXES[x]
@@ -71,7 +74,9 @@ def plot_learning_curve(csv_path: str | Path, out_path: str | Path,
     curves = {source: read_curve(csv_path, source) for source, _ in SOURCES}
     fig, axes = plt.subplots(1, len(CURVE_METRICS), figsize=(4.4 * len(CURVE_METRICS), 3.4))
     for ax, (metric, label) in zip(axes, CURVE_METRICS):
-        for (source, legend), style in zip(SOURCES, ("-", "o-")):
+        for (source, template), style in zip(SOURCES, ("-", "o-")):
+            legend = template.format(training=training, eval_seeds=eval_seeds,
+                                     s="s" if eval_seeds != 1 else "")
             curve = curves[source]
             if len(curve["time/total_timesteps"]) == 0:
                 continue

@@ -1,7 +1,8 @@
 """``swarm imitate``: a shared policy that learns, from its own noisy sensing, to act as a
 scripted controller acts that senses without error (DAgger from a privileged teacher).
 
-The teacher is a scripted policy (``paper``, the world's scripted baseline, or any spec of
+The teacher is a scripted policy (by default ``paper:residual_decay=0.3``, the paper's
+controller with its residual-force remedy, lambda 0.3; or any spec of
 ``swarm compare --policies``) fed the privileged observations of the same world
 (:class:`swarm_env.privileged.PerfectView`: no offset or detection errors, no chemical
 noise). The student is the network ``swarm train`` builds (SB3 PPO's ``MlpPolicy`` on the
@@ -79,19 +80,21 @@ NO_WEST: np.ndarray = _west_dropped()
 class ImitationParams:
     """How the student imitates (module docstring); a bad value raises ValueError naming it."""
 
-    teacher: str = _doc("paper", "The teacher: a policy spec of swarm compare (paper, "
-                                 "paper:residual_decay=0.9, model:PATH, ...), given error-free "
-                                 "observations of the same world.")
+    teacher: str = _doc("paper:residual_decay=0.3",
+                        "The teacher: a policy spec of swarm compare (paper, "
+                        "paper:residual_decay=0.3: the paper's controller acting on the moving "
+                        "average of its forces, model:PATH, ...), given error-free "
+                        "observations of the same world.")
     no_west: bool = _doc(True, "Drop the westward part of the teacher's moves (W -> stay, "
                                "NW -> N, SW -> S): motion efficiency 1.")
-    iterations: int = _doc(12, "DAgger iterations (each: episodes, training, validation).")
+    iterations: int = _doc(16, "DAgger iterations (each: episodes, training, validation).")
     episodes: int = _doc(2, "Training episodes collected per iteration.")
     beta_iterations: int = _doc(4, "Iterations over which the teacher's share of the "
                                    "actions taken falls from 1 to 0 (beta_i = 1 - i / this).")
     epochs: int = _doc(2, "Passes over the aggregate per iteration.")
     batch_size: int = _doc(4096, "Minibatch size, samples.")
     learning_rate: float = _doc(1e-3, "Adam step size.")
-    lr_schedule: str = _doc("constant", f"One of {LR_SCHEDULES} (linear: decays to 0 over "
+    lr_schedule: str = _doc("linear", f"One of {LR_SCHEDULES} (linear: decays to 0 over "
                                         "the iterations).")
     max_samples: int = _doc(3_000_000, "Newest labelled samples kept (float16 features: "
                                        "n_stack * frame width * 2 bytes each).")
@@ -412,9 +415,11 @@ def imitate(config: SwarmConfig, params: ImitationParams, hparams: HyperParams =
     if plot:
         from .curves import plot_learning_curve
 
-        plot_learning_curve(out / "progress.csv", out / "learning_curve.png")
+        legends = {"eval_seeds": params.eval_seeds,
+                   "training": "sampled actions, the teacher's with probability beta"}
+        plot_learning_curve(out / "progress.csv", out / "learning_curve.png", **legends)
         plot_learning_curve(out / "progress.csv", out / "learning_curve_minutes.png",
-                            x="minutes")
+                            x="minutes", **legends)
     return ImitationResult(path, labelled, seconds, rows)
 
 

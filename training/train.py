@@ -437,8 +437,10 @@ def train(config: SwarmConfig, hparams: HyperParams, total_timesteps: int,
     if plot and metrics.history:
         from .curves import plot_learning_curve
 
-        plot_learning_curve(out / "progress.csv", out / "learning_curve.png")
-        plot_learning_curve(out / "progress.csv", out / "learning_curve_minutes.png", x="minutes")
+        plot_learning_curve(out / "progress.csv", out / "learning_curve.png",
+                            eval_seeds=n_eval_seeds)
+        plot_learning_curve(out / "progress.csv", out / "learning_curve_minutes.png",
+                            x="minutes", eval_seeds=n_eval_seeds)
     return TrainResult(path, model.num_timesteps, seconds, rate, metrics.history,
                        evaluator.history if evaluator is not None else [],
                        evaluator.best if evaluator is not None else None, stop.received)
