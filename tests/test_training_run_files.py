@@ -31,6 +31,21 @@ def test_write_files_leaves_the_old_files_when_a_write_fails(tmp_path: Path) -> 
     assert not list(tmp_path.glob(f".*{TEMP_MARK}*")), "temporaries removed"
 
 
+def test_written_files_get_the_mode_open_gives(tmp_path: Path) -> None:
+    # mkstemp makes its files 0600; a run's model must be as readable as any file written
+    # with open() under the same umask (a shared machine, a shipped pretrained policy).
+    mask = os.umask(0o027)
+    try:
+        write_text(tmp_path / "model.json", "{}")
+        with open(tmp_path / "plain.json", "w") as handle:
+            handle.write("{}")
+    finally:
+        os.umask(mask)
+    assert (tmp_path / "model.json").stat().st_mode & 0o777 == 0o640
+    assert ((tmp_path / "model.json").stat().st_mode & 0o777
+            == (tmp_path / "plain.json").stat().st_mode & 0o777)
+
+
 def test_remove_stale_temps_only_removes_temporaries(tmp_path: Path) -> None:
     write_text(tmp_path / "keep.json", "{}")
     stale = tmp_path / f".model.zip{TEMP_MARK}abc"

@@ -22,7 +22,19 @@ def _temp_for(path: Path) -> Path:
     """A new, empty temporary file beside ``path`` (same folder, so the rename is atomic)."""
     handle, name = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}", dir=path.parent)
     os.close(handle)
+    os.chmod(name, _FILE_MODE & ~_umask())  # mkstemp's 0600: as open() would make it
     return Path(name)
+
+
+_FILE_MODE = 0o666
+"""The mode ``open()`` asks for a new file, before the umask."""
+
+
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def write_files(files: Mapping[Path, bytes]) -> None:
