@@ -15,7 +15,8 @@ from training.model_policy import ModelPolicy
 
 
 def test_the_shipped_policies_are_listed_and_unknown_names_refused():
-    assert "imperfect" in pretrained.names()
+    assert {"imperfect", "imperfect-ppo", "obstacles", "retask", "perimeter",
+            "mapping"} <= set(pretrained.names())
     path = pretrained.resolve("pretrained:imperfect")
     assert path.is_file() and path.with_suffix(".json").is_file()
     assert pretrained.resolve("runs/x/model.zip") == "runs/x/model.zip"  # other paths pass

@@ -72,7 +72,7 @@ def plot_learning_curve(csv_path: str | Path, out_path: str | Path,
     import matplotlib.pyplot as plt
 
     curves = {source: read_curve(csv_path, source) for source, _ in SOURCES}
-    fig, axes = plt.subplots(1, len(CURVE_METRICS), figsize=(4.4 * len(CURVE_METRICS), 3.4))
+    fig, axes = plt.subplots(1, len(CURVE_METRICS), figsize=(4.4 * len(CURVE_METRICS), 3.8))
     for ax, (metric, label) in zip(axes, CURVE_METRICS):
         for (source, template), style in zip(SOURCES, ("-", "o-")):
             legend = template.format(training=training, eval_seeds=eval_seeds,
@@ -85,8 +85,10 @@ def plot_learning_curve(csv_path: str | Path, out_path: str | Path,
         ax.set_xlabel(xlabel)
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0.0, 0.07, 1.0, 1.0))  # the legend's row below the panels
     out = Path(out_path)
     fig.savefig(out, dpi=110)
     plt.close(fig)

@@ -4,8 +4,10 @@
 and ``training.ModelPolicy("pretrained:imperfect")`` load
 ``training/pretrained/imperfect.zip`` with its sidecars (``.json``: the world and the
 hyper-parameters it was trained with; ``.vecnormalize.pkl`` where it normalised), the files
-``swarm train`` writes. ``docs/training.md`` says how each was trained (the recipe's
-command) and what it scored.
+``swarm train`` and ``swarm imitate`` write. ``imperfect`` is the imitation recipe's last
+model, ``imperfect-ppo`` the PPO recipe's ``best.zip``, each mission's its PPO recipe's
+``best.zip``. ``docs/training.md`` says how each was trained (the recipe's command) and
+what it scored.
 """
 
 from __future__ import annotations
