@@ -97,9 +97,9 @@ def test_weight_average_follows_the_weights_and_swaps_back():
     with torch.no_grad():
         weight.fill_(-2.0)
     average.swap()
-    assert float(weight[0]) == pytest.approx(3.0) and float(average.average[0][0]) == -2.0
+    assert float(weight.detach()[0]) == pytest.approx(3.0) and float(average.average[0][0]) == -2.0
     average.swap()
-    assert float(weight[0]) == -2.0
+    assert float(weight.detach()[0]) == -2.0
     off = WeightAverage([weight], decay=0.0)  # decay 0: the average is the last weights
     with torch.no_grad():
         weight.fill_(5.0)
