@@ -45,10 +45,10 @@ def test_teacher_is_the_controller_on_error_free_observations():
         swarm.step(np.ones(40, dtype=np.int64))
     clean = PerfectView(SMALL_WORLD).observe(swarm)
     expected = paper_controller(SMALL_WORLD.replace(imperfect=False))(clean)
-    np.testing.assert_array_equal(Teacher("paper", SMALL_WORLD, no_west=False)(swarm), expected)
-    np.testing.assert_array_equal(Teacher("paper", SMALL_WORLD, no_west=True)(swarm),
+    np.testing.assert_array_equal(Teacher("paper", SMALL_WORLD, west_moves=True)(swarm), expected)
+    np.testing.assert_array_equal(Teacher("paper", SMALL_WORLD, west_moves=False)(swarm),
                                   NO_WEST[expected])
-    assert np.all(MOVES[Teacher("paper", SMALL_WORLD, no_west=True)(swarm), 0] >= 0)
+    assert np.all(MOVES[Teacher("paper", SMALL_WORLD, west_moves=False)(swarm), 0] >= 0)
 
 
 def test_aggregate_keeps_the_newest_and_passes_over_every_row_once():
@@ -72,7 +72,7 @@ def test_aggregate_keeps_the_newest_and_passes_over_every_row_once():
 @pytest.mark.parametrize(("field", "value"), [
     ("iterations", 0), ("episodes", 1.5), ("beta_iterations", True), ("epochs", -1),
     ("batch_size", 0), ("max_samples", 0), ("eval_seeds", 0), ("learning_rate", 0.0),
-    ("learning_rate", float("nan")), ("lr_schedule", "cosine"), ("no_west", 1),
+    ("learning_rate", float("nan")), ("lr_schedule", "cosine"), ("west_moves", 1),
     ("teacher", ""), ("ema_decay", 1.0), ("ema_decay", -0.1),
 ])
 def test_bad_parameters_are_refused_by_name(field, value):
@@ -131,7 +131,7 @@ def test_settled():
 def test_student_learns_a_constant_teacher(tmp_path):
     # Taught "always east", the student must take E everywhere: every validation episode
     # moves the whole swarm east at full speed (minus blocked moves), efficiency 1.
-    params = ImitationParams(teacher="east", no_west=False, iterations=3, episodes=1,
+    params = ImitationParams(teacher="east", west_moves=True, iterations=3, episodes=1,
                              beta_iterations=1, epochs=4, batch_size=256, eval_seeds=2)
     result = imitate(SMALL_WORLD, params, TINY_NET, seed=1, out_dir=tmp_path, plot=False,
                      log=None)
@@ -173,7 +173,7 @@ def test_cli_runs_and_refuses_bad_input(tmp_path):
     assert "settled" in done.stdout and "model:" in done.stdout
     assert (tmp_path / "run" / "learning_curve.png").stat().st_size > 0
     meta = json.loads((tmp_path / "run" / "model.json").read_text())
-    assert meta["hparams"]["n_stack"] == 2 and meta["imitation"]["no_west"] is True
+    assert meta["hparams"]["n_stack"] == 2 and meta["imitation"]["west_moves"] is False
     for bad, name in ((["--teacher", "nosuch"], "nosuch"), (["--iterations", "0"], "iterations="),
                       (["--set", "nosuch=1"], "nosuch"), (["--seed", "-1"], "--seed")):
         refused = swarm("imitate", *world, *small, *bad, "--out", "bad", cwd=tmp_path)

@@ -21,7 +21,7 @@ visits (DAgger; Ross, Gordon and Bagnell 2011). Iteration i:
 4. validates the student (most likely actions) on ``eval_seeds`` seeds (999999 counting
    down, as ``swarm train``), logs a row and saves ``checkpoints/iteration_<i>.zip``.
 
-``no_west`` turns the teacher's westward moves into their north-south part (W -> stay,
+Unless ``west_moves``, the teacher's westward moves become their north-south part (W -> stay,
 NW -> N, SW -> S), so the student learns a formation that never moves west: motion
 efficiency 1. That departs from the paper's controller (its repulsion moves robots west;
 efficiency 0.76 under perfect sensing) for the issue's bar of efficiency >= 0.95.
@@ -85,8 +85,8 @@ class ImitationParams:
                         "paper:residual_decay=0.3: the paper's controller acting on the moving "
                         "average of its forces, model:PATH, ...), given error-free "
                         "observations of the same world.")
-    no_west: bool = _doc(True, "Drop the westward part of the teacher's moves (W -> stay, "
-                               "NW -> N, SW -> S): motion efficiency 1.")
+    west_moves: bool = _doc(False, "Keep the westward part of the teacher's moves; without "
+                                   "it W -> stay, NW -> N, SW -> S (motion efficiency 1).")
     iterations: int = _doc(16, "DAgger iterations (each: episodes, training, validation).")
     episodes: int = _doc(2, "Training episodes collected per iteration.")
     beta_iterations: int = _doc(4, "Iterations over which the teacher's share of the "
@@ -110,7 +110,7 @@ class ImitationParams:
 
         check(isinstance(self.teacher, str) and bool(self.teacher), "teacher",
               "a policy spec (paper, paper:OPTION=VALUE,..., model:PATH, ...)")
-        check(isinstance(self.no_west, bool), "no_west", "True or False")
+        check(isinstance(self.west_moves, bool), "west_moves", "True or False")
         for name in ("iterations", "episodes", "beta_iterations", "epochs", "batch_size",
                      "max_samples", "eval_seeds"):
             check(is_int(getattr(self, name)) and getattr(self, name) >= 1, name,
@@ -136,11 +136,11 @@ class Teacher:
     """A scripted policy acting on the privileged observations of a swarm.
 
     ``spec``: a policy spec (:func:`training.evaluation.policy_factory`), built for the
-    error-free world; ``config``: the world the student acts in; ``no_west``: drop the
-    westward part of its moves.
+    error-free world; ``config``: the world the student acts in; ``west_moves``: keep
+    the westward part of its moves (else W -> stay, NW -> N, SW -> S).
     """
 
-    def __init__(self, spec: str, config: SwarmConfig, no_west: bool) -> None:
+    def __init__(self, spec: str, config: SwarmConfig, west_moves: bool) -> None:
         from swarm_env.privileged import PerfectView
 
         from .evaluation import policy_factory
@@ -148,7 +148,7 @@ class Teacher:
         self.view = PerfectView(config)
         self.name, factory = policy_factory(spec)
         self.policy = factory(self.view.config)
-        self.no_west = no_west
+        self.west_moves = west_moves
 
     def reset(self, seed: int | None = None) -> None:
         self.policy.reset(seed)
@@ -156,7 +156,7 @@ class Teacher:
     def __call__(self, swarm: Any) -> np.ndarray:
         """(N,) int64: the teacher's action for every agent of ``swarm`` now."""
         actions = np.asarray(self.policy(self.view.observe(swarm)), dtype=np.int64)
-        return NO_WEST[actions] if self.no_west else actions
+        return actions if self.west_moves else NO_WEST[actions]
 
 
 class LabelledSamples:
@@ -350,7 +350,7 @@ def imitate(config: SwarmConfig, params: ImitationParams, hparams: HyperParams =
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed={seed!r} is invalid: allowed an int >= 0")
     validation = eval_seeds(params.eval_seeds)
-    teacher = Teacher(params.teacher, config, params.no_west)
+    teacher = Teacher(params.teacher, config, params.west_moves)
     set_threads(hparams.threads)
     out = Path(out_dir)
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -478,7 +478,7 @@ def run(args: argparse.Namespace) -> int:
         params = fields_from_args(ImitationParams, args)
         hparams = STUDENT_DEFAULTS.replace(**{name: getattr(args, name)
                                               for name in STUDENT_FIELDS})
-        Teacher(params.teacher, config, params.no_west)  # a bad spec: refused before any work
+        Teacher(params.teacher, config, params.west_moves)  # a bad spec: refused before any work
         if isinstance(args.seed, bool) or args.seed < 0:
             raise ValueError(f"--seed={args.seed!r} is invalid: allowed an int >= 0")
         check_output_folder(out, "--out")
