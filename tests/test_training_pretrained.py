@@ -15,8 +15,8 @@ from training.model_policy import ModelPolicy
 
 
 def test_the_shipped_policies_are_listed_and_unknown_names_refused():
-    assert {"imperfect", "imperfect-ppo", "obstacles", "retask", "perimeter",
-            "mapping"} <= set(pretrained.names())
+    assert {"imperfect", "imperfect-ppo", "obstacles", "obstacles-imitation", "retask",
+            "perimeter", "mapping"} <= set(pretrained.names())
     path = pretrained.resolve("pretrained:imperfect")
     assert path.is_file() and path.with_suffix(".json").is_file()
     assert pretrained.resolve("runs/x/model.zip") == "runs/x/model.zip"  # other paths pass
@@ -71,6 +71,18 @@ def test_each_shipped_mission_policy_beats_its_scripted_baseline(mission):
     paper = run_policy("paper", policy_factory("paper")[1], config, [1000]).finals[0]
     assert getattr(model, metric) > getattr(paper, metric) + 0.1 * abs(getattr(paper, metric))
     assert ModelPolicy(f"pretrained:{mission}").trained_config.task == config.task
+
+
+def test_the_shipped_obstacles_student_goes_east_faster_than_the_paper_controller():
+    """The imitation recipe's policy on ``obstacles`` (its world is the mission's) moves
+    east faster than the mission's scripted baseline on a held-out seed, never west."""
+    config = SwarmConfig.preset("obstacles", max_steps=200)
+    assert ModelPolicy("pretrained:obstacles-imitation").trained_config.task == config.task
+    name, factory = policy_factory("pretrained:obstacles-imitation")
+    model = run_policy(name, factory, config, [1000]).finals[0]
+    paper = run_policy("paper", policy_factory("paper")[1], config, [1000]).finals[0]
+    assert model.easterly > 1.1 * paper.easterly
+    assert model.efficiency > 0.99 > paper.efficiency
 
 
 def test_the_shipped_mapping_policy_maps_more_than_the_paper_controller():
