@@ -94,8 +94,8 @@ class ImitationParams:
     epochs: int = _doc(2, "Passes over the aggregate per iteration.")
     batch_size: int = _doc(4096, "Minibatch size, samples.")
     learning_rate: float = _doc(1e-3, "Adam step size.")
-    lr_schedule: str = _doc("linear", f"One of {LR_SCHEDULES} (linear: decays to 0 over "
-                                        "the iterations).")
+    lr_schedule: str = _doc("linear", f"One of {LR_SCHEDULES} (linear: learning_rate x "
+                                        "(1 - i / iterations) in iteration i = 0, 1, ...).")
     max_samples: int = _doc(3_000_000, "Newest labelled samples kept (float16 features: "
                                        "n_stack * frame width * 2 bytes each).")
     eval_seeds: int = _doc(5, "Validation episodes per iteration, seeds 999999 counting down.")
