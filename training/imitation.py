@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_env.config import PRESETS, SwarmConfig
+from swarm_env.config import SwarmConfig
 from swarm_env.directions import MOVES
 from swarm_env.features import FeaturePipeline
 
@@ -432,16 +432,10 @@ def settled(rows: list[dict[str, float]], last: int = 5, within: float = 0.05) -
 # -- the sub-command ---------------------------------------------------------------------------
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from .hparams import FIELD_CHOICES
+    from .train import add_world_flags
 
-    world = parser.add_argument_group("the world the student acts in")
-    world.add_argument("--preset", choices=PRESETS, default="imperfect",
-                       help="The world (default: imperfect; the teacher sees it without error).")
-    world.add_argument("--n-agents", type=int, default=None,
-                       help="Robots per swarm, N (default: the preset's 350).")
-    world.add_argument("--max-steps", type=int, default=None,
-                       help="Episode length, steps (default: the preset's 500).")
-    world.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                       help="Any other field of the world, by its flat name (repeatable).")
+    add_world_flags(parser.add_argument_group("the world the student acts in"),
+                    "The world (default: imperfect; the teacher sees it without error).")
     run = parser.add_argument_group("the run")
     run.add_argument("--seed", type=int, default=DEFAULT_SEED,
                      help=f"Seed of the episodes, the weights and the minibatches "
@@ -456,14 +450,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> SwarmConfig:
     """The student's world of the flags (coverage tracking off: imitation does not use it)."""
-    from .train import world_sets
+    from .train import world_overrides
 
-    overrides: dict[str, Any] = world_sets(args.set)
-    if args.n_agents is not None:
-        overrides["n_agents"] = args.n_agents
-    if args.max_steps is not None:
-        overrides["max_steps"] = args.max_steps
-    config = SwarmConfig.preset(args.preset, **overrides)
+    config = SwarmConfig.preset(args.preset, **world_overrides(args))
     return config.replace(track_coverage="mapped_fraction" in config.task.metrics)
 
 

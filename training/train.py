@@ -89,11 +89,10 @@ class TrainResult:
 
 
 # -- the world ---------------------------------------------------------------------------------
-def add_world_arguments(parser: argparse.ArgumentParser) -> None:
-    """Flags for the world trained on: preset, N, episode length, reward weights."""
-    group = parser.add_argument_group("the world")
-    group.add_argument("--preset", choices=PRESETS, default="imperfect",
-                       help="The paper's run to train on (default: imperfect).")
+def add_world_flags(group: Any, preset_help: str) -> None:
+    """``--preset``, ``--n-agents``, ``--max-steps`` and ``--set`` on ``group`` (an argparse
+    group); :func:`world_overrides` reads them."""
+    group.add_argument("--preset", choices=PRESETS, default="imperfect", help=preset_help)
     group.add_argument("--n-agents", type=int, default=None,
                        help="Robots per swarm, N (default: the preset's 350).")
     group.add_argument("--max-steps", type=int, default=None,
@@ -102,6 +101,12 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
                        help="Any other field of the world, by its flat name (repeatable): "
                             "--set side=280 drops the swarm in a 280-inch square, --set "
                             "mean_detection_range=60 ... (as in swarm table1).")
+
+
+def add_world_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags for the world trained on: preset, N, episode length, reward weights."""
+    group = parser.add_argument_group("the world")
+    add_world_flags(group, "The paper's run to train on (default: imperfect).")
     for term in REWARD_TERMS:
         group.add_argument("--reward-" + term.name.replace("_", "-"), dest=f"reward_{term.name}", type=float,
                            default=None, help=f"Weight of the {term.name!r} reward term, "
@@ -155,6 +160,18 @@ def world_sets(items: list[str]) -> dict[str, Any]:
     return sets
 
 
+def world_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``SwarmConfig.preset`` overrides of :func:`add_world_flags`' ``--n-agents``,
+    ``--max-steps`` and ``--set`` (unset flags give none)."""
+    overrides: dict[str, Any] = {}
+    if args.n_agents is not None:
+        overrides["n_agents"] = args.n_agents
+    if args.max_steps is not None:
+        overrides["max_steps"] = args.max_steps
+    overrides.update(world_sets(getattr(args, "set", [])))
+    return overrides
+
+
 def config_from_args(args: argparse.Namespace) -> SwarmConfig:
     """The :class:`SwarmConfig` of the world flags (unset flags keep the preset's values).
 
@@ -162,16 +179,11 @@ def config_from_args(args: argparse.Namespace) -> SwarmConfig:
     (``mapped_fraction``) use it (it costs time and only feeds those and the swept-area
     metric).
     """
-    overrides: dict[str, Any] = {}
-    if args.n_agents is not None:
-        overrides["n_agents"] = args.n_agents
-    if args.max_steps is not None:
-        overrides["max_steps"] = args.max_steps
+    overrides = world_overrides(args)
     for name in TERM_NAMES:
         value = getattr(args, f"reward_{name}")
         if value is not None:
             overrides[name] = value
-    overrides.update(world_sets(getattr(args, "set", [])))
     config = SwarmConfig.preset(args.preset, **overrides)
     needs_coverage = config.rewards.coverage != 0.0 or "mapped_fraction" in config.task.metrics
     return config.replace(track_coverage=needs_coverage)
