@@ -162,9 +162,9 @@ def _optional_float(text: str) -> float | None:
     return None if text.strip().lower() in ("none", "") else float(text)
 
 
-FIELD_CHOICES: dict[str, tuple[str, ...]] = {"lr_schedule": LR_SCHEDULES, "ent_schedule": LR_SCHEDULES,
-                                        "easterly_schedule": LR_SCHEDULES,
-                                        "activation": ACTIVATIONS, "frame": FRAMES}
+FIELD_CHOICES: dict[str, tuple[str, ...]] = {
+    "lr_schedule": LR_SCHEDULES, "ent_schedule": LR_SCHEDULES, "easterly_schedule": LR_SCHEDULES,
+    "activation": ACTIVATIONS, "frame": FRAMES}
 
 
 def fields_from_dict(cls: type[_D], values: dict[str, Any], what: str) -> _D:
