@@ -37,6 +37,11 @@ masked policies, sb3-contrib style; each agent's own writable copy), ``moved`` a
 ``blocked`` (what the agent's action did this step; both False at reset and for an agent
 that just woke).
 
+The rows and info dicts handed out are reused: a step writes into a set of them that
+nothing outside the env refers to any more (:mod:`swarm_env.step_objects`, by reference
+count), so whatever a caller keeps (a dict, a row, a view of a row, a tensor sharing its
+memory) keeps its values; keeping only the latest step's dicts, the env alternates two sets.
+
 Dead and dormant agents
 -----------------------
 An agent that dies in a step gets ``terminations[a] = True`` and its last
@@ -108,6 +113,7 @@ from .directions import N_ACTIONS
 from .metrics import SwarmMetrics
 from .render import HumanViewer, SwarmRenderer
 from .sensors import Sensor
+from .step_objects import StepObjectPool
 
 ENV_ID: str = "swarm_v0"
 """Name in ``metadata`` and in PettingZoo's registry (normalised there to ``swarm-v0``)."""
@@ -123,12 +129,6 @@ _ALLOWED = (f"an int in 0..{N_ACTIONS - 1} (Python int, numpy integer scalar or 
             "integer array)")
 _COORD_LIMIT = float(2**30)
 """The core's coordinates stay below this in magnitude (kernels.py)."""
-
-
-def _mask_rows(mask: np.ndarray) -> list[np.ndarray]:
-    """One writable (9,) int8 array per row of a (M, 9) bool mask: rows of one new array,
-    so writing one changes no other agent's (torch.as_tensor takes them without warning)."""
-    return list(mask.astype(np.int8))
 
 
 def _build_config(config: SwarmConfig | str | None, overrides: Mapping[str, Any]) -> SwarmConfig:
@@ -197,6 +197,8 @@ class SwarmParallelEnv(ParallelEnv):
         """The core's info dict of the latest step (arrays over all N agents)."""
         self._renderer = SwarmRenderer(size=render_size)
         self._viewer: HumanViewer | None = None
+        self._objects = StepObjectPool(n, self._swarm.obs_dim)
+        """The per-agent rows and info dicts handed out, reused once no caller holds them."""
 
     # -- spaces and properties --------------------------------------------------------------
     def _build_state_space(self) -> spaces.Box:
@@ -279,13 +281,25 @@ class SwarmParallelEnv(ParallelEnv):
         idx = np.flatnonzero(self._live)
         self._live_idx = idx
         self.agents = self._names[idx].tolist()
-        masks = _mask_rows(self._swarm.action_mask[idx])
-        infos = {a: {"action_mask": m, "moved": False, "blocked": False}
-                 for a, m in zip(self.agents, masks)}
-        observations = dict(zip(self.agents, obs[idx]))
+        no = [False] * len(idx)
+        observations, infos = self._per_agent(self.agents, idx, obs, self._swarm.action_mask,
+                                              no, no)
         if self.render_mode == "human":
             self.render()
         return observations, infos
+
+    def _per_agent(self, keys: list[str], idx: np.ndarray, obs: np.ndarray, mask: np.ndarray,
+                   moved: list[bool], blocked: list[bool]
+                   ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """(observations, infos) of ``keys`` (the agents of rows ``idx``, ascending) from the
+        core's obs (N, obs_dim) and action mask (N, 9) bool, in a set of per-agent objects
+        no caller holds (``step_objects``): every row and dict handed out is written anew."""
+        objects = self._objects.take()
+        np.copyto(objects.obs, obs)
+        np.copyto(objects.mask, mask)  # bool -> int8: 0 or 1
+        rows = None if len(idx) == len(self.possible_agents) else idx.tolist()
+        return (dict(zip(keys, objects.rows_of(rows))),
+                dict(zip(keys, objects.fill_infos(rows, moved, blocked))))
 
     def _collect_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
         """(N,) int64 actions from the dict (0 for agents without one); raises ValueError."""
@@ -371,14 +385,14 @@ class SwarmParallelEnv(ParallelEnv):
         alive = info["alive"]
         out = before | alive  # live at the start, plus any that woke
         woke = not np.array_equal(out, before)
-        keys = self._names[np.flatnonzero(out)].tolist() if woke else self.agents
+        idx = np.flatnonzero(out) if woke else self._live_idx
+        keys = self._names[idx].tolist() if woke else self.agents
         sel = slice(None) if len(keys) == len(out) else out
-        masks = _mask_rows(info["action_mask"][sel])
-        infos = {a: {"action_mask": m, "moved": mv, "blocked": b}
-                 for a, m, mv, b in zip(keys, masks, info["moved"][sel].tolist(),
-                                        info["blocked"][sel].tolist())}
+        observations, infos = self._per_agent(keys, idx, obs, info["action_mask"],
+                                              info["moved"][sel].tolist(),
+                                              info["blocked"][sel].tolist())
         terminations, truncations = _flag_dicts(keys, terminated[sel], truncated[sel])
-        result = (dict(zip(keys, obs[sel])), dict(zip(keys, rewards[sel].tolist())),
+        result = (observations, dict(zip(keys, rewards[sel].tolist())),
                   terminations, truncations, infos)
         if woke or terminated.any() or truncated.any():
             self._live = alive & ~truncated
@@ -439,6 +453,7 @@ class SwarmParallelEnv(ParallelEnv):
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_viewer"] = None  # a window does not travel
+        state["_objects"] = StepObjectPool(len(self.possible_agents), self._swarm.obs_dim)
         return state
 
 

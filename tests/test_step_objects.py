@@ -1,0 +1,215 @@
+"""The ParallelEnv's per-agent objects are reused only when nothing outside holds them."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+
+from swarm_env.pettingzoo_env import parallel_env
+from swarm_env.step_objects import StepObjectPool, StepObjects
+
+N = 40
+
+
+def _env(preset: str = "imperfect") -> Any:
+    return parallel_env(preset, n_agents=N, max_cycles=60)
+
+
+def _actions(env: Any, k: int) -> dict[str, int]:
+    rng = np.random.default_rng(k)
+    return {a: int(rng.integers(0, 9)) for a in env.agents}
+
+
+def _frozen(held: Any) -> Any:
+    """What ``held`` holds, as bytes and Python values (equal exactly when the data is)."""
+    if isinstance(held, dict) and "action_mask" in held:  # one info dict
+        return held["action_mask"].tobytes(), held["moved"], held["blocked"]
+    if isinstance(held, dict):
+        return {k: _frozen(v) for k, v in held.items()}
+    if isinstance(held, list):
+        return [_frozen(v) for v in held]
+    return bytes(held) if isinstance(held, memoryview) else held.tobytes()
+
+
+def _later_steps(env: Any, n_steps: int, seed: int) -> tuple[dict, dict]:
+    """(observations, infos) of the last of ``n_steps`` steps, the others let go."""
+    for j in range(n_steps):
+        step = env.step(_actions(env, seed + j))
+    return step[0], step[4]
+
+
+HOLDS: dict[str, Callable[[dict, dict], Any]] = {
+    "the observation dict": lambda obs, infos: obs,
+    "one observation row": lambda obs, infos: obs["robot_3"],
+    "a view of a row": lambda obs, infos: obs["robot_3"][2:9],
+    "a reshaped row": lambda obs, infos: obs["robot_3"].reshape(1, -1),
+    "a memoryview of a row": lambda obs, infos: memoryview(obs["robot_3"]),
+    "the infos dict": lambda obs, infos: infos,
+    "one info dict": lambda obs, infos: infos["robot_3"],
+    "one action mask": lambda obs, infos: infos["robot_3"]["action_mask"],
+    "the rows in a list": lambda obs, infos: list(obs.values()),
+}
+
+
+@pytest.mark.parametrize("hold", sorted(HOLDS))
+@pytest.mark.parametrize("preset", ["imperfect", "death+imperfect"])
+def test_what_a_caller_holds_is_never_written_again(hold: str, preset: str) -> None:
+    env = _env(preset)
+    latest = env.reset(seed=3)
+    for k in range(12):
+        held = HOLDS[hold](*latest)  # the caller keeps this, and drops the rest
+        then = _frozen(held)
+        latest = _later_steps(env, 3, seed=100 * k)  # which reuse whatever is free
+        assert _frozen(held) == then
+        del held
+        if "robot_3" not in latest[0]:  # died: nothing of it left to hold
+            break
+
+
+def test_a_held_info_dict_keeps_its_values() -> None:
+    env = _env()
+    obs, infos = env.reset(seed=5)
+    obs, _, _, _, infos = env.step(_actions(env, 0))
+    info = infos["robot_7"]
+    then = (info["action_mask"].copy(), info["moved"], info["blocked"])
+    del obs, infos
+    for k in range(1, 8):
+        infos = env.step(_actions(env, k))[4]
+    np.testing.assert_array_equal(info["action_mask"], then[0])
+    assert (info["moved"], info["blocked"]) == then[1:]
+    assert infos["robot_7"] is not info
+
+
+def test_sets_are_reused_when_the_caller_keeps_only_the_latest_step() -> None:
+    env = _env()
+    obs = env.reset(seed=1)[0]
+    seen: list[int] = [id(obs["robot_0"])]
+    for k in range(20):
+        obs = env.step(_actions(env, k))[0]
+        seen.append(id(obs["robot_0"]))
+    assert env._objects.made == 2  # the one being written and the one the caller holds
+    assert len(set(seen[0::2])) == 1 and len(set(seen[1::2])) == 1  # two sets, in turn
+    assert seen[0] != seen[1]
+
+
+def test_a_caller_that_keeps_every_step_gets_new_objects_each_step() -> None:
+    env = _env()
+    kept = [env.reset(seed=1)]
+    for k in range(10):
+        kept.append(env.step(_actions(env, k)))
+    rows = {id(step[0]["robot_0"]) for step in kept}
+    assert len(rows) == len(kept)
+    assert env._objects.made == len(kept)
+
+
+def test_rollouts_are_the_same_to_the_bit_whether_or_not_objects_are_reused() -> None:
+    def rollout(keep_all: bool) -> list[Any]:
+        env = _env("death+imperfect")
+        kept: list[Any] = []
+        out = [env.reset(seed=9)]
+        records: list[Any] = []
+        for k in range(60):
+            step = env.step(_actions(env, k))
+            if keep_all:
+                kept.append(step)
+            obs, rewards, term, trunc, infos = step
+            records.append((
+                {a: o.tobytes() for a, o in obs.items()}, dict(rewards), dict(term),
+                dict(trunc),
+                {a: (i["action_mask"].tobytes(), i["moved"], i["blocked"])
+                 for a, i in infos.items()}))
+            if not env.agents:
+                break
+        del out
+        return records
+
+    assert rollout(keep_all=False) == rollout(keep_all=True)
+
+
+@pytest.mark.parametrize("change", ["add a key", "replace the mask", "delete a key",
+                                    "rename the mask's key", "write into the mask"])
+def test_an_info_dict_changed_and_let_go_is_whole_again(change: str) -> None:
+    env = _env()
+    infos = env.reset(seed=2)[1]
+    for k in range(6):
+        info = infos["robot_5"]
+        if change == "add a key":
+            info["terminal_observation"] = np.zeros(3)
+        elif change == "replace the mask":
+            info["action_mask"] = "not a mask"
+        elif change == "delete a key":
+            del info["moved"]
+        elif change == "rename the mask's key":
+            info["mask"] = info.pop("action_mask")
+        else:
+            info["action_mask"][:] = 5
+        del info
+        infos = env.step(_actions(env, k))[4]
+        i = env.agents.index("robot_5")
+        got = infos["robot_5"]
+        assert set(got) == {"action_mask", "moved", "blocked"}
+        np.testing.assert_array_equal(
+            got["action_mask"], env.last_step_info["action_mask"][i].astype(np.int8))
+        assert got["moved"] == bool(env.last_step_info["moved"][i])
+        assert got["blocked"] == bool(env.last_step_info["blocked"][i])
+
+
+def test_a_row_written_by_the_caller_is_rewritten_next_time() -> None:
+    env = _env()
+    obs = env.reset(seed=4)[0]
+    for k in range(6):
+        obs["robot_1"][:] = -123.0  # the caller's own rows: writable
+        obs = env.step(_actions(env, k))[0]
+        np.testing.assert_array_equal(obs["robot_1"], env.observe("robot_1"))
+
+
+def test_torch_tensors_of_rows_keep_their_values() -> None:
+    torch = pytest.importorskip("torch")
+    env = _env()
+    obs, _ = env.reset(seed=6)
+    tensor = torch.as_tensor(obs["robot_2"])  # shares the row's memory
+    then = tensor.clone()
+    del obs
+    for k in range(6):
+        obs = env.step(_actions(env, k))[0]
+    assert obs["robot_2"] is not None and torch.equal(tensor, then)
+
+
+def test_a_pickled_env_has_its_own_objects() -> None:
+    import pickle
+
+    env = _env()
+    env.reset(seed=8)
+    twin = pickle.loads(pickle.dumps(env))
+    assert twin._objects.made == 0
+    a = env.step(_actions(env, 0))[0]
+    b = twin.step(_actions(twin, 0))[0]
+    for agent in a:
+        np.testing.assert_array_equal(a[agent], b[agent])
+        assert a[agent].base is not b[agent].base
+
+
+def test_step_objects_layout() -> None:
+    objects = StepObjects(5, 7)
+    assert objects.obs.shape == (5, 7) and objects.obs.dtype == np.float32
+    assert objects.mask.shape == (5, 9) and objects.mask.dtype == np.int8
+    assert all(row.base is objects.obs for row in objects.obs_rows)
+    assert all(info["action_mask"] is row for info, row in zip(objects.infos, objects.mask_rows))
+    assert objects.unreferenced()
+    held = objects.obs_rows[2][1:]
+    assert not objects.unreferenced()
+    del held
+    assert objects.unreferenced()
+    infos = objects.fill_infos([1, 3], [True, False], [False, True])
+    assert [(i["moved"], i["blocked"]) for i in infos] == [(True, False), (False, True)]
+    assert not objects.unreferenced()  # the list holds two dicts
+    del infos
+    assert objects.unreferenced()
+
+
+def test_pool_keep_must_be_positive() -> None:
+    with pytest.raises(ValueError, match="keep=0 is invalid: allowed an int >= 1"):
+        StepObjectPool(3, 4, keep=0)
