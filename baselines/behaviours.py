@@ -29,6 +29,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numba import njit
 
+from swarm_env import libm
 from swarm_env.directions import ACTION_NAMES, action_of_angle
 
 from .forces import ForceField, ForceFunction, PairForceField, _is_real, check_angle_gain, net_force
@@ -186,7 +187,7 @@ class GroupFormation:
     def __call__(self, obs: np.ndarray, layout: ObsLayout, proposed: np.ndarray) -> np.ndarray:
         f = self._residual(self.force(obs, layout))
         active = np.hypot(f[:, 0], f[:, 1]) > self.critical_force
-        return np.where(active, action_of_angle(np.arctan2(f[:, 1], f[:, 0])), proposed)
+        return np.where(active, action_of_angle(libm.arctan2(f[:, 1], f[:, 0])), proposed)
 
     def __repr__(self) -> str:
         extra = "".join(f", {n}={getattr(self, n)}" for n in ("residual_decay", "angle_gain")

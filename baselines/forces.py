@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from swarm_env import libm
+
 from .layout import ObsLayout
 
 
@@ -75,7 +77,8 @@ class ForceFunction:
         d = np.asarray(d, dtype=np.float64)
         if np.any(~(d > 0)):
             raise ValueError("ForceFunction: distances d must be > 0 (inches)")
-        return -self.c1 * d ** -self.a1 + self.c2 * d ** -self.a2
+        return (-self.c1 * libm.scalar_power(d, -self.a1)
+                + self.c2 * libm.scalar_power(d, -self.a2))
 
 
 @dataclass(frozen=True)
@@ -152,7 +155,7 @@ class ForceField:
         table: np.ndarray = self._table  # type: ignore[attr-defined]
         row = np.where((kind >= 0) & (kind < table.shape[0] - 1), kind, table.shape[0] - 1)
         c1, a1, c2, a2 = (table[row, j] for j in range(4))
-        return -c1 * d ** -a1 + c2 * d ** -a2
+        return -c1 * libm.power(d, -a1) + c2 * libm.power(d, -a2)
 
 
 def _coefficients(fn: ForceFunction | None) -> tuple[float, float, float, float]:
@@ -214,7 +217,7 @@ class PairForceField:
         col = np.where((kind >= 0) & (kind < table.shape[1] - 1), kind, table.shape[1] - 1)
         coefficients = table[row, col]
         c1, a1, c2, a2 = (coefficients[..., j] for j in range(4))
-        return -c1 * d ** -a1 + c2 * d ** -a2
+        return -c1 * libm.power(d, -a1) + c2 * libm.power(d, -a2)
 
 
 def check_angle_gain(angle_gain: Any) -> float:
@@ -246,10 +249,10 @@ def net_force(layout: ObsLayout, obs: np.ndarray, force: ForceField | PairForceF
     else:
         value = force(safe, kind)
     if k != 0.0:
-        value = value * (1.0 + k * np.cos(layout.bearings(obs)))
+        value = value * (1.0 + k * libm.cos(layout.bearings(obs)))
     magnitude = np.where(seen, value, 0.0)
-    return np.stack([_row_sums(magnitude * np.cos(angle)),
-                     _row_sums(magnitude * np.sin(angle))], axis=1)
+    return np.stack([_row_sums(magnitude * libm.cos(angle)),
+                     _row_sums(magnitude * libm.sin(angle))], axis=1)
 
 
 def _row_sums(a: np.ndarray) -> np.ndarray:

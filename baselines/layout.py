@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarm_env import libm
 from swarm_env.config import SwarmConfig
 from swarm_env.directions import ACTION_NAMES
 from swarm_env.sensors import default_sensors
@@ -121,7 +122,7 @@ class ObsLayout:
 
     def heading_angle(self, obs: np.ndarray) -> np.ndarray:
         """(N,) float64 world-frame heading, radians, from the compass columns."""
-        return np.arctan2(obs[:, self.heading_sin].astype(np.float64),
+        return libm.arctan2(obs[:, self.heading_sin].astype(np.float64),
                           obs[:, self.heading_cos].astype(np.float64))
 
     def neighbours(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,

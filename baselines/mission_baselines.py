@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from swarm_env import libm
 from swarm_env.config import SwarmConfig
 from swarm_env.directions import action_of_angle
 from swarm_env.missions import MISSIONS
@@ -41,7 +42,7 @@ class CommandWandering:
     def __call__(self, obs: np.ndarray, layout: ObsLayout, proposed: np.ndarray) -> np.ndarray:
         c = obs[:, layout.index("command_cos")].astype(np.float64)
         s = obs[:, layout.index("command_sin")].astype(np.float64)
-        mine = action_of_angle(np.arctan2(s, c))
+        mine = action_of_angle(libm.arctan2(s, c))
         return np.where(proposed == NO_ACTION, mine, proposed)
 
     def __repr__(self) -> str:

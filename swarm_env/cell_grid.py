@@ -37,6 +37,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from . import libm
 from .avx2 import (
     COMPRESS_4,
     COMPRESS_8,
@@ -628,7 +629,7 @@ def sector_edges(sector_lo: np.ndarray, sector_hi: np.ndarray,
     exact rule's comparison of a wrapped bearing with unwrapped edges.
     """
     angles = np.stack([sector_lo[None, :] + offsets, sector_hi[None, :] + offsets], axis=-1)
-    q = pseudo_angle_array(np.cos(angles), np.sin(angles))
+    q = pseudo_angle_array(libm.cos(angles), libm.sin(angles))
     q = np.where(angles >= math.pi, q + 4.0, np.where(angles < -math.pi, q - 4.0, q))
     return np.ascontiguousarray(q, dtype=np.float64)
 

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from swarm_env import libm
 from swarm_env.config import SwarmConfig
 
 FRAMES: tuple[str, ...] = ("world", "relative", "raw")
@@ -170,9 +171,9 @@ class FeaturePipeline:
         angle = obs[:, self._sectors[:, 2]].astype(np.float64)
         if self.spec.frame == "world":
             hc, hs = self._heading_cols  # type: ignore[misc]
-            angle = angle + np.arctan2(obs[:, hs], obs[:, hc]).astype(np.float64)[:, None]
-        parts = [det, rng, det * np.cos(angle).astype(np.float32),
-                 det * np.sin(angle).astype(np.float32)]
+            angle = angle + libm.arctan2_float32(obs[:, hs], obs[:, hc]).astype(np.float64)[:, None]
+        parts = [det, rng, det * libm.cos(angle).astype(np.float32),
+                 det * libm.sin(angle).astype(np.float32)]
         if self._n_types > 1:
             parts.append(obs[:, self._sectors[:, 3]] / np.float32(self._n_types - 1))
         if self.spec.band:

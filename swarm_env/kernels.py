@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .layers import cell_blocked, segment_hits
+from .layers import cell_blocked, concentration_at, segment_hits
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -269,14 +269,29 @@ def fail_terrain_moves(x, y, new_x, new_y, moved, blocked, success, success_x0, 
             blocked[i] = True
 
 
+@njit(cache=True, inline="always")
+def standard_normal(key, i, salt):
+    """A Normal(0, 1) draw for agent i, from ``pair_uniform(key, i, salt)`` and
+    ``(..., salt - 1)`` (Box-Muller): counter-based, so independent of threads."""
+    u1 = pair_uniform(key, i, salt)
+    u2 = pair_uniform(key, i, salt - 1)
+    return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(TWO_PI * u2)
+
+
 @njit(cache=True)
-def standard_normals(key, rows, salt, out):
-    """out[k] ~ Normal(0, 1) for agent rows[k], from ``pair_uniform(key, rows[k], salt)``
-    and ``(..., salt - 1)`` (Box-Muller): counter-based, so independent of threads."""
-    for k in range(rows.shape[0]):
-        u1 = pair_uniform(key, rows[k], salt)
-        u2 = pair_uniform(key, rows[k], salt - 1)
-        out[k] = math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(TWO_PI * u2)
+def chemical_readings(x, y, observer, plumes, noise, key, salt, threshold, out):
+    """The chemical sensor of every observer in one pass: out[i] (float32, any stride) =
+    c at its cell (``layers.concentration_at``), times 1 + noise e with e =
+    ``standard_normal(key, i, salt)`` when noise > 0, clipped at 0, and 0 below
+    ``threshold``. Rows of other agents are left as they are."""
+    for i in range(x.shape[0]):
+        if not observer[i]:
+            continue
+        c = concentration_at(np.float64(x[i]), np.float64(y[i]), plumes)
+        if noise > 0.0:
+            c = c * (1.0 + noise * standard_normal(key, np.int64(i), salt))
+            c = c if c >= 0.0 or math.isnan(c) else 0.0  # as np.maximum(c, 0.0)
+        out[i] = c if c >= threshold else 0.0
 
 
 @njit(cache=True)

@@ -268,6 +268,26 @@ def _blocked_cells(x, y, arena_w, arena_h, obstacles, x0, y0, out):
         out[k] = cell_blocked(x[k], y[k], arena_w, arena_h, obstacles, x0, y0)
 
 
+@njit(cache=True, inline="always")
+def concentration_at(x, y, plumes):
+    """c(x, y) = sum_k a_k exp(-|p - s_k|^2 / (2 sigma_k^2)) (float64) of ``plumes`` (K, 4)
+    rows (x, y, sigma, amplitude), plume by plume, with the C library's ``exp``."""
+    total = 0.0
+    for k in range(plumes.shape[0]):
+        dx = x - plumes[k, 0]
+        dy = y - plumes[k, 1]
+        sigma = plumes[k, 2]
+        total += plumes[k, 3] * math.exp(-(dx * dx + dy * dy) / (2.0 * sigma * sigma))
+    return total
+
+
+@njit(cache=True)
+def _concentrations(x, y, plumes, out):
+    """out[i] = concentration_at(x[i], y[i], plumes) for 1-d float64 x, y, out."""
+    for i in range(x.shape[0]):
+        out[i] = concentration_at(x[i], y[i], plumes)
+
+
 @njit(cache=True)
 def segment_hits(x0, y0, x1, y1, grid, gx0, gy0):
     """Whether the supercover of the segment between the centres of cells (x0, y0) and
@@ -392,12 +412,14 @@ class World:
 
     def concentration(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """c at cell centres (x, y), float64 of their shape (0 without plumes)."""
-        x = np.asarray(x, dtype=np.float64)
-        y = np.asarray(y, dtype=np.float64)
-        total = np.zeros(np.broadcast(x, y).shape)
-        for px, py, sigma, amplitude in self.plumes:
-            total += amplitude * np.exp(-((x - px) ** 2 + (y - py) ** 2) / (2.0 * sigma * sigma))
-        return total
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
+                                   np.asarray(y, dtype=np.float64))
+        out = np.zeros(x.shape)
+        if len(self.plumes) and out.size:
+            flat = out.reshape(-1)
+            _concentrations(np.ascontiguousarray(x).reshape(-1),
+                            np.ascontiguousarray(y).reshape(-1), self.plumes, flat)
+        return out
 
     def contaminated(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """bool of their shape: c >= contamination_threshold (False without plumes)."""

@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
-from . import kernels
+from . import kernels, libm
 from .config import SwarmConfig
 from .state import SwarmState
 
@@ -101,8 +101,8 @@ def contour_coverage(x: np.ndarray, y: np.ndarray, centre: tuple[float, float], 
     if len(x) == 0:
         return 0.0
     angles = np.radians(np.arange(n_points, dtype=np.float64) * (360.0 / n_points))
-    px = centre[0] + radius * np.cos(angles)
-    py = centre[1] + radius * np.sin(angles)
+    px = centre[0] + radius * libm.cos(angles)
+    py = centre[1] + radius * libm.sin(angles)
     near = np.abs(np.hypot(x - centre[0], y - centre[1]) - radius) <= band  # only these can
     if not near.any():
         return 0.0

@@ -43,8 +43,8 @@ from .directions import HEADING_ANGLES, MOVES
 from .layers import World
 from .parallel import use_parallel
 
-HEADING_CS = np.ascontiguousarray(np.stack([np.cos(HEADING_ANGLES), np.sin(HEADING_ANGLES)], 1))
-"""(8, 2) float64: cos, sin of each heading."""
+HEADING_CS = np.array([[math.cos(a), math.sin(a)] for a in HEADING_ANGLES.tolist()])
+"""(8, 2) float64: cos, sin of each heading (Python's math: the C library's, as ``libm``)."""
 HEADING_CS_F32 = HEADING_CS.astype(np.float32)
 
 
@@ -466,13 +466,9 @@ class ChemicalSensor:
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
         if ctx.world is None:
             raise ValueError("ChemicalSensor needs SensingContext.world (the contamination)")
-        rows = np.flatnonzero(ctx.observer)
-        c = ctx.world.concentration(ctx.x[rows], ctx.y[rows])
-        if self.imperfect and self.noise > 0:
-            e = np.empty(len(rows))
-            kernels.standard_normals(np.uint64(ctx.key), rows, np.int64(CHEMICAL_SALT), e)
-            c = np.maximum(c * (1.0 + self.noise * e), 0.0)
-        out[rows, 0] = np.where(c >= self.threshold, c, 0.0)
+        kernels.chemical_readings(ctx.x, ctx.y, ctx.observer, ctx.world.plumes,
+                                  self.noise if self.imperfect else 0.0, np.uint64(ctx.key),
+                                  np.int64(CHEMICAL_SALT), self.threshold, out[:, 0])
 
 
 CHEMICAL_SALT = -1

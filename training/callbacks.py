@@ -24,6 +24,7 @@
 from __future__ import annotations
 
 import io
+import math
 import pickle
 import time
 from pathlib import Path
@@ -160,7 +161,7 @@ class ProgressWeightCallback(BaseCallback):
             rate = self.rate * (self.model._current_progress_remaining
                                 if self.schedule == "linear" else 1.0)
             step = rate * (self.target - easterly) / self.target
-            self.weight = min(max(self.weight * float(np.exp(step)), self.low), self.high)
+            self.weight = min(max(self.weight * math.exp(step), self.low), self.high)
             self.training_env.set_reward_weight("progress", self.weight)
         self.logger.record("train/progress_weight", self.weight)
 
