@@ -12,6 +12,9 @@ and the threads. ``--against magent2`` times MAgent2 in the same child, beside o
 (:mod:`swarm_env.bench_magent2`). Prints agent-steps per second; ``--json PATH`` (or ``-``)
 writes the same figures. ``--repeats K`` times every figure K times and keeps the fastest
 (the least disturbed by whatever else the machine runs, as ``timeit`` does).
+``--relative-to BASE`` adds each preset's step time over BASE's at the same N, the two
+worlds alternating chunks in a process of their own (``measure_relative``), as the
+coverage pair does.
 """
 
 from __future__ import annotations
@@ -71,8 +74,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the dense sensing kernel's steps to time, each in its own rows "
                              f"(any of {', '.join(SENSING_PATHS)}; default: auto, the "
                              "fastest this CPU runs; all give the same bits)")
+    parser.add_argument("--relative-to", metavar="PRESET", choices=PRESETS, default=None,
+                        help="also time each preset's step against this preset's at the same "
+                             "N, the two worlds alternating chunks in a process of their own "
+                             "(the median of the chunks' time ratios; e.g. perfect, the open "
+                             "plane, for the missions)")
     parser.add_argument("--json", metavar="PATH", help="write the figures as JSON ('-': stdout)")
     parser.add_argument("--_child", nargs=2, metavar=("PRESET", "N"), help=argparse.SUPPRESS)
+    parser.add_argument("--_child-relative", nargs=3, metavar=("PRESET", "N", "BASE"),
+                        help=argparse.SUPPRESS)
     parser.add_argument("--_child-coverage", nargs=2, metavar=("PRESET", "N"),
                         help=argparse.SUPPRESS)
 
@@ -168,34 +178,31 @@ def wants_coverage_pair(preset: str, n: int, skip: list[str]) -> bool:
         config)
 
 
-def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: int,
-                          repeats: int = 1) -> dict[str, Any]:
-    """Coverage's share of a step, in one process: a coverage-on and a coverage-off swarm
-    of the same world alternate chunks of up to ``EPISODE_STEPS`` steps (in the order on,
-    off, off, on, ...; a fresh episode every ``EPISODE_STEPS`` steps, as in ``measure``),
-    ``repeats`` times the steps of ``measure``, at least ``MIN_PAIR_ROUNDS`` chunks each.
-
-    The machine's drift then moves both alike: the share is 1 - 1 / the median of the
-    chunks' on / off time ratios (the table's coverage-off column is ``Swarm.step``'s
-    figure without it: ``with_coverage_off``); the pair's own median rates are kept too.
-    Two swarms are held, so this runs in a process of its own (the main one's peak memory
-    holds one)."""
+def _alternating_chunks(configs: list[Any], n: int, agent_steps: float, min_steps: int,
+                       repeats: int) -> tuple[list[Any], int, int]:
+    """(per-step seconds of each chunk, one (rounds,) array per world; rounds; chunk steps)
+    of the worlds ``configs`` (at n agents) stepping in turn, chunks of up to
+    ``EPISODE_STEPS`` steps (in the order 0, 1, 1, 0, 0, 1, ...; a fresh episode every
+    ``EPISODE_STEPS`` steps, as in ``measure``), ``repeats`` times the steps of ``measure``,
+    at least ``MIN_PAIR_ROUNDS`` chunks each. The machine's drift then moves every world
+    alike, so ratios of their chunks' times are free of it."""
     import numpy as np
 
     from .core import Swarm
 
     n_steps = max(min_steps, int(agent_steps // n))
     chunk = min(EPISODE_STEPS, n_steps)
-    worlds = [Swarm(bench_config(preset, n, track_coverage=on)) for on in (True, False)]
+    worlds = [Swarm(config) for config in configs]
     actions = np.random.default_rng(0).integers(0, 9, size=(8, n)).astype(np.int64)
     for swarm in worlds:
         swarm.reset(seed=0)
         swarm.step(actions[0])  # warm-up (compilation)
-    per_step: list[list[float]] = [[], []]
-    since_reset = [0, 0]
+    per_step: list[list[float]] = [[] for _ in worlds]
+    since_reset = [0] * len(worlds)
     rounds = max(MIN_PAIR_ROUNDS, repeats * n_steps // chunk)
+    order = list(range(len(worlds)))
     for r in range(rounds):
-        for w in ((0, 1) if r % 2 == 0 else (1, 0)):
+        for w in (order if r % 2 == 0 else order[::-1]):
             swarm = worlds[w]
             if since_reset[w] + chunk > EPISODE_STEPS:  # as the main timing: a fresh episode
                 swarm.reset(seed=0)
@@ -205,11 +212,39 @@ def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: in
                 swarm.step(actions[(since_reset[w] + k) % 8])
             per_step[w].append((time.perf_counter() - start) / chunk)
             since_reset[w] += chunk
-    on, off = (np.array(times) for times in per_step)
+    return [np.array(times) for times in per_step], rounds, chunk
+
+
+def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: int,
+                          repeats: int = 1) -> dict[str, Any]:
+    """Coverage's share of a step, in one process: a coverage-on and a coverage-off swarm
+    of the same world alternate chunks (``_alternating_chunks``).
+
+    The share is 1 - 1 / the median of the chunks' on / off time ratios (the table's
+    coverage-off column is ``Swarm.step``'s figure without it: ``with_coverage_off``); the
+    pair's own median rates are kept too. Two swarms are held, so this runs in a process
+    of its own (the main one's peak memory holds one)."""
+    import numpy as np
+
+    (on, off), rounds, chunk = _alternating_chunks(
+        [bench_config(preset, n, track_coverage=on) for on in (True, False)], n, agent_steps,
+        min_steps, repeats)
     return {"coverage_share": 1.0 - 1.0 / float(np.median(on / off)),
             "coverage_pair_on_agent_steps_per_s": n / float(np.median(on)),
             "coverage_pair_off_agent_steps_per_s": n / float(np.median(off)),
             "coverage_pair_chunks": int(rounds), "coverage_pair_chunk_steps": int(chunk)}
+
+
+def measure_relative(preset: str, n: int, base: str, agent_steps: float, min_steps: int,
+                     repeats: int = 1) -> dict[str, Any]:
+    """``preset``'s step time over ``base``'s at the same N, both as they come, alternating
+    chunks in one process (``_alternating_chunks``): the median of the chunks' ratios."""
+    import numpy as np
+
+    (mine, theirs), rounds, chunk = _alternating_chunks(
+        [bench_config(preset, n), bench_config(base, n)], n, agent_steps, min_steps, repeats)
+    return {"relative_to": base, "step_ratio": float(np.median(mine / theirs)),
+            "relative_chunks": int(rounds), "relative_chunk_steps": int(chunk)}
 
 
 def with_coverage_off(row: dict[str, Any]) -> dict[str, Any]:
@@ -265,11 +300,13 @@ def _measure_parallel_env(config: Any, n: int, n_steps: int, repeats: int) -> di
 
 
 def _child_command(args: argparse.Namespace, preset: str, n: int,
-                   pair: bool = False) -> list[str]:
-    """The command of the child that measures (preset, n): ``measure``, or with ``pair``
-    ``measure_coverage_pair``."""
-    cmd = [sys.executable, "-m", "swarm_env.cli", "bench",
-           "--_child-coverage" if pair else "--_child", preset, str(n),
+                   kind: str = "main") -> list[str]:
+    """The command of the child that measures (preset, n): ``measure`` (kind "main"),
+    ``measure_coverage_pair`` ("coverage") or ``measure_relative`` ("relative")."""
+    what = {"main": ["--_child", preset, str(n)],
+            "coverage": ["--_child-coverage", preset, str(n)],
+            "relative": ["--_child-relative", preset, str(n), str(args.relative_to)]}[kind]
+    cmd = [sys.executable, "-m", "swarm_env.cli", "bench", *what,
            "--agent-steps", str(args.agent_steps), "--min-steps", str(args.min_steps),
            "--repeats", str(args.repeats)]
     if args.skip:
@@ -287,7 +324,7 @@ def _check_args(args: argparse.Namespace) -> str | None:
     if args.threads is not None and not 1 <= args.threads <= top:
         return f"--threads={args.threads} is invalid: allowed 1..{top}"
     for n in args.sizes:  # each world measured must be one the config takes
-        for preset in args.presets:
+        for preset in [*args.presets, *([args.relative_to] if args.relative_to else [])]:
             try:
                 bench_config(preset, n)
             except ValueError as err:
@@ -334,8 +371,11 @@ def _columns(args: argparse.Namespace) -> list[tuple[str, str]]:
             if not key.startswith("magent2") or "magent2" in args.against]
 
 
-def _row_text(row: dict[str, Any], columns: list[tuple[str, str]]) -> str:
+def _row_text(row: dict[str, Any], columns: list[tuple[str, str]],
+              relative_to: str | None = None) -> str:
     cells = [f"{row[key]:14,.0f}" if key in row else f"{'-':>14}" for key, _ in columns]
+    if relative_to is not None:
+        cells.append(f"{row['step_ratio']:>12.3f}" if "step_ratio" in row else f"{'-':>12}")
     return (f"{row['preset']:>16} {row['sensing_path']:>7} {row['n_agents']:>9,} "
             f"{row['steps']:>6} {' '.join(cells)} "
             f"{row['step_s']:8.4f} {row['peak_rss_mib']:9.0f}")
@@ -356,14 +396,23 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(measure_coverage_pair(preset, n, args.agent_steps, args.min_steps,
                                                args.repeats)))
         return 0
+    if args._child_relative is not None:
+        preset, n, base = args._child_relative[0], int(args._child_relative[1]), \
+            args._child_relative[2]
+        print(json.dumps(measure_relative(preset, n, base, args.agent_steps, args.min_steps,
+                                          args.repeats)))
+        return 0
     from . import machine
 
     description = machine.describe(args.threads)
     columns = _columns(args)
     print(f"agent-steps per second, random actions, each preset as it comes at its own "
           f"density (coverage on), on {machine.summary(description)}")
-    print(f"{'preset':>16} {'sensing':>7} {'N':>9} {'steps':>6} "
-          + " ".join(f"{title:>14}" for _, title in columns) + f" {'s/step':>8} {'peak MiB':>9}")
+    titles = [f"{title:>14}" for _, title in columns]
+    if args.relative_to is not None:
+        titles.append(f"{'x ' + args.relative_to:>12}")
+    print(f"{'preset':>16} {'sensing':>7} {'N':>9} {'steps':>6} " + " ".join(titles)
+          + f" {'s/step':>8} {'peak MiB':>9}")
     child_env = os.environ.copy()  # this process's own numba settings stay as they are
     if args.threads is not None:
         child_env["NUMBA_NUM_THREADS"] = str(args.threads)
@@ -372,8 +421,10 @@ def run(args: argparse.Namespace) -> int:
     for path, preset, n in ((p, s, n) for p in args.sensing_path for s in args.presets
                             for n in args.sizes):
         row: dict[str, Any] = {}
-        for pair in (False, True) if wants_coverage_pair(preset, n, args.skip) else (False,):
-            proc = subprocess.run(_child_command(args, preset, n, pair), capture_output=True,
+        kinds = ["main"] + ["coverage"] * wants_coverage_pair(preset, n, args.skip) + [
+            "relative"] * (args.relative_to not in (None, preset))
+        for kind in kinds:
+            proc = subprocess.run(_child_command(args, preset, n, kind), capture_output=True,
                                   text=True, env={**child_env, "SWARM_SENSING_PATH": path},
                                   check=False)
             if proc.returncode != 0:
@@ -381,7 +432,7 @@ def run(args: argparse.Namespace) -> int:
                 return proc.returncode
             row.update(json.loads(proc.stdout.strip().splitlines()[-1]))
         rows.append(with_coverage_off(row))
-        print(_row_text(row, columns), flush=True)
+        print(_row_text(row, columns, args.relative_to), flush=True)
         for error in row.get("magent2_errors", []):
             print(f"  ({error})", flush=True)
     if args.json:

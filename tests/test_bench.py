@@ -63,6 +63,23 @@ def test_bench_times_each_sensing_path_asked(tmp_path: Path) -> None:
     assert [r["sensing_path"] for r in rows] == ["scalar", sensing_path()]
 
 
+def test_bench_relative_to_times_each_preset_against_the_base_in_pairs(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "relative.json"
+    assert main(["bench", "--sizes", "60", "--agent-steps", "300", "--min-steps", "2",
+                 "--threads", "1", "--skip", "scripted", "parallel_env", "coverage_off",
+                 "--presets", "perfect", "perimeter", "--relative-to", "perfect",
+                 "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert "step_ratio" not in rows[0], "the base is not timed against itself"
+    row = rows[1]
+    assert row["relative_to"] == "perfect" and row["step_ratio"] > 0
+    assert row["relative_chunks"] >= 8 and row["relative_chunk_steps"] >= 2
+    printed = capsys.readouterr().out
+    assert "x perfect" in printed.splitlines()[1]
+    assert f"{row['step_ratio']:.3f}" in printed.splitlines()[3]
+
+
 def test_bench_against_magent2(capsys: pytest.CaptureFixture) -> None:
     """With MAgent2 installed its raw world and battle_v4 env are timed beside ours; without
     it, the error says how to install it."""
@@ -89,11 +106,18 @@ def test_bench_against_magent2(capsys: pytest.CaptureFixture) -> None:
     (["--json", "/nonexistent/dir/x.json"], "--json '/nonexistent/dir/x.json' is invalid"),
     (["--agent-steps", "-1"], "--agent-steps=-1.0 is invalid"),
     (["--repeats", "0"], "--repeats=0 is invalid"),
+    (["--relative-to", "plane"], None),
     *([(["--sensing-path", "avx512"],
          "--sensing-path avx512: SWARM_SENSING_PATH='avx512' is invalid here")]
       if "avx512" not in _RUNNABLE else []),
 ])
-def test_bench_refuses_bad_arguments(argv: list[str], pattern: str,
+def test_bench_refuses_bad_arguments(argv: list[str], pattern: str | None,
                                      capsys: pytest.CaptureFixture) -> None:
+    if pattern is None:  # argparse's own refusal, naming the allowed choices
+        with pytest.raises(SystemExit) as exit_:
+            main(["bench", *argv])
+        assert exit_.value.code == 2
+        assert "invalid choice: 'plane'" in capsys.readouterr().err
+        return
     assert main(["bench", *argv]) == 2
     assert pattern in capsys.readouterr().err
