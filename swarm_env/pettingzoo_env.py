@@ -273,6 +273,7 @@ class SwarmParallelEnv(ParallelEnv):
             swarm = Swarm(swarm.config.replace(max_steps=self._max_cycles), sensors=self._sensors)
             if seed is None and self._swarm.t >= 0:  # carry the stream on, deterministically
                 seed = int(self._swarm.np_random.integers(0, 2**63))
+        self._objects.clear()  # what no caller holds is freed before the reset allocates
         obs = swarm.reset(seed=seed, options=forwarded)  # raises before changing anything
         self._swarm = swarm
         self._obs = obs

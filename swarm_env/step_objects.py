@@ -62,11 +62,17 @@ class StepObjects:
                 max(map(getrefcount, self.infos), default=0))
 
     def unreferenced(self) -> bool:
-        """Whether nothing outside this set refers to its buffers, rows or dicts.
+        """Whether nothing outside this set refers to its buffers, rows or dicts (the
+        counts of ``_counts``, compared one group at a time: a held set is seen after the
+        first group that is).
 
         A mask row whose dict entry a caller replaced counts one less, never more, so
         it does not make a held set look free (``fill_infos`` puts the row back)."""
-        return self._counts() == self._made_counts
+        made = self._made_counts
+        return (getrefcount(self.obs) == made[0] and getrefcount(self.mask) == made[1]
+                and max(map(getrefcount, self.infos), default=0) == made[4]
+                and max(map(getrefcount, self.obs_rows), default=0) == made[2]
+                and max(map(getrefcount, self.mask_rows), default=0) == made[3])
 
     def fill_infos(self, rows: Sequence[int] | None, moved: list[bool],
                    blocked: list[bool]) -> list[dict[str, Any]]:

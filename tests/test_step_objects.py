@@ -95,6 +95,21 @@ def test_sets_are_reused_when_the_caller_keeps_only_the_latest_step() -> None:
     assert seen[0] != seen[1]
 
 
+def test_reset_lets_go_of_the_sets_no_caller_holds() -> None:
+    import weakref
+
+    env = _env()
+    env.reset(seed=1)
+    row = weakref.ref(env.step(_actions(env, 0))[0]["robot_0"])
+    assert row() is not None  # the pool keeps the set for the next step
+    kept = env.step(_actions(env, 1))[0]["robot_1"]  # held across the reset
+    env.reset(seed=2)  # frees the free set before the world's reset allocates
+    assert row() is None
+    then = kept.copy()
+    env.step(_actions(env, 2))
+    np.testing.assert_array_equal(kept, then)
+
+
 def test_a_caller_that_keeps_every_step_gets_new_objects_each_step() -> None:
     env = _env()
     kept = [env.reset(seed=1)]
