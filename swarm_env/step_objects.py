@@ -87,12 +87,13 @@ class StepObjects:
             info["action_mask"] = mask
             info["moved"] = did_move
             info["blocked"] = was_blocked
-        if max(map(len, infos), default=3) != 3:  # a caller added keys to a dict it let go
-            for info, mask in zip(infos, masks):
-                if len(info) != 3:
-                    moved_now, blocked_now = info["moved"], info["blocked"]
+        whole = len(INFO_KEYS)
+        if max(map(len, infos), default=whole) != whole:  # a caller added keys to a dict
+            for info, mask in zip(infos, masks):              # it let go
+                if len(info) != whole:
+                    values = (mask, info["moved"], info["blocked"])
                     info.clear()
-                    info.update(action_mask=mask, moved=moved_now, blocked=blocked_now)
+                    info.update(zip(INFO_KEYS, values))
         return infos
 
     def rows_of(self, rows: Sequence[int] | None) -> list[np.ndarray]:
