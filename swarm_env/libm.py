@@ -9,12 +9,12 @@ with them could differ in its last bits between two machines, and a rollout with
 already give different bits with numpy's AVX2 loops turned off,
 ``NPY_DISABLE_CPU_FEATURES=X86_V3``; the float64 ones do not.)
 
-These are numpy ufuncs (broadcasting, float64 out) compiled by numba around the C
-library's scalar functions (``math.exp`` and so on), one value at a time, on every CPU;
-each is compiled (or loaded from numba's cache) on its first call.
-On a CPU where numpy uses the C library too they give numpy's bits
-(``tests/test_libm.py``). Everything that feeds the world or a policy's decision uses
-them; rendering and plots may use numpy's.
+These are numpy ufuncs (broadcasting; float64 out, float32 for ``arctan2_float32``) compiled
+by numba around the C library's scalar functions (``math.exp`` and so on), one value at a
+time, on every CPU; each is compiled (or loaded from numba's cache) on its first call. They
+equal Python's ``math`` (the C library) value for value (``tests/test_libm.py``), and on a
+CPU where numpy uses the C library too (AVX2 and older) numpy's results. Everything that
+feeds the world or a policy's decision uses them; rendering may use numpy's.
 
 numba would vectorise these loops with SVML only where Intel's SVML runtime (``icc_rt``)
 is installed; this project does not install it.
