@@ -18,6 +18,7 @@ COMMANDS: dict[str, str] = {
     "figures": "baselines.figures",
     "remedies": "baselines.remedies",
     "spread": "baselines.spread",
+    "fingerprint": "baselines.fingerprint",
     "train": "training.train",
     "train-rllib": "training.rllib",
     "train-benchmarl": "training.benchmarl_cli",

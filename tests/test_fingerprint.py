@@ -1,0 +1,74 @@
+"""`swarm fingerprint` hashes whole rollouts and compares them with a file from another run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from swarm_env.cli import main
+
+SMALL = ["--n-agents", "40", "--steps", "15", "--worlds", "imperfect", "perimeter"]
+
+
+def test_fingerprints_repeat_and_check(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    first = tmp_path / "a.json"
+    assert main(["fingerprint", *SMALL, "--json", str(first)]) == 0
+    written = json.loads(first.read_text())
+    assert set(written["worlds"]) == {"imperfect", "perimeter"}
+    assert written["n_agents"] == 40 and written["steps"] == 15 and written["machine"]["cpu"]
+    assert all(len(h) == 64 for h in written["worlds"].values())
+    assert written["worlds"]["imperfect"] != written["worlds"]["perimeter"]
+    capsys.readouterr()
+    assert main(["fingerprint", *SMALL, "--check", str(first)]) == 0  # the same bits again
+    assert capsys.readouterr().out.count("  same") == 2
+
+
+def test_a_different_rollout_is_named(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path = tmp_path / "a.json"
+    assert main(["fingerprint", *SMALL, "--json", str(path)]) == 0
+    data = json.loads(path.read_text())
+    data["worlds"]["perimeter"] = "0" * 64
+    path.write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main(["fingerprint", *SMALL, "--check", str(path)]) == 1
+    captured = capsys.readouterr()
+    assert "perimeter" in captured.err and "DIFFERS" in captured.out
+    assert main(["fingerprint", "--n-agents", "41", "--steps", "15", "--worlds", "imperfect",
+                 "--check", str(path)]) == 0  # other settings: not compared
+    assert "not in --check's file" in capsys.readouterr().out
+
+
+def test_the_seed_changes_the_fingerprint(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["fingerprint", *SMALL, "--json", str(a)]) == 0
+    assert main(["fingerprint", *SMALL, "--seed", "8", "--json", str(b)]) == 0
+    assert json.loads(a.read_text())["worlds"] != json.loads(b.read_text())["worlds"]
+
+
+@pytest.mark.parametrize("argv,pattern", [
+    (["--n-agents", "1"], "--n-agents=1 is invalid"),
+    (["--steps", "0"], "--steps=0 is invalid"),
+    (["--check", "/nonexistent.json"], "--check '/nonexistent.json' is invalid"),
+    (["--json", "/nonexistent/dir/x.json"], "--json '/nonexistent/dir/x.json' is invalid"),
+])
+def test_bad_arguments_are_refused(argv: list[str], pattern: str,
+                                   capsys: pytest.CaptureFixture) -> None:
+    assert main(["fingerprint", *argv]) == 2
+    assert pattern in capsys.readouterr().err
+
+
+def test_a_file_without_fingerprints_is_refused(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture) -> None:
+    path = tmp_path / "bad.json"
+    path.write_text("[1, 2]")
+    assert main(["fingerprint", *SMALL, "--check", str(path)]) == 2
+    assert "no 'worlds' mapping" in capsys.readouterr().err
+
+
+def test_the_project_file_is_for_the_default_settings() -> None:
+    data = json.loads((Path(__file__).resolve().parents[1] / "docs" / "fingerprints.json")
+                      .read_text())
+    assert (data["n_agents"], data["steps"], data["seed"]) == (300, 120, 7)
+    assert len(data["worlds"]) == 8 and data["machine"]["llvm_cpu"]
