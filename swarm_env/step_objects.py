@@ -23,7 +23,7 @@ whole again when its set is taken: the three keys, nothing else.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from sys import getrefcount
 from typing import Any
 
@@ -52,27 +52,25 @@ class StepObjects:
         self.mask_rows: list[np.ndarray] = list(self.mask)
         self.infos: list[dict[str, Any]] = [
             {"action_mask": m, "moved": False, "blocked": False} for m in self.mask_rows]
-        self._made_counts = self._counts()
+        self._made_counts = tuple(self._counts())
 
-    def _counts(self) -> tuple[int, int, int, int, int]:
-        """Reference counts: the two buffers', and the most of any row's or info dict's."""
-        return (getrefcount(self.obs), getrefcount(self.mask),
-                max(map(getrefcount, self.obs_rows), default=0),
-                max(map(getrefcount, self.mask_rows), default=0),
-                max(map(getrefcount, self.infos), default=0))
+    def _counts(self) -> Iterator[int]:
+        """Reference counts, one group at a time: the two buffers', then the most of any
+        info dict's, observation row's and mask row's."""
+        yield getrefcount(self.obs)
+        yield getrefcount(self.mask)
+        yield max(map(getrefcount, self.infos), default=0)
+        yield max(map(getrefcount, self.obs_rows), default=0)
+        yield max(map(getrefcount, self.mask_rows), default=0)
 
     def unreferenced(self) -> bool:
-        """Whether nothing outside this set refers to its buffers, rows or dicts (the
-        counts of ``_counts``, compared one group at a time: a held set is seen after the
-        first group that is).
+        """Whether nothing outside this set refers to its buffers, rows or dicts: every
+        group of ``_counts`` as when the set was made (a held set is seen at the first group
+        that is not, and the rest are not counted).
 
         A mask row whose dict entry a caller replaced counts one less, never more, so
         it does not make a held set look free (``fill_infos`` puts the row back)."""
-        made = self._made_counts
-        return (getrefcount(self.obs) == made[0] and getrefcount(self.mask) == made[1]
-                and max(map(getrefcount, self.infos), default=0) == made[4]
-                and max(map(getrefcount, self.obs_rows), default=0) == made[2]
-                and max(map(getrefcount, self.mask_rows), default=0) == made[3])
+        return all(now == made for now, made in zip(self._counts(), self._made_counts))
 
     def fill_infos(self, rows: Sequence[int] | None, moved: list[bool],
                    blocked: list[bool]) -> list[dict[str, Any]]:
