@@ -21,11 +21,14 @@ import os
 import sys
 from typing import Any
 
+from swarm_env.config import PRESETS
+
+from .cli_common import check_output_path, fail
+
 HELP = "Hash whole scripted rollouts of every preset, to compare their bits across machines."
 
-WORLDS: tuple[str, ...] = ("perfect", "death", "imperfect", "death+imperfect", "obstacles",
-                           "retask", "perimeter", "mapping")
-"""The worlds fingerprinted, in order."""
+WORLDS: tuple[str, ...] = PRESETS
+"""The worlds fingerprinted, in order: every preset (the paper's runs, then the missions)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=7, help="reset seed (default: %(default)s)")
     parser.add_argument("--worlds", nargs="+", default=list(WORLDS), choices=WORLDS,
                         metavar="WORLD", help=f"worlds to run (default: all of {', '.join(WORLDS)})")
-    parser.add_argument("--json", metavar="PATH", help="write the fingerprints as JSON")
+    parser.add_argument("--json", metavar="PATH",
+                        help="write the fingerprints as JSON ('-': stdout)")
     parser.add_argument("--check", metavar="PATH",
                         help="compare with fingerprints written by --json (exit 1 if any differs)")
 
@@ -75,8 +79,10 @@ def _check_args(args: argparse.Namespace) -> str | None:
         return f"--steps={args.steps} is invalid: allowed an int >= 1"
     if args.check is not None and not os.path.isfile(args.check):
         return f"--check {args.check!r} is invalid: allowed a file written by --json"
-    if args.json is not None and not os.path.isdir(os.path.dirname(os.path.abspath(args.json))):
-        return f"--json {args.json!r} is invalid: allowed a file in an existing folder"
+    try:
+        check_output_path(args.json)
+    except ValueError as err:
+        return str(err)
     return None
 
 
@@ -102,8 +108,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             expected = read
     if problem:
-        print(f"swarm fingerprint: {problem}", file=sys.stderr)
-        return 2
+        return fail("fingerprint", ValueError(problem))
     import numpy as np
 
     from swarm_env import machine
@@ -131,9 +136,14 @@ def run(args: argparse.Namespace) -> int:
                 differs.append(world)
         print(f"{world:>16} {value}{verdict}")
     if args.json:
-        with open(args.json, "w") as handle:
-            json.dump({"machine": description, **settings, "worlds": prints}, handle, indent=2)
-            handle.write("\n")
+        document = {"machine": description, **settings, "worlds": prints}
+        if args.json == "-":
+            json.dump(document, sys.stdout, indent=2)
+            print()
+        else:
+            with open(args.json, "w") as handle:
+                json.dump(document, handle, indent=2)
+                handle.write("\n")
     if differs:
         other = expected.get("machine", {})
         print(f"swarm fingerprint: {', '.join(differs)} differ from {args.check} (made on "
