@@ -421,8 +421,11 @@ def run(args: argparse.Namespace) -> int:
     for path, preset, n in ((p, s, n) for p in args.sensing_path for s in args.presets
                             for n in args.sizes):
         row: dict[str, Any] = {}
-        kinds = ["main"] + ["coverage"] * wants_coverage_pair(preset, n, args.skip) + [
-            "relative"] * (args.relative_to not in (None, preset))
+        kinds = ["main"]
+        if wants_coverage_pair(preset, n, args.skip):
+            kinds.append("coverage")
+        if args.relative_to not in (None, preset):
+            kinds.append("relative")
         for kind in kinds:
             proc = subprocess.run(_child_command(args, preset, n, kind), capture_output=True,
                                   text=True, env={**child_env, "SWARM_SENSING_PATH": path},

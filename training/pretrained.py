@@ -6,8 +6,8 @@ and ``training.ModelPolicy("pretrained:imperfect")`` load
 hyper-parameters it was trained with; ``.vecnormalize.pkl`` where it normalised), the files
 ``swarm train`` and ``swarm imitate`` write. ``imperfect`` is the imitation recipe's last
 model, ``imperfect-ppo`` the PPO recipe's ``best.zip``, each mission's its PPO recipe's
-``best.zip`` (``obstacles-imitation``: the imitation recipe's last model on ``obstacles``). ``docs/training.md`` says how each was trained (the recipe's command) and
-what it scored.
+``best.zip`` (``obstacles-imitation``: the imitation recipe's last model on ``obstacles``).
+``docs/training.md`` says how each was trained (the recipe's command) and what it scored.
 """
 
 from __future__ import annotations
