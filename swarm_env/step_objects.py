@@ -4,7 +4,7 @@ Each step of :class:`swarm_env.pettingzoo_env.SwarmParallelEnv` gives every agen
 observation row ((obs_dim,) float32), an action-mask row ((9,) int8) and an info dict
 ``{"action_mask": that row, "moved": bool, "blocked": bool}``. Making those 3 N objects
 every step, and freeing the previous step's, was most of the env layer's cost (about
-1 us an agent on a 2-core AMD EPYC, CPython 3.11). A :class:`StepObjects` holds one
+1 us an agent on a 2-core AMD EPYC, LLVM znver1, no AVX-512, CPython 3.11). A :class:`StepObjects` holds one
 whole set, over all N agents: an (N, obs_dim) buffer and its N row views, an (N, 9) int8
 buffer and its N row views, and N info dicts. :meth:`StepObjectPool.take` returns a set
 of which no object is referred to from outside the pool, so writing the new step into it
