@@ -113,7 +113,7 @@ from .directions import N_ACTIONS
 from .metrics import SwarmMetrics
 from .render import HumanViewer, SwarmRenderer
 from .sensors import Sensor
-from .step_objects import StepObjectPool
+from .step_objects import StepDicts, StepObjectPool
 
 ENV_ID: str = "swarm_v0"
 """Name in ``metadata`` and in PettingZoo's registry (normalised there to ``swarm-v0``)."""
@@ -283,24 +283,24 @@ class SwarmParallelEnv(ParallelEnv):
         self._live_idx = idx
         self.agents = self._names[idx].tolist()
         no = [False] * len(idx)
-        observations, infos = self._per_agent(self.agents, idx, obs, self._swarm.action_mask,
-                                              no, no)
+        flags = np.zeros(len(idx), dtype=bool)
+        observations, _, _, _, infos = self._step_dicts(
+            self.agents, idx, obs, self._swarm.action_mask, no, no, [0.0] * len(idx), flags,
+            flags)
         if self.render_mode == "human":
             self.render()
         return observations, infos
 
-    def _per_agent(self, keys: list[str], idx: np.ndarray, obs: np.ndarray, mask: np.ndarray,
-                   moved: list[bool], blocked: list[bool]
-                   ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
-        """(observations, infos) of ``keys`` (the agents of rows ``idx``, ascending) from the
-        core's obs (N, obs_dim) and action mask (N, 9) bool, in a set of per-agent objects
-        no caller holds (``step_objects``): every row and dict handed out is written anew."""
-        objects = self._objects.take()
-        np.copyto(objects.obs, obs)
-        np.copyto(objects.mask, mask)  # bool -> int8: 0 or 1
+    def _step_dicts(self, keys: list[str], idx: np.ndarray, obs: np.ndarray, mask: np.ndarray,
+                    moved: list[bool], blocked: list[bool], rewards: list[float],
+                    terminated: np.ndarray, truncated: np.ndarray) -> StepDicts:
+        """(observations, rewards, terminations, truncations, infos) of ``keys`` (the agents
+        of rows ``idx``, ascending) from the core's obs (N, obs_dim) and action mask (N, 9)
+        bool and the per-key values, in a set of objects no caller holds
+        (``step_objects``): every row, dict and value handed out is written anew."""
         rows = None if len(idx) == len(self.possible_agents) else idx.tolist()
-        return (dict(zip(keys, objects.rows_of(rows))),
-                dict(zip(keys, objects.fill_infos(rows, moved, blocked))))
+        return self._objects.take().fill(keys, rows, obs, mask, moved, blocked, rewards,
+                                         terminated, truncated)
 
     def _collect_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
         """(N,) int64 actions from the dict (0 for agents without one); raises ValueError."""
@@ -389,12 +389,9 @@ class SwarmParallelEnv(ParallelEnv):
         idx = np.flatnonzero(out) if woke else self._live_idx
         keys = self._names[idx].tolist() if woke else self.agents
         sel = slice(None) if len(keys) == len(out) else out
-        observations, infos = self._per_agent(keys, idx, obs, info["action_mask"],
-                                              info["moved"][sel].tolist(),
-                                              info["blocked"][sel].tolist())
-        terminations, truncations = _flag_dicts(keys, terminated[sel], truncated[sel])
-        result = (observations, dict(zip(keys, rewards[sel].tolist())),
-                  terminations, truncations, infos)
+        result = self._step_dicts(keys, idx, obs, info["action_mask"],
+                                  info["moved"][sel].tolist(), info["blocked"][sel].tolist(),
+                                  rewards[sel].tolist(), terminated[sel], truncated[sel])
         if woke or terminated.any() or truncated.any():
             self._live = alive & ~truncated
             self._live_idx = np.flatnonzero(self._live)
@@ -456,18 +453,6 @@ class SwarmParallelEnv(ParallelEnv):
         state["_viewer"] = None  # a window does not travel
         state["_objects"] = StepObjectPool(len(self.possible_agents), self._swarm.obs_dim)
         return state
-
-
-def _flag_dicts(keys: list[str], terminated: np.ndarray,
-                truncated: np.ndarray) -> tuple[dict[str, bool], dict[str, bool]]:
-    """({agent: terminated}, {agent: truncated}): one dict built, the other copied, and the
-    few True entries set one by one (cheaper than two dicts from lists)."""
-    terminations = dict.fromkeys(keys, False)
-    truncations = terminations.copy()
-    for flags, out in ((terminated, terminations), (truncated, truncations)):
-        for i in np.flatnonzero(flags).tolist():
-            out[keys[i]] = True
-    return terminations, truncations
 
 
 def _hashable_in(key: Any, mapping: Mapping[str, int]) -> bool:

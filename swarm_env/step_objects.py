@@ -1,38 +1,51 @@
-"""The per-agent objects a ParallelEnv step hands out, taken again once nothing else holds them.
+"""The objects a ParallelEnv step hands out, taken again once nothing else holds them.
 
-Each step of :class:`swarm_env.pettingzoo_env.SwarmParallelEnv` gives every agent an
-observation row ((obs_dim,) float32), an action-mask row ((9,) int8) and an info dict
+Each step of :class:`swarm_env.pettingzoo_env.SwarmParallelEnv` returns five dicts keyed
+by agent (observations, rewards, terminations, truncations, infos) and gives every agent
+an observation row ((obs_dim,) float32), an action-mask row ((9,) int8) and an info dict
 ``{"action_mask": that row, "moved": bool, "blocked": bool}``. Making those 3 N objects
-every step, and freeing the previous step's, was most of the env layer's cost (about
-1 us an agent on a 2-core AMD EPYC, LLVM znver1, no AVX-512, CPython 3.11). A :class:`StepObjects` holds one
-whole set, over all N agents: an (N, obs_dim) buffer and its N row views, an (N, 9) int8
-buffer and its N row views, and N info dicts. :meth:`StepObjectPool.take` returns a set
-of which no object is referred to from outside the pool, so writing the new step into it
+and five dicts entry by entry every step, and freeing the previous step's, was most of
+the env layer's cost (about 1.6 ms a step at N = 2,000 on a 2-core AMD EPYC, LLVM
+znver1, no AVX-512, CPython 3.11). A :class:`StepObjects` holds one whole set over all N
+agents: an (N, obs_dim) buffer and its N row views, an (N, 9) int8 buffer and its N row
+views, N info dicts, and private templates of the five dicts, of which each step hands
+out copies (``dict.copy`` is a few us). :meth:`StepObjectPool.take` returns a set of
+which no object is referred to from outside the pool, so writing the new step into it
 changes nothing any caller can see; when every set is held it makes a new one.
 
-"Referred to" is CPython's reference count: a set is taken again only when each of its
-objects has the count it had when the set was made. That sees everything that holds an
-object (a dict, list or variable, a memoryview, ``torch.as_tensor``/``torch.from_numpy``
-of a row) and every numpy view derived from a row (numpy makes the buffer its base, so
-the buffer's count rises). It does not see a raw address kept without the object
-(``ndarray.ctypes.data``), which is unsafe with any array that may be freed.
+"Referred to" is CPython's reference count (read by :mod:`swarm_env.refcounts`): a set is
+taken again only when none of its objects has a higher count than when the set was last
+filled. That sees everything that holds an object (a handed-out dict, a list or variable,
+a memoryview, ``torch.as_tensor``/``torch.from_numpy`` of a row) and every numpy view
+derived from a row (numpy makes the buffer its base, so the buffer's count rises). It
+does not see a raw address kept without the object (``ndarray.ctypes.data``), which is
+unsafe with any array that may be freed, nor an action-mask row that a caller took out of
+an info dict, replacing the dict's entry with something else, and kept after letting the
+dict go (the row's count is then what it was).
 
-An info dict a caller changed and let go (a key added, removed or replaced) is made
-whole again when its set is taken: the three keys, nothing else.
+The five dicts are the caller's to change: they are copies. An info dict a caller changed
+and let go is made whole when its set is taken again: a replaced or removed mask shows as
+a lower count, keys added (or a renamed mask, once written again) as a dict size other
+than three, and ``moved`` and ``blocked`` are written anew each step.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
-from sys import getrefcount
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from .directions import N_ACTIONS
+from .refcounts import HIGHER, LOWER, WatchedObjects
 
 INFO_KEYS: tuple[str, str, str] = ("action_mask", "moved", "blocked")
 """The keys of each agent's info dict."""
+
+
+StepDicts = tuple[dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool],
+                  dict[str, dict[str, Any]]]
+"""(observations, rewards, terminations, truncations, infos), each keyed by agent."""
 
 
 class StepObjects:
@@ -40,10 +53,17 @@ class StepObjects:
 
     ``obs``: (N, obs_dim) float32 buffer; ``obs_rows``: its N row views. ``mask``: (N, 9)
     int8 buffer; ``mask_rows``: its N row views. ``infos``: N dicts, ``infos[i]["action_mask"]
-    is mask_rows[i]``.
+    is mask_rows[i]``. ``keys``: the agents the set's private templates of the five dicts
+    are keyed by (None before the first fill); each fill hands out copies of them
+    (``dict.copy`` of a template is a few us at N = 2,000, a dict built entry by entry
+    about 0.2 ms), so a caller never holds, nor can change, a dict the set reuses.
+    ``masks_replaced``: set by :meth:`StepObjectPool.take` where a caller replaced or removed
+    an info dict's mask (a mask row's count is lower than when the set was filled).
     """
 
-    __slots__ = ("_made_counts", "infos", "mask", "mask_rows", "obs", "obs_rows")
+    __slots__ = ("_info_sizes", "_made", "_no_flags", "_observations", "_per_agent_infos",
+                 "_watched", "_zero_rewards", "infos", "keys", "mask", "mask_rows",
+                 "masks_replaced", "obs", "obs_rows")
 
     def __init__(self, n_agents: int, obs_dim: int) -> None:
         self.obs = np.zeros((n_agents, obs_dim), dtype=np.float32)
@@ -52,51 +72,107 @@ class StepObjects:
         self.mask_rows: list[np.ndarray] = list(self.mask)
         self.infos: list[dict[str, Any]] = [
             {"action_mask": m, "moved": False, "blocked": False} for m in self.mask_rows]
-        self._made_counts = tuple(self._counts())
+        self.keys: list[str] | None = None
+        self.masks_replaced = False
+        self._observations: dict[str, np.ndarray] = {}
+        self._per_agent_infos: dict[str, dict[str, Any]] = {}
+        self._zero_rewards: dict[str, float] = {}
+        self._no_flags: dict[str, bool] = {}
+        # the buffers first: a held set is most often seen at one of them
+        self._watched = WatchedObjects([self.obs, self.mask, *self.infos, *self.obs_rows,
+                                        *self.mask_rows])
+        self._info_sizes = WatchedObjects(self.infos)
+        self._made = self._watched.counts()
 
-    def _counts(self) -> Iterator[int]:
-        """Reference counts, one group at a time: the two buffers', then the most of any
-        info dict's, observation row's and mask row's."""
-        yield getrefcount(self.obs)
-        yield getrefcount(self.mask)
-        yield max(map(getrefcount, self.infos), default=0)
-        yield max(map(getrefcount, self.obs_rows), default=0)
-        yield max(map(getrefcount, self.mask_rows), default=0)
+    def state(self) -> int:
+        """``refcounts.HIGHER`` if something outside refers to an object of this set, else
+        ``SAME`` (as when last filled) or ``LOWER`` (an info dict's mask replaced)."""
+        return self._watched.compare(self._made)
 
     def unreferenced(self) -> bool:
-        """Whether nothing outside this set refers to its buffers, rows or dicts: every
-        group of ``_counts`` as when the set was made (a held set is seen at the first group
-        that is not, and the rest are not counted).
+        """Whether nothing outside this set refers to its buffers, rows or info dicts."""
+        return self.state() != HIGHER
 
-        A mask row whose dict entry a caller replaced counts one less, never more, so
-        it does not make a held set look free (``fill_infos`` puts the row back)."""
-        return all(now == made for now, made in zip(self._counts(), self._made_counts))
+    def fill(self, keys: list[str], rows: Sequence[int] | None, obs: np.ndarray,
+             mask: np.ndarray, moved: list[bool], blocked: list[bool], rewards: list[float],
+             terminated: np.ndarray, truncated: np.ndarray) -> StepDicts:
+        """Write one step into this set and return its five dicts, keyed by ``keys`` (the
+        agents of ``rows``, ascending; None: all N, in order).
 
-    def fill_infos(self, rows: Sequence[int] | None, moved: list[bool],
-                   blocked: list[bool]) -> list[dict[str, Any]]:
-        """Write ``moved`` and ``blocked`` into the info dicts of ``rows`` (None: all N, in
-        order) and return those dicts, each holding exactly the three ``INFO_KEYS``."""
+        ``obs`` (N, obs_dim) and ``mask`` (N, 9) are over all N agents; ``moved``,
+        ``blocked``, ``rewards``, ``terminated`` and ``truncated`` (bool arrays) are over
+        ``keys``. Nothing outside may hold this set (:meth:`StepObjectPool.take`)."""
+        np.copyto(self.obs, obs)
+        np.copyto(self.mask, mask)  # bool -> int8: 0 or 1
+        recount = self.masks_replaced
+        if self.masks_replaced:
+            _restore_masks(self.infos, self.mask_rows)
+            self.masks_replaced = False
         if rows is None:
-            infos, masks = self.infos, self.mask_rows
+            _write_infos(self.infos, self.mask_rows, moved, blocked)
         else:
-            infos = list(map(self.infos.__getitem__, rows))
-            masks = list(map(self.mask_rows.__getitem__, rows))
-        for info, mask, did_move, was_blocked in zip(infos, masks, moved, blocked):
-            info["action_mask"] = mask
-            info["moved"] = did_move
-            info["blocked"] = was_blocked
-        whole = len(INFO_KEYS)
-        if max(map(len, infos), default=whole) != whole:  # a caller added keys to a dict
-            for info, mask in zip(infos, masks):              # it let go
-                if len(info) != whole:
-                    values = (mask, info["moved"], info["blocked"])
-                    info.clear()
-                    info.update(zip(INFO_KEYS, values))
-        return infos
+            _write_infos(list(map(self.infos.__getitem__, rows)),
+                         list(map(self.mask_rows.__getitem__, rows)), moved, blocked)
+        if not self._info_sizes.dict_sizes_equal(len(INFO_KEYS)):  # a caller added keys
+            _restore_infos(self.infos, self.mask_rows)               # to a dict it let go
+            recount = True
+        if self.keys is None or keys != self.keys:
+            self._key_templates(keys, rows)
+            recount = True
+        if recount:  # before any copy is made: no local refers to a watched object here
+            self._made = self._watched.counts()
+        reward_dict = self._zero_rewards.copy()
+        reward_dict.update(zip(keys, rewards))
+        return (self._observations.copy(), reward_dict,
+                _flag_dict(self._no_flags, keys, terminated),
+                _flag_dict(self._no_flags, keys, truncated), self._per_agent_infos.copy())
 
-    def rows_of(self, rows: Sequence[int] | None) -> list[np.ndarray]:
-        """The observation row views of ``rows`` (None: all N, in order)."""
-        return self.obs_rows if rows is None else list(map(self.obs_rows.__getitem__, rows))
+    def _key_templates(self, keys: list[str], rows: Sequence[int] | None) -> None:
+        """Key the templates by ``keys``: the rows and info dicts of ``rows``, rewards 0.0,
+        flags False."""
+        self._observations = dict(zip(keys, self.obs_rows if rows is None
+                                      else map(self.obs_rows.__getitem__, rows)))
+        self._per_agent_infos = dict(zip(keys, self.infos if rows is None
+                                         else map(self.infos.__getitem__, rows)))
+        self._zero_rewards = dict.fromkeys(keys, 0.0)
+        self._no_flags = dict.fromkeys(keys, False)
+        self.keys = list(keys)
+
+
+def _flag_dict(no_flags: dict[str, bool], keys: list[str], flags: np.ndarray) -> dict[str, bool]:
+    """{agent: flag}: a copy of the all-False template, the few True entries set one by one."""
+    out = no_flags.copy()
+    for i in np.flatnonzero(flags).tolist():
+        out[keys[i]] = True
+    return out
+
+
+def _write_infos(infos: list[dict[str, Any]], masks: list[np.ndarray], moved: list[bool],
+                 blocked: list[bool]) -> None:
+    """Write each info dict's three entries (the step's agents, in order). The mask row is
+    written though it is already there unless a caller renamed its key: the dict's size
+    then shows it."""
+    for info, mask, did_move, was_blocked in zip(infos, masks, moved, blocked):
+        info["action_mask"] = mask
+        info["moved"] = did_move
+        info["blocked"] = was_blocked
+
+
+def _restore_masks(infos: list[dict[str, Any]], mask_rows: list[np.ndarray]) -> None:
+    """Put each mask row back into its info dict (where a caller replaced the entry)."""
+    for info, mask in zip(infos, mask_rows):
+        info["action_mask"] = mask
+
+
+def _restore_infos(infos: list[dict[str, Any]], mask_rows: list[np.ndarray]) -> None:
+    """Make every info dict that is not three entries (keys added or renamed) whole: its
+    mask row, and its ``moved`` and ``blocked`` (False where missing)."""
+    whole = len(INFO_KEYS)
+    for info, mask in zip(infos, mask_rows):
+        if len(info) != whole:
+            values = (mask, bool(info.get("moved", False)), bool(info.get("blocked", False)))
+            info.clear()
+            info.update(zip(INFO_KEYS, values))
 
 
 class StepObjectPool:
@@ -121,7 +197,9 @@ class StepObjectPool:
         """A set no caller refers to, least recently taken first; it becomes the most
         recently taken."""
         for i, objects in enumerate(self._sets):
-            if objects.unreferenced():
+            state = objects.state()
+            if state != HIGHER:
+                objects.masks_replaced = state == LOWER
                 self._sets.append(self._sets.pop(i))
                 return objects
         objects = StepObjects(self.n_agents, self.obs_dim)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from swarm_env.pettingzoo_env import parallel_env
+from swarm_env import refcounts
 from swarm_env.step_objects import StepObjectPool, StepObjects
 
 N = 40
@@ -29,28 +30,34 @@ def _frozen(held: Any) -> Any:
         return held["action_mask"].tobytes(), held["moved"], held["blocked"]
     if isinstance(held, dict):
         return {k: _frozen(v) for k, v in held.items()}
-    if isinstance(held, list):
+    if isinstance(held, (list, tuple)):
         return [_frozen(v) for v in held]
+    if isinstance(held, (bool, float)):
+        return held
     return bytes(held) if isinstance(held, memoryview) else held.tobytes()
 
 
-def _later_steps(env: Any, n_steps: int, seed: int) -> tuple[dict, dict]:
-    """(observations, infos) of the last of ``n_steps`` steps, the others let go."""
+def _later_steps(env: Any, n_steps: int, seed: int) -> tuple[dict, ...]:
+    """The last of ``n_steps`` steps (its five dicts), the others let go."""
     for j in range(n_steps):
         step = env.step(_actions(env, seed + j))
-    return step[0], step[4]
+    return step
 
 
-HOLDS: dict[str, Callable[[dict, dict], Any]] = {
-    "the observation dict": lambda obs, infos: obs,
-    "one observation row": lambda obs, infos: obs["robot_3"],
-    "a view of a row": lambda obs, infos: obs["robot_3"][2:9],
-    "a reshaped row": lambda obs, infos: obs["robot_3"].reshape(1, -1),
-    "a memoryview of a row": lambda obs, infos: memoryview(obs["robot_3"]),
-    "the infos dict": lambda obs, infos: infos,
-    "one info dict": lambda obs, infos: infos["robot_3"],
-    "one action mask": lambda obs, infos: infos["robot_3"]["action_mask"],
-    "the rows in a list": lambda obs, infos: list(obs.values()),
+HOLDS: dict[str, Callable[[tuple[dict, ...]], Any]] = {
+    "the observation dict": lambda step: step[0],
+    "one observation row": lambda step: step[0]["robot_3"],
+    "a view of a row": lambda step: step[0]["robot_3"][2:9],
+    "a reshaped row": lambda step: step[0]["robot_3"].reshape(1, -1),
+    "a memoryview of a row": lambda step: memoryview(step[0]["robot_3"]),
+    "the infos dict": lambda step: step[4],
+    "one info dict": lambda step: step[4]["robot_3"],
+    "one action mask": lambda step: step[4]["robot_3"]["action_mask"],
+    "the rows in a list": lambda step: list(step[0].values()),
+    "the rewards dict": lambda step: step[1],
+    "the terminations dict": lambda step: step[2],
+    "the truncations dict": lambda step: step[3],
+    "the step's tuple": lambda step: step,
 }
 
 
@@ -58,9 +65,10 @@ HOLDS: dict[str, Callable[[dict, dict], Any]] = {
 @pytest.mark.parametrize("preset", ["imperfect", "death+imperfect"])
 def test_what_a_caller_holds_is_never_written_again(hold: str, preset: str) -> None:
     env = _env(preset)
-    latest = env.reset(seed=3)
+    env.reset(seed=3)
+    latest = env.step(_actions(env, 1))
     for k in range(12):
-        held = HOLDS[hold](*latest)  # the caller keeps this, and drops the rest
+        held = HOLDS[hold](latest)  # the caller keeps this, and drops the rest
         then = _frozen(held)
         latest = _later_steps(env, 3, seed=100 * k)  # which reuse whatever is free
         assert _frozen(held) == then
@@ -218,13 +226,51 @@ def test_step_objects_layout() -> None:
     assert not objects.unreferenced()
     del held
     assert objects.unreferenced()
-    infos = objects.fill_infos([1, 3], [True, False], [False, True])
-    assert [(i["moved"], i["blocked"]) for i in infos] == [(True, False), (False, True)]
-    assert not objects.unreferenced()  # the list holds two dicts
-    del infos
+    keys = ["b", "d"]
+    no = np.zeros(2, dtype=bool)
+    step = objects.fill(keys, [1, 3], np.ones((5, 7)), np.ones((5, 9), dtype=bool),
+                        [True, False], [False, True], [0.5, -1.0], no, np.array([False, True]))
+    obs, rewards, terminations, truncations, infos = step
+    assert obs["d"] is objects.obs_rows[3] and infos["b"] is objects.infos[1]
+    assert [(i["moved"], i["blocked"]) for i in infos.values()] == [(True, False), (False, True)]
+    assert rewards == {"b": 0.5, "d": -1.0}
+    assert terminations == {"b": False, "d": False} and truncations == {"b": False, "d": True}
+    assert not objects.unreferenced()  # the caller holds the five dicts
+    del step, obs, rewards, terminations, truncations, infos
     assert objects.unreferenced()
+    assert objects.state() == refcounts.SAME
 
 
 def test_pool_keep_must_be_positive() -> None:
     with pytest.raises(ValueError, match="keep=0 is invalid: allowed an int >= 1"):
         StepObjectPool(3, 4, keep=0)
+
+
+DICT_CHANGES: dict[str, Callable[[dict], None]] = {
+    "delete an entry": lambda d: d.pop("robot_4"),
+    "add an entry": lambda d: d.__setitem__("intruder", 1),
+    "replace a value": lambda d: d.__setitem__("robot_4", np.ones(3)),
+    "move an entry to the end": lambda d: d.__setitem__("robot_4", d.pop("robot_4")),
+    "clear it": lambda d: d.clear(),
+    "set a value to True": lambda d: d.__setitem__("robot_4", True),
+}
+STEP_DICTS = ("observations", "rewards", "terminations", "truncations", "infos")
+
+
+@pytest.mark.parametrize("change", sorted(DICT_CHANGES))
+@pytest.mark.parametrize("which", range(len(STEP_DICTS)), ids=STEP_DICTS)
+def test_a_dict_changed_and_let_go_comes_back_as_a_fresh_one_would(which: int,
+                                                                   change: str) -> None:
+    """Two envs in step; the first's caller changes one of the five dicts of each step and
+    lets it go: every step's dicts are still the second's, keys in the same order."""
+    changed, untouched = _env(), _env()
+    changed.reset(seed=7)
+    untouched.reset(seed=7)
+    for k in range(8):
+        actions = _actions(untouched, k)
+        got, want = changed.step(dict(actions)), untouched.step(actions)
+        assert [list(d) for d in got] == [list(d) for d in want]
+        assert _frozen(list(got)) == _frozen(list(want))
+        DICT_CHANGES[change](got[which])
+        del got
+

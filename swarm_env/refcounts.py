@@ -1,0 +1,145 @@
+"""CPython reference counts and dict sizes of a fixed list of objects, read in one pass.
+
+:mod:`swarm_env.step_objects` asks each ParallelEnv step whether any of its 3 N + 7
+objects gained a referrer from outside. ``sys.getrefcount`` costs about 55 ns an object
+(0.33 ms a step at N = 2,000 on a 2-core AMD EPYC, LLVM znver1, CPython 3.11), and
+``len`` over N dicts about as much. In CPython's default build on a 64-bit machine every
+object begins with its reference count (a ``Py_ssize_t`` at offset 0) and a dict's
+entry count (``ma_used``, what ``len`` returns) is the word after its type pointer
+(offset 16). :class:`WatchedObjects` reads those words for all its objects in one numba
+loop, from the addresses ``id()`` gives (the list it keeps holds the objects alive, and
+CPython never moves an object).
+
+``RAW_READS`` says whether this interpreter passed a layout check at import: probe
+objects' words at offset 0 must move by one when a reference is added and dropped and
+differ from ``sys.getrefcount`` by the same constant for all; a dict's word at offset 16
+must be its length. Elsewhere (another implementation, a free-threaded build, a 32-bit
+build, numba's JIT off) the same numbers come from ``sys.getrefcount`` and ``len``;
+counts from the two sources are compared only with counts from the same source.
+"""
+
+from __future__ import annotations
+
+import sys
+import sysconfig
+from collections.abc import Sequence
+from sys import getrefcount
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import config
+from numba.extending import intrinsic
+
+DICT_SIZE_OFFSET = 16
+"""Bytes from a dict's start to ``ma_used`` (after the count and the type pointer)."""
+
+HIGHER, SAME, LOWER = 1, 0, -1
+"""What :meth:`WatchedObjects.compare` returns: some count is above what it was (and
+maybe others below), every count is as it was, or some are below and none above."""
+
+
+@intrinsic
+def _word_at(typingctx, address):  # noqa: ANN001, ANN202 (numba's intrinsic protocol)
+    """The int64 at byte address ``address`` (an int64)."""
+    if not isinstance(address, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        pointer = builder.inttoptr(args[0], ir.IntType(64).as_pointer())
+        return builder.load(pointer)
+
+    return types.int64(types.int64), codegen
+
+
+@njit(cache=True)
+def _words(addresses: np.ndarray, offset: int, out: np.ndarray) -> None:
+    """out[k] = the int64 at addresses[k] + offset."""
+    for k in range(addresses.size):
+        out[k] = _word_at(addresses[k] + offset)
+
+
+@njit(cache=True)
+def _compare(addresses: np.ndarray, offset: int, expected: np.ndarray) -> int:
+    """HIGHER at the first word above ``expected``; else LOWER if any is below; else SAME."""
+    lower = False
+    for k in range(addresses.size):
+        word = _word_at(addresses[k] + offset)
+        if word > expected[k]:
+            return 1
+        if word < expected[k]:
+            lower = True
+    return -1 if lower else 0
+
+
+@njit(cache=True)
+def _all_words_are(addresses: np.ndarray, offset: int, value: int) -> bool:
+    """Whether the int64 at addresses[k] + offset is ``value`` for every k."""
+    for k in range(addresses.size):
+        if _word_at(addresses[k] + offset) != value:
+            return False
+    return True
+
+
+def _raw_reads_hold() -> bool:
+    """Whether raw words read as reference counts and dict sizes here (see the module)."""
+    if (sys.implementation.name != "cpython" or sys.maxsize != 2**63 - 1
+            or sysconfig.get_config_var("Py_GIL_DISABLED") or config.DISABLE_JIT):
+        return False
+    probes: list[object] = [{}, {"a": 1}, dict.fromkeys(range(9)), np.zeros(3), [1, 2], object()]
+    addresses = np.fromiter(map(id, probes), np.int64, len(probes))
+
+    def read(offset: int = 0) -> np.ndarray:
+        out = np.empty(len(probes), np.int64)
+        _words(addresses, offset, out)
+        return out
+
+    before = read()
+    extra = list(probes)  # one more referrer each
+    added = read()
+    del extra
+    dropped = read()
+    offsets = before - np.fromiter(map(getrefcount, probes), np.int64, len(probes))
+    return (bool(np.all(added == before + 1)) and bool(np.all(dropped == before))
+            and bool(np.all(offsets == offsets[0])) and bool(np.all(before >= 1))
+            and read(DICT_SIZE_OFFSET)[:3].tolist() == [0, 1, 9])
+
+
+RAW_READS: bool = _raw_reads_hold()
+"""Whether counts and sizes are read from memory (else ``sys.getrefcount`` and ``len``)."""
+
+
+class WatchedObjects:
+    """A fixed list of objects (kept alive here) whose reference counts are read together."""
+
+    __slots__ = ("_addresses", "objects")
+
+    def __init__(self, objects: Sequence[object]) -> None:
+        self.objects = list(objects)
+        self._addresses = np.fromiter(map(id, self.objects), np.int64, len(self.objects))
+
+    def counts(self) -> np.ndarray:
+        """(len(objects),) int64: each object's reference count (up to a constant)."""
+        if not RAW_READS:
+            return np.fromiter(map(getrefcount, self.objects), np.int64, len(self.objects))
+        out = np.empty(len(self.objects), np.int64)
+        _words(self._addresses, 0, out)
+        return out
+
+    def compare(self, expected: np.ndarray) -> int:
+        """HIGHER, SAME or LOWER: the counts now against ``expected`` (from ``counts``)."""
+        if RAW_READS:
+            return int(_compare(self._addresses, 0, expected))
+        return _sign(self.counts(), expected)
+
+    def dict_sizes_equal(self, size: int) -> bool:
+        """Whether every object (all dicts) has ``size`` entries."""
+        if RAW_READS:
+            return bool(_all_words_are(self._addresses, DICT_SIZE_OFFSET, size))
+        return all(len(d) == size for d in self.objects)  # type: ignore[arg-type]
+
+
+def _sign(now: np.ndarray, expected: np.ndarray) -> int:
+    if bool(np.any(now > expected)):
+        return HIGHER
+    return LOWER if bool(np.any(now < expected)) else SAME
