@@ -40,12 +40,12 @@ maybe others below), every count is as it was, or some are below and none above.
 
 
 @intrinsic
-def _word_at(typingctx, address):  # noqa: ANN001, ANN202 (numba's intrinsic protocol)
+def _word_at(typingctx, address):
     """The int64 at byte address ``address`` (an int64)."""
     if not isinstance(address, types.Integer):
         return None
 
-    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+    def codegen(context, builder, signature, args):
         pointer = builder.inttoptr(args[0], ir.IntType(64).as_pointer())
         return builder.load(pointer)
 

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from swarm_env.pettingzoo_env import parallel_env
 from swarm_env import refcounts
+from swarm_env.pettingzoo_env import parallel_env
 from swarm_env.step_objects import StepObjectPool, StepObjects
 
 N = 40
