@@ -41,6 +41,8 @@ The rows and info dicts handed out are reused: a step writes into a set of them 
 nothing outside the env refers to any more (:mod:`swarm_env.step_objects`, by reference
 count), so whatever a caller keeps (a dict, a row, a view of a row, a tensor sharing its
 memory) keeps its values; keeping only the latest step's dicts, the env alternates two sets.
+The five dicts themselves are new each step (copies of templates the env keeps), the
+caller's to change.
 
 Dead and dormant agents
 -----------------------

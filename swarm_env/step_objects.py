@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from .directions import N_ACTIONS
-from .refcounts import HIGHER, LOWER, WatchedObjects
+from .refcounts import HIGHER, WatchedObjects
 
 INFO_KEYS: tuple[str, str, str] = ("action_mask", "moved", "blocked")
 """The keys of each agent's info dict."""
@@ -57,13 +57,11 @@ class StepObjects:
     are keyed by (None before the first fill); each fill hands out copies of them
     (``dict.copy`` of a template is a few us at N = 2,000, a dict built entry by entry
     about 0.2 ms), so a caller never holds, nor can change, a dict the set reuses.
-    ``masks_replaced``: set by :meth:`StepObjectPool.take` where a caller replaced or removed
-    an info dict's mask (a mask row's count is lower than when the set was filled).
     """
 
     __slots__ = ("_info_sizes", "_made", "_no_flags", "_observations", "_per_agent_infos",
                  "_watched", "_zero_rewards", "infos", "keys", "mask", "mask_rows",
-                 "masks_replaced", "obs", "obs_rows")
+                 "obs", "obs_rows")
 
     def __init__(self, n_agents: int, obs_dim: int) -> None:
         self.obs = np.zeros((n_agents, obs_dim), dtype=np.float32)
@@ -73,7 +71,6 @@ class StepObjects:
         self.infos: list[dict[str, Any]] = [
             {"action_mask": m, "moved": False, "blocked": False} for m in self.mask_rows]
         self.keys: list[str] | None = None
-        self.masks_replaced = False
         self._observations: dict[str, np.ndarray] = {}
         self._per_agent_infos: dict[str, dict[str, Any]] = {}
         self._zero_rewards: dict[str, float] = {}
@@ -86,7 +83,9 @@ class StepObjects:
 
     def state(self) -> int:
         """``refcounts.HIGHER`` if something outside refers to an object of this set, else
-        ``SAME`` (as when last filled) or ``LOWER`` (an info dict's mask replaced)."""
+        ``SAME`` (as when last filled) or ``LOWER`` (a caller replaced or removed an info
+        dict's mask: the fill writes the live agents' masks back; a dead agent's dict is
+        not handed out again)."""
         return self._watched.compare(self._made)
 
     def unreferenced(self) -> bool:
@@ -104,10 +103,6 @@ class StepObjects:
         ``keys``. Nothing outside may hold this set (:meth:`StepObjectPool.take`)."""
         np.copyto(self.obs, obs)
         np.copyto(self.mask, mask)  # bool -> int8: 0 or 1
-        recount = self.masks_replaced
-        if self.masks_replaced:
-            _restore_masks(self.infos, self.mask_rows)
-            self.masks_replaced = False
         if rows is None:
             _write_infos(self.infos, self.mask_rows, moved, blocked)
         else:
@@ -115,11 +110,9 @@ class StepObjects:
                          list(map(self.mask_rows.__getitem__, rows)), moved, blocked)
         if not self._info_sizes.dict_sizes_equal(len(INFO_KEYS)):  # a caller added keys
             _restore_infos(self.infos, self.mask_rows)               # to a dict it let go
-            recount = True
         if self.keys is None or keys != self.keys:
             self._key_templates(keys, rows)
-            recount = True
-        if recount:  # before any copy is made: no local refers to a watched object here
+            # counted before any copy is made: no local refers to a watched object here
             self._made = self._watched.counts()
         reward_dict = self._zero_rewards.copy()
         reward_dict.update(zip(keys, rewards))
@@ -158,12 +151,6 @@ def _write_infos(infos: list[dict[str, Any]], masks: list[np.ndarray], moved: li
         info["blocked"] = was_blocked
 
 
-def _restore_masks(infos: list[dict[str, Any]], mask_rows: list[np.ndarray]) -> None:
-    """Put each mask row back into its info dict (where a caller replaced the entry)."""
-    for info, mask in zip(infos, mask_rows):
-        info["action_mask"] = mask
-
-
 def _restore_infos(infos: list[dict[str, Any]], mask_rows: list[np.ndarray]) -> None:
     """Make every info dict that is not three entries (keys added or renamed) whole: its
     mask row, and its ``moved`` and ``blocked`` (False where missing)."""
@@ -197,9 +184,7 @@ class StepObjectPool:
         """A set no caller refers to, least recently taken first; it becomes the most
         recently taken."""
         for i, objects in enumerate(self._sets):
-            state = objects.state()
-            if state != HIGHER:
-                objects.masks_replaced = state == LOWER
+            if objects.unreferenced():
                 self._sets.append(self._sets.pop(i))
                 return objects
         objects = StepObjects(self.n_agents, self.obs_dim)
