@@ -284,23 +284,21 @@ class SwarmParallelEnv(ParallelEnv):
         idx = np.flatnonzero(self._live)
         self._live_idx = idx
         self.agents = self._names[idx].tolist()
-        no = [False] * len(idx)
-        flags = np.zeros(len(idx), dtype=bool)
+        no = np.zeros(len(idx), dtype=bool)
         observations, _, _, _, infos = self._step_dicts(
-            self.agents, idx, obs, self._swarm.action_mask, no, no, [0.0] * len(idx), flags,
-            flags)
+            self.agents, idx, obs, self._swarm.action_mask, no, no, [0.0] * len(idx), no, no)
         if self.render_mode == "human":
             self.render()
         return observations, infos
 
     def _step_dicts(self, keys: list[str], idx: np.ndarray, obs: np.ndarray, mask: np.ndarray,
-                    moved: list[bool], blocked: list[bool], rewards: list[float],
+                    moved: np.ndarray, blocked: np.ndarray, rewards: list[float],
                     terminated: np.ndarray, truncated: np.ndarray) -> StepDicts:
         """(observations, rewards, terminations, truncations, infos) of ``keys`` (the agents
         of rows ``idx``, ascending) from the core's obs (N, obs_dim) and action mask (N, 9)
         bool and the per-key values, in a set of objects no caller holds
-        (``step_objects``): every row, dict and value handed out is written anew."""
-        rows = None if len(idx) == len(self.possible_agents) else idx.tolist()
+        (``step_objects``): every row, dict and value handed out is this step's."""
+        rows = None if len(idx) == len(self.possible_agents) else idx
         return self._objects.take().fill(keys, rows, obs, mask, moved, blocked, rewards,
                                          terminated, truncated)
 
@@ -392,7 +390,7 @@ class SwarmParallelEnv(ParallelEnv):
         keys = self._names[idx].tolist() if woke else self.agents
         sel = slice(None) if len(keys) == len(out) else out
         result = self._step_dicts(keys, idx, obs, info["action_mask"],
-                                  info["moved"][sel].tolist(), info["blocked"][sel].tolist(),
+                                  info["moved"][sel], info["blocked"][sel],
                                   rewards[sel].tolist(), terminated[sel], truncated[sel])
         if woke or terminated.any() or truncated.any():
             self._live = alive & ~truncated

@@ -1,4 +1,4 @@
-"""CPython reference counts and dict sizes of a fixed list of objects, read in one pass.
+"""CPython reference counts and dict versions of a fixed list of objects, read in one pass.
 
 :mod:`swarm_env.step_objects` asks each ParallelEnv step whether any of its 3 N + 7
 objects gained a referrer from outside. ``sys.getrefcount`` costs about 55 ns an object
@@ -16,6 +16,13 @@ differ from ``sys.getrefcount`` by the same constant for all; a dict's word at o
 must be its length. Elsewhere (another implementation, a free-threaded build, a 32-bit
 build, numba's JIT off) the same numbers come from ``sys.getrefcount`` and ``len``;
 counts from the two sources are compared only with counts from the same source.
+
+A dict's version (``ma_version_tag``, PEP 509, the word at offset 24 from CPython 3.6 to at
+least 3.13) takes a new value at every change to the dict: an entry set, added or deleted,
+``clear``, ``update``, ``pop``. ``RAW_VERSIONS`` says whether an import-time check saw it do
+so for each of those changes, and stay put when the dict was only read; elsewhere
+:meth:`WatchedObjects.dict_versions` returns None and the caller must assume every dict
+changed.
 """
 
 from __future__ import annotations
@@ -33,6 +40,9 @@ from numba.extending import intrinsic
 
 DICT_SIZE_OFFSET = 16
 """Bytes from a dict's start to ``ma_used`` (after the count and the type pointer)."""
+
+DICT_VERSION_OFFSET = 24
+"""Bytes from a dict's start to ``ma_version_tag`` (after ``ma_used``)."""
 
 HIGHER, SAME, LOWER = 1, 0, -1
 """What :meth:`WatchedObjects.compare` returns: some count is above what it was (and
@@ -108,6 +118,46 @@ def _raw_reads_hold() -> bool:
 RAW_READS: bool = _raw_reads_hold()
 """Whether counts and sizes are read from memory (else ``sys.getrefcount`` and ``len``)."""
 
+_DICT_CHANGES = (
+    lambda d: d.__setitem__("a", object()),  # a value replaced
+    lambda d: d.__setitem__("new", 1),       # an entry added
+    lambda d: d.__delitem__("b"),            # deleted
+    lambda d: d.pop("a"),
+    lambda d: d.update(c=object()),
+    lambda d: d.setdefault("d", 2),
+    lambda d: d.popitem(),
+    lambda d: d.clear(),
+)
+"""The changes the version check makes, each to a dict of its own."""
+
+
+def _dict_versions_move() -> bool:
+    """Whether each change of ``_DICT_CHANGES`` gives a dict a new version word, and reading
+    one (``get``, ``in``, ``len``, iteration, ``copy``) does not (needs ``RAW_READS``)."""
+    if not RAW_READS:
+        return False
+    dicts = [{"a": 1, "b": 2, "c": 3} for _ in _DICT_CHANGES]
+    untouched = {"a": 1, "b": 2, "c": 3}
+    addresses = np.fromiter(map(id, [*dicts, untouched]), np.int64, len(dicts) + 1)
+
+    def read() -> np.ndarray:
+        out = np.empty(addresses.size, np.int64)
+        _words(addresses, DICT_VERSION_OFFSET, out)
+        return out
+
+    before = read()
+    for change, d in zip(_DICT_CHANGES, dicts):
+        change(d)
+    _ = (untouched.get("a"), "b" in untouched, len(untouched), list(untouched),
+         untouched.copy())
+    after = read()
+    return bool(np.all(after[:-1] != before[:-1])) and bool(after[-1] == before[-1])
+
+
+RAW_VERSIONS: bool = _dict_versions_move()
+"""Whether dict versions are read from memory (else :meth:`WatchedObjects.dict_versions`
+returns None)."""
+
 
 class WatchedObjects:
     """A fixed list of objects (kept alive here) whose reference counts are read together."""
@@ -132,11 +182,15 @@ class WatchedObjects:
             return int(_compare(self._addresses, 0, expected))
         return _sign(self.counts(), expected)
 
-    def dict_sizes_equal(self, size: int) -> bool:
-        """Whether every object (all dicts) has ``size`` entries."""
-        if RAW_READS:
-            return bool(_all_words_are(self._addresses, DICT_SIZE_OFFSET, size))
-        return all(len(d) == size for d in self.objects)  # type: ignore[arg-type]
+    def dict_versions(self) -> np.ndarray | None:
+        """(len(objects),) int64: each dict's version (all objects dicts), which differs
+        from an earlier reading whenever the dict changed in between; None where versions
+        cannot be read (``RAW_VERSIONS``)."""
+        if not RAW_VERSIONS:
+            return None
+        out = np.empty(len(self.objects), np.int64)
+        _words(self._addresses, DICT_VERSION_OFFSET, out)
+        return out
 
 
 def _sign(now: np.ndarray, expected: np.ndarray) -> int:

@@ -24,24 +24,21 @@ an info dict, replacing the dict's entry with something else, and kept after let
 dict go (the row's count is then what it was).
 
 The five dicts are the caller's to change: they are copies. An info dict a caller changed
-and let go is made whole when its set is taken again: a replaced or removed mask shows as
-a lower count, keys added (or a renamed mask, once written again) as a dict size other
-than three, and ``moved`` and ``blocked`` are written anew each step.
+and let go (any change: a key added, removed, renamed or moved, a value replaced) is made
+whole when its set is taken again; CPython gives a dict a new version at every change
+(``refcounts.RAW_VERSIONS``), so a fill finds the changed ones among the N in one pass,
+and writes into the others only the ``moved`` and ``blocked`` values that differ from what
+they hold (where versions cannot be read, every dict is made whole every fill).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from .directions import N_ACTIONS
 from .refcounts import HIGHER, WatchedObjects
-
-INFO_KEYS: tuple[str, str, str] = ("action_mask", "moved", "blocked")
-"""The keys of each agent's info dict."""
-
 
 StepDicts = tuple[dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool],
                   dict[str, dict[str, Any]]]
@@ -59,9 +56,9 @@ class StepObjects:
     about 0.2 ms), so a caller never holds, nor can change, a dict the set reuses.
     """
 
-    __slots__ = ("_info_sizes", "_made", "_no_flags", "_observations", "_per_agent_infos",
-                 "_watched", "_zero_rewards", "infos", "keys", "mask", "mask_rows",
-                 "obs", "obs_rows")
+    __slots__ = ("_blocked_held", "_info_versions", "_made", "_moved_held", "_no_flags",
+                 "_observations", "_per_agent_infos", "_watched", "_watched_infos",
+                 "_zero_rewards", "infos", "keys", "mask", "mask_rows", "obs", "obs_rows")
 
     def __init__(self, n_agents: int, obs_dim: int) -> None:
         self.obs = np.zeros((n_agents, obs_dim), dtype=np.float32)
@@ -78,38 +75,35 @@ class StepObjects:
         # the buffers first: a held set is most often seen at one of them
         self._watched = WatchedObjects([self.obs, self.mask, *self.infos, *self.obs_rows,
                                         *self.mask_rows])
-        self._info_sizes = WatchedObjects(self.infos)
+        self._watched_infos = WatchedObjects(self.infos)
+        # what each info dict holds, and its version, as this set last wrote it
+        self._moved_held = np.zeros(n_agents, dtype=bool)
+        self._blocked_held = np.zeros(n_agents, dtype=bool)
+        self._info_versions = self._watched_infos.dict_versions()
         self._made = self._watched.counts()
 
     def state(self) -> int:
         """``refcounts.HIGHER`` if something outside refers to an object of this set, else
         ``SAME`` (as when last filled) or ``LOWER`` (a caller replaced or removed an info
-        dict's mask: the fill writes the live agents' masks back; a dead agent's dict is
-        not handed out again)."""
+        dict's mask: the fill makes that dict whole)."""
         return self._watched.compare(self._made)
 
     def unreferenced(self) -> bool:
         """Whether nothing outside this set refers to its buffers, rows or info dicts."""
         return self.state() != HIGHER
 
-    def fill(self, keys: list[str], rows: Sequence[int] | None, obs: np.ndarray,
-             mask: np.ndarray, moved: list[bool], blocked: list[bool], rewards: list[float],
+    def fill(self, keys: list[str], rows: np.ndarray | None, obs: np.ndarray,
+             mask: np.ndarray, moved: np.ndarray, blocked: np.ndarray, rewards: list[float],
              terminated: np.ndarray, truncated: np.ndarray) -> StepDicts:
         """Write one step into this set and return its five dicts, keyed by ``keys`` (the
-        agents of ``rows``, ascending; None: all N, in order).
+        agents of ``rows``, (K,) int64 ascending; None: all N, in order).
 
         ``obs`` (N, obs_dim) and ``mask`` (N, 9) are over all N agents; ``moved``,
-        ``blocked``, ``rewards``, ``terminated`` and ``truncated`` (bool arrays) are over
-        ``keys``. Nothing outside may hold this set (:meth:`StepObjectPool.take`)."""
+        ``blocked``, ``terminated`` and ``truncated`` ((K,) bool arrays) and ``rewards`` are
+        over ``keys``. Nothing outside may hold this set (:meth:`StepObjectPool.take`)."""
         np.copyto(self.obs, obs)
         np.copyto(self.mask, mask)  # bool -> int8: 0 or 1
-        if rows is None:
-            _write_infos(self.infos, self.mask_rows, moved, blocked)
-        else:
-            _write_infos(list(map(self.infos.__getitem__, rows)),
-                         list(map(self.mask_rows.__getitem__, rows)), moved, blocked)
-        if not self._info_sizes.dict_sizes_equal(len(INFO_KEYS)):  # a caller added keys
-            _restore_infos(self.infos, self.mask_rows)               # to a dict it let go
+        self._write_infos(rows, moved, blocked)
         if self.keys is None or keys != self.keys:
             self._key_templates(keys, rows)
             # counted before any copy is made: no local refers to a watched object here
@@ -120,13 +114,39 @@ class StepObjects:
                 _flag_dict(self._no_flags, keys, terminated),
                 _flag_dict(self._no_flags, keys, truncated), self._per_agent_infos.copy())
 
-    def _key_templates(self, keys: list[str], rows: Sequence[int] | None) -> None:
+    def _write_infos(self, rows: np.ndarray | None, moved: np.ndarray,
+                     blocked: np.ndarray) -> None:
+        """Make whole the info dicts changed since this set last wrote them, then write the
+        step's ``moved`` and ``blocked`` where they differ from what the dicts of ``rows``
+        hold."""
+        versions = self._watched_infos.dict_versions()
+        if versions is None or self._info_versions is None:
+            changed = range(len(self.infos))
+        else:
+            changed = np.flatnonzero(versions != self._info_versions).tolist()
+        for i in changed:
+            info = self.infos[i]
+            info.clear()
+            info["action_mask"] = self.mask_rows[i]
+            info["moved"] = bool(self._moved_held[i])
+            info["blocked"] = bool(self._blocked_held[i])
+        for name, values, held in (("moved", moved, self._moved_held),
+                                   ("blocked", blocked, self._blocked_held)):
+            differ = np.flatnonzero(values != (held if rows is None else held[rows]))
+            agents = differ if rows is None else rows[differ]
+            for i, value in zip(agents.tolist(), values[differ].tolist()):
+                self.infos[i][name] = value
+            held[agents] = values[differ]
+        self._info_versions = self._watched_infos.dict_versions()
+
+    def _key_templates(self, keys: list[str], rows: np.ndarray | None) -> None:
         """Key the templates by ``keys``: the rows and info dicts of ``rows``, rewards 0.0,
         flags False."""
-        self._observations = dict(zip(keys, self.obs_rows if rows is None
-                                      else map(self.obs_rows.__getitem__, rows)))
-        self._per_agent_infos = dict(zip(keys, self.infos if rows is None
-                                         else map(self.infos.__getitem__, rows)))
+        chosen = None if rows is None else rows.tolist()
+        self._observations = dict(zip(keys, self.obs_rows if chosen is None
+                                      else map(self.obs_rows.__getitem__, chosen)))
+        self._per_agent_infos = dict(zip(keys, self.infos if chosen is None
+                                         else map(self.infos.__getitem__, chosen)))
         self._zero_rewards = dict.fromkeys(keys, 0.0)
         self._no_flags = dict.fromkeys(keys, False)
         self.keys = list(keys)
@@ -138,28 +158,6 @@ def _flag_dict(no_flags: dict[str, bool], keys: list[str], flags: np.ndarray) ->
     for i in np.flatnonzero(flags).tolist():
         out[keys[i]] = True
     return out
-
-
-def _write_infos(infos: list[dict[str, Any]], masks: list[np.ndarray], moved: list[bool],
-                 blocked: list[bool]) -> None:
-    """Write each info dict's three entries (the step's agents, in order). The mask row is
-    written though it is already there unless a caller renamed its key: the dict's size
-    then shows it."""
-    for info, mask, did_move, was_blocked in zip(infos, masks, moved, blocked):
-        info["action_mask"] = mask
-        info["moved"] = did_move
-        info["blocked"] = was_blocked
-
-
-def _restore_infos(infos: list[dict[str, Any]], mask_rows: list[np.ndarray]) -> None:
-    """Make every info dict that is not three entries (keys added or renamed) whole: its
-    mask row, and its ``moved`` and ``blocked`` (False where missing)."""
-    whole = len(INFO_KEYS)
-    for info, mask in zip(infos, mask_rows):
-        if len(info) != whole:
-            values = (mask, bool(info.get("moved", False)), bool(info.get("blocked", False)))
-            info.clear()
-            info.update(zip(INFO_KEYS, values))
 
 
 class StepObjectPool:

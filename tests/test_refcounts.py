@@ -69,16 +69,50 @@ def test_compare_sees_a_view_of_an_array_through_its_base(source: str) -> None:
     assert watched.compare(made) == SAME
 
 
-def test_dict_sizes(source: str) -> None:
-    dicts = [{"a": 1, "b": 2, "c": 3} for _ in range(50)]
+def test_dict_versions_are_read_on_a_default_64_bit_cpython_up_to_3_13() -> None:
+    default_build = (sys.implementation.name == "cpython" and sys.maxsize == 2**63 - 1
+                     and not sysconfig.get_config_var("Py_GIL_DISABLED"))
+    if default_build and sys.version_info < (3, 14):
+        assert refcounts.RAW_VERSIONS
+    if not refcounts.RAW_READS:
+        assert not refcounts.RAW_VERSIONS
+
+
+DICT_CHANGES = {
+    "set a value": lambda d: d.__setitem__("b", "x"),
+    "set the same value again": lambda d: d.__setitem__("b", d["b"]),
+    "add a key": lambda d: d.__setitem__("z", 0),
+    "delete a key": lambda d: d.__delitem__("a"),
+    "rename a key": lambda d: d.__setitem__("A", d.pop("a")),
+    "move a key to the end": lambda d: d.__setitem__("a", d.pop("a")),
+    "clear": lambda d: d.clear(),
+    "update": lambda d: d.update(c=None),
+}
+"""Changes to one dict {"a": .., "b": .., "c": ..}; the same value again may or may not count."""
+
+
+@pytest.mark.parametrize("change", sorted(DICT_CHANGES))
+def test_a_dict_that_changed_has_a_new_version_and_the_others_do_not(change: str) -> None:
+    if not refcounts.RAW_VERSIONS:
+        pytest.skip("this interpreter's dict versions are not read from memory")
+    dicts = [{"a": np.zeros(2), "b": True, "c": False} for _ in range(300)]
     watched = WatchedObjects(dicts)
-    assert watched.dict_sizes_equal(3) and not watched.dict_sizes_equal(2)
-    dicts[37]["d"] = 4
-    assert not watched.dict_sizes_equal(3)
-    del dicts[37]["d"], dicts[37]["a"]
-    assert not watched.dict_sizes_equal(3)
-    dicts[37]["a"] = 0
-    assert watched.dict_sizes_equal(3)
+    before = watched.dict_versions()
+    assert before is not None and before.dtype == np.int64 and before.shape == (300,)
+    _ = [(d["a"], "b" in d, len(d), list(d), d.copy()) for d in dicts]  # reads only
+    np.testing.assert_array_equal(watched.dict_versions(), before)
+    DICT_CHANGES[change](dicts[123])
+    after = watched.dict_versions()
+    moved = np.flatnonzero(after != before).tolist()
+    if change == "set the same value again":
+        assert moved in ([], [123])
+    else:
+        assert moved == [123]
+
+
+def test_without_raw_versions_there_are_none(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(refcounts, "RAW_VERSIONS", False)
+    assert WatchedObjects([{}, {"a": 1}]).dict_versions() is None
 
 
 def test_the_two_sources_agree_on_many_objects(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -15,6 +15,16 @@ from swarm_env.step_objects import StepObjectPool, StepObjects
 N = 40
 
 
+@pytest.fixture(params=["versions", "no versions"])
+def versions(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Both ways a fill finds the info dicts a caller changed: their versions read from
+    memory (where this interpreter allows), and none (every dict made whole every fill)."""
+    if request.param == "versions" and not refcounts.RAW_VERSIONS:
+        pytest.skip("this interpreter's dict versions are not read from memory")
+    monkeypatch.setattr(refcounts, "RAW_VERSIONS", request.param == "versions")
+    return request.param
+
+
 def _env(preset: str = "imperfect") -> Any:
     return parallel_env(preset, n_agents=N, max_cycles=60)
 
@@ -63,7 +73,8 @@ HOLDS: dict[str, Callable[[tuple[dict, ...]], Any]] = {
 
 @pytest.mark.parametrize("hold", sorted(HOLDS))
 @pytest.mark.parametrize("preset", ["imperfect", "death+imperfect"])
-def test_what_a_caller_holds_is_never_written_again(hold: str, preset: str) -> None:
+def test_what_a_caller_holds_is_never_written_again(hold: str, preset: str,
+                                                    versions: str) -> None:
     env = _env(preset)
     env.reset(seed=3)
     latest = env.step(_actions(env, 1))
@@ -128,7 +139,8 @@ def test_a_caller_that_keeps_every_step_gets_new_objects_each_step() -> None:
     assert env._objects.made == len(kept)
 
 
-def test_rollouts_are_the_same_to_the_bit_whether_or_not_objects_are_reused() -> None:
+def test_rollouts_are_the_same_to_the_bit_whether_or_not_objects_are_reused(versions: str
+                                                                          ) -> None:
     def rollout(keep_all: bool) -> list[Any]:
         env = _env("death+imperfect")
         kept: list[Any] = []
@@ -152,32 +164,33 @@ def test_rollouts_are_the_same_to_the_bit_whether_or_not_objects_are_reused() ->
     assert rollout(keep_all=False) == rollout(keep_all=True)
 
 
-@pytest.mark.parametrize("change", ["add a key", "replace the mask", "delete a key",
-                                    "rename the mask's key", "write into the mask"])
-def test_an_info_dict_changed_and_let_go_is_whole_again(change: str) -> None:
+INFO_CHANGES: dict[str, Callable[[dict], None]] = {
+    "add a key": lambda i: i.__setitem__("terminal_observation", np.zeros(3)),
+    "replace the mask": lambda i: i.__setitem__("action_mask", "not a mask"),
+    "delete a key": lambda i: i.__delitem__("moved"),
+    "rename the mask's key": lambda i: i.__setitem__("mask", i.pop("action_mask")),
+    "write into the mask": lambda i: i["action_mask"].__setitem__(slice(None), 5),
+    "set moved to a string": lambda i: i.__setitem__("moved", "yes"),
+    "flip blocked": lambda i: i.__setitem__("blocked", not i["blocked"]),
+    "move a key to the end": lambda i: i.__setitem__("action_mask", i.pop("action_mask")),
+    "clear it": lambda i: i.clear(),
+}
+
+
+@pytest.mark.parametrize("change", sorted(INFO_CHANGES))
+def test_an_info_dict_changed_and_let_go_is_whole_again(change: str, versions: str) -> None:
     env = _env()
     infos = env.reset(seed=2)[1]
     for k in range(6):
-        info = infos["robot_5"]
-        if change == "add a key":
-            info["terminal_observation"] = np.zeros(3)
-        elif change == "replace the mask":
-            info["action_mask"] = "not a mask"
-        elif change == "delete a key":
-            del info["moved"]
-        elif change == "rename the mask's key":
-            info["mask"] = info.pop("action_mask")
-        else:
-            info["action_mask"][:] = 5
-        del info
+        INFO_CHANGES[change](infos["robot_5"])
         infos = env.step(_actions(env, k))[4]
         i = env.agents.index("robot_5")
         got = infos["robot_5"]
-        assert set(got) == {"action_mask", "moved", "blocked"}
+        assert list(got) == ["action_mask", "moved", "blocked"]
         np.testing.assert_array_equal(
             got["action_mask"], env.last_step_info["action_mask"][i].astype(np.int8))
-        assert got["moved"] == bool(env.last_step_info["moved"][i])
-        assert got["blocked"] == bool(env.last_step_info["blocked"][i])
+        assert got["moved"] is bool(env.last_step_info["moved"][i])
+        assert got["blocked"] is bool(env.last_step_info["blocked"][i])
 
 
 def test_a_row_written_by_the_caller_is_rewritten_next_time() -> None:
@@ -228,8 +241,9 @@ def test_step_objects_layout() -> None:
     assert objects.unreferenced()
     keys = ["b", "d"]
     no = np.zeros(2, dtype=bool)
-    step = objects.fill(keys, [1, 3], np.ones((5, 7)), np.ones((5, 9), dtype=bool),
-                        [True, False], [False, True], [0.5, -1.0], no, np.array([False, True]))
+    step = objects.fill(keys, np.array([1, 3]), np.ones((5, 7)), np.ones((5, 9), dtype=bool),
+                        np.array([True, False]), np.array([False, True]), [0.5, -1.0], no,
+                        np.array([False, True]))
     obs, rewards, terminations, truncations, infos = step
     assert obs["d"] is objects.obs_rows[3] and infos["b"] is objects.infos[1]
     assert [(i["moved"], i["blocked"]) for i in infos.values()] == [(True, False), (False, True)]
@@ -259,8 +273,8 @@ STEP_DICTS = ("observations", "rewards", "terminations", "truncations", "infos")
 
 @pytest.mark.parametrize("change", sorted(DICT_CHANGES))
 @pytest.mark.parametrize("which", range(len(STEP_DICTS)), ids=STEP_DICTS)
-def test_a_dict_changed_and_let_go_comes_back_as_a_fresh_one_would(which: int,
-                                                                   change: str) -> None:
+def test_a_dict_changed_and_let_go_comes_back_as_a_fresh_one_would(which: int, change: str,
+                                                                   versions: str) -> None:
     """Two envs in step; the first's caller changes one of the five dicts of each step and
     lets it go: every step's dicts are still the second's, keys in the same order."""
     changed, untouched = _env(), _env()
