@@ -9,7 +9,9 @@ machine's drift does not make coverage's share). Each (preset, N) runs in a fres
 subprocess so that its peak resident memory is its own; compilation is warmed up before
 timing. The table's header names the CPU, the vector extensions numba compiles for
 and the threads. ``--against magent2`` times MAgent2 in the same child, beside ours
-(:mod:`swarm_env.bench_magent2`). Prints agent-steps per second; ``--json PATH`` (or ``-``)
+(:mod:`swarm_env.bench_magent2`), and pairs each of our two figures with its MAgent2
+counterpart, the two alternating chunks in a process of their own
+(``measure_magent2_pair``): the ratio the speed targets name, free of the machine's drift. Prints agent-steps per second; ``--json PATH`` (or ``-``)
 writes the same figures. ``--repeats K`` times every figure K times and keeps the fastest
 (the least disturbed by whatever else the machine runs, as ``timeit`` does).
 ``--relative-to BASE`` adds each preset's step time over BASE's at the same N, the two
@@ -26,7 +28,7 @@ import resource
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from .sensors import SENSING_PATHS, resolve_sensing_path, sensing_path
@@ -42,7 +44,9 @@ AGAINST = ("magent2",)
 EPISODE_STEPS = 100
 """Timed steps between two (untimed) resets, so the swarm stays near its drop density."""
 MIN_PAIR_ROUNDS = 8
-"""Fewest chunks each swarm of ``measure_coverage_pair`` runs (a median needs a few)."""
+"""Fewest chunks each stepper of a pair (``alternate``) runs (a median needs a few)."""
+PAIRED_KEYS = {"raw": "paired_x_magent2_raw", "parallel_env": "paired_x_battle_v4_env"}
+"""The keys of ``measure_magent2_pair``'s figure, by what it pairs."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,7 +70,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip", nargs="*", default=[], choices=MEASUREMENTS,
                         help="measurements to leave out")
     parser.add_argument("--against", nargs="*", default=[], choices=AGAINST,
-                        help="also time these engines beside ours, in the same process "
+                        help="also time these engines beside ours, in the same process, "
+                             "and pair each of our figures with theirs, alternating chunks "
                              "(magent2: install it with 'pip install --no-deps "
                              "magent2==0.3.4')")
     parser.add_argument("--sensing-path", nargs="+", default=["auto"], choices=SENSING_PATHS,
@@ -84,6 +89,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--_child-relative", nargs=3, metavar=("PRESET", "N", "BASE"),
                         help=argparse.SUPPRESS)
     parser.add_argument("--_child-coverage", nargs=2, metavar=("PRESET", "N"),
+                        help=argparse.SUPPRESS)
+    parser.add_argument("--_child-pair", nargs=3, metavar=("PRESET", "N", "WHAT"),
                         help=argparse.SUPPRESS)
 
 
@@ -126,24 +133,53 @@ def _time_steps(step: Callable[[], Any], n_steps: int,
     return elapsed
 
 
-def _time_world(config: Any, n: int, n_steps: int, repeats: int) -> tuple[float, float, Any]:
-    """(seconds a step, reset seconds, the swarm) of ``Swarm.step`` with random actions."""
+def world_stepper(config: Any, n: int) -> tuple[Callable[[], int], Callable[[], Any], Any]:
+    """(step, reset, swarm) of ``Swarm.step`` with random actions, reset to seed 0: ``step()``
+    returns the agents stepped (n)."""
     import numpy as np
 
     from .core import Swarm
 
     swarm = Swarm(config)
-    t0 = time.perf_counter()
-    swarm.reset(seed=0)
-    reset_s = time.perf_counter() - t0
     actions = np.random.default_rng(0).integers(0, 9, size=(8, n)).astype(np.int64)
     counter = iter(range(10**12))
 
-    def world_step() -> None:
+    def step() -> int:
         swarm.step(actions[next(counter) % 8])
+        return n
 
-    world_step()  # warm-up (compilation)
-    elapsed = _best_time(world_step, n_steps, repeats, reset=lambda: swarm.reset(seed=0))
+    return step, lambda: swarm.reset(seed=0), swarm
+
+
+def env_round_trip(config: Any, n: int) -> tuple[Callable[[], int], Callable[[], Any]]:
+    """(step, reset) of the ParallelEnv's dict round trip with random actions (the caller's
+    action dict included), reset to seed 0: ``step()`` returns the agents stepped."""
+    import numpy as np
+
+    from .pettingzoo_env import parallel_env
+
+    env = parallel_env(config)
+    env.reset(seed=0)
+    table = np.random.default_rng(0).integers(0, 9, size=(8, n))
+    counter = iter(range(10**12))
+
+    def step() -> int:
+        row = table[next(counter) % 8]
+        agents = env.agents
+        env.step(dict(zip(agents, row[: len(agents)].tolist())))
+        return len(agents)
+
+    return step, lambda: env.reset(seed=0)
+
+
+def _time_world(config: Any, n: int, n_steps: int, repeats: int) -> tuple[float, float, Any]:
+    """(seconds a step, reset seconds, the swarm) of ``Swarm.step`` with random actions."""
+    step, reset, swarm = world_stepper(config, n)
+    t0 = time.perf_counter()
+    reset()
+    reset_s = time.perf_counter() - t0
+    step()  # warm-up (compilation)
+    elapsed = _best_time(step, n_steps, repeats, reset=reset)
     return elapsed / n_steps, reset_s, swarm
 
 
@@ -178,41 +214,81 @@ def wants_coverage_pair(preset: str, n: int, skip: list[str]) -> bool:
         config)
 
 
-def _alternating_chunks(configs: list[Any], n: int, agent_steps: float, min_steps: int,
-                       repeats: int) -> tuple[list[Any], int, int]:
-    """(per-step seconds of each chunk, one (rounds,) array per world; rounds; chunk steps)
-    of the worlds ``configs`` (at n agents) stepping in turn, chunks of up to
-    ``EPISODE_STEPS`` steps (in the order 0, 1, 1, 0, 0, 1, ...; a fresh episode every
-    ``EPISODE_STEPS`` steps, as in ``measure``), ``repeats`` times the steps of ``measure``,
-    at least ``MIN_PAIR_ROUNDS`` chunks each. The machine's drift then moves every world
-    alike, so ratios of their chunks' times are free of it."""
+def alternate(steps: Sequence[Callable[[], int]], resets: Sequence[Callable[[], Any] | None],
+              chunk: int, rounds: int,
+              clock: Callable[[], float] = time.perf_counter) -> list[Any]:
+    """Seconds per agent-step of each chunk, one (rounds,) array per stepper, of the
+    steppers ``steps`` (each call one step, returning the agents it stepped) running
+    ``chunk`` steps each in turn, ``rounds`` times (in the order 0, 1, 1, 0, 0, 1, ...). A
+    stepper with a reset starts a fresh episode (untimed) before a chunk that would take it
+    past ``EPISODE_STEPS`` steps since the last. The machine's drift then moves every
+    stepper alike, so ratios of their chunks' times are free of it."""
     import numpy as np
 
-    from .core import Swarm
-
-    n_steps = max(min_steps, int(agent_steps // n))
-    chunk = min(EPISODE_STEPS, n_steps)
-    worlds = [Swarm(config) for config in configs]
-    actions = np.random.default_rng(0).integers(0, 9, size=(8, n)).astype(np.int64)
-    for swarm in worlds:
-        swarm.reset(seed=0)
-        swarm.step(actions[0])  # warm-up (compilation)
-    per_step: list[list[float]] = [[] for _ in worlds]
-    since_reset = [0] * len(worlds)
-    rounds = max(MIN_PAIR_ROUNDS, repeats * n_steps // chunk)
-    order = list(range(len(worlds)))
+    seconds: list[list[float]] = [[] for _ in steps]
+    since_reset = [0] * len(steps)
+    order = list(range(len(steps)))
     for r in range(rounds):
         for w in (order if r % 2 == 0 else order[::-1]):
-            swarm = worlds[w]
-            if since_reset[w] + chunk > EPISODE_STEPS:  # as the main timing: a fresh episode
-                swarm.reset(seed=0)
+            reset = resets[w]
+            if reset is not None and since_reset[w] + chunk > EPISODE_STEPS:
+                reset()
                 since_reset[w] = 0
-            start = time.perf_counter()
-            for k in range(chunk):
-                swarm.step(actions[(since_reset[w] + k) % 8])
-            per_step[w].append((time.perf_counter() - start) / chunk)
+            step = steps[w]
+            start = clock()
+            stepped = sum(step() for _ in range(chunk))
+            seconds[w].append((clock() - start) / max(stepped, 1))
             since_reset[w] += chunk
-    return [np.array(times) for times in per_step], rounds, chunk
+    return [np.array(times) for times in seconds]
+
+
+def _pair_rounds(n: int, agent_steps: float, min_steps: int, repeats: int) -> tuple[int, int]:
+    """(chunk steps, rounds) of a pair at n agents: ``repeats`` times the steps of
+    ``measure``, in chunks of up to ``EPISODE_STEPS``, at least ``MIN_PAIR_ROUNDS`` each."""
+    n_steps = max(min_steps, int(agent_steps // n))
+    chunk = min(EPISODE_STEPS, n_steps)
+    return chunk, max(MIN_PAIR_ROUNDS, repeats * n_steps // chunk)
+
+
+def _alternating_chunks(configs: list[Any], n: int, agent_steps: float, min_steps: int,
+                        repeats: int) -> tuple[list[Any], int, int]:
+    """(per-step seconds of each chunk, one (rounds,) array per world; rounds; chunk steps)
+    of the worlds ``configs`` (at n agents) stepping in turn (``alternate``), each from a
+    fresh episode every ``EPISODE_STEPS`` steps, as in ``measure``."""
+    chunk, rounds = _pair_rounds(n, agent_steps, min_steps, repeats)
+    worlds = [world_stepper(config, n) for config in configs]
+    for step, reset, _ in worlds:
+        reset()
+        step()  # warm-up (compilation)
+    seconds = alternate([w[0] for w in worlds], [w[1] for w in worlds], chunk, rounds)
+    return [times * n for times in seconds], rounds, chunk
+
+
+def measure_magent2_pair(preset: str, n: int, what: str, agent_steps: float, min_steps: int,
+                         repeats: int = 1) -> dict[str, Any]:
+    """Our speed over MAgent2's, the two stepping in turn in this process (``alternate``):
+    ``what`` "raw" pairs ``Swarm.step`` with its raw GridWorld, "parallel_env" our
+    ParallelEnv round trip with its battle_v4 env (``bench_magent2``). The figure is the
+    median over rounds of their seconds per agent-step over ours."""
+    import numpy as np
+
+    from . import bench_magent2
+
+    chunk, rounds = _pair_rounds(n, agent_steps, min_steps, repeats)
+    config = bench_config(preset, n)
+    if what == "raw":
+        ours, reset, _ = world_stepper(config, n)
+        theirs, _ = bench_magent2.raw_step(n)
+    else:
+        ours, reset = env_round_trip(config, n)
+        theirs, _, _ = bench_magent2.parallel_env_step(n)
+    reset()
+    ours()  # warm-up (compilation)
+    theirs()
+    mine, other = alternate([ours, theirs], [reset, None], chunk, rounds)
+    key = PAIRED_KEYS[what]
+    return {key: float(np.median(other / mine)), f"{key}_chunks": int(rounds),
+            f"{key}_chunk_steps": int(chunk)}
 
 
 def measure_coverage_pair(preset: str, n: int, agent_steps: float, min_steps: int,
@@ -280,32 +356,24 @@ def _measure_scripted(swarm: Any, preset: str, n: int, n_steps: int, repeats: in
 
 def _measure_parallel_env(config: Any, n: int, n_steps: int, repeats: int) -> dict[str, Any]:
     try:
-        from .pettingzoo_env import parallel_env
+        step, reset = env_round_trip(config, n)
     except ImportError:
         return {}
-    import numpy as np
-
-    env = parallel_env(config)
-    env.reset(seed=0)
-    table = np.random.default_rng(0).integers(0, 9, size=(8, n))
-    counter = iter(range(10**12))
-
-    def round_trip() -> None:
-        row = table[next(counter) % 8]
-        env.step(dict(zip(env.agents, row[: len(env.agents)].tolist())))
-
-    round_trip()
-    elapsed = _best_time(round_trip, n_steps, repeats, reset=lambda: env.reset(seed=0))
+    step()  # warm-up
+    elapsed = _best_time(step, n_steps, repeats, reset=reset)
     return {"parallel_env_agent_steps_per_s": n * n_steps / elapsed}
 
 
 def _child_command(args: argparse.Namespace, preset: str, n: int,
                    kind: str = "main") -> list[str]:
     """The command of the child that measures (preset, n): ``measure`` (kind "main"),
-    ``measure_coverage_pair`` ("coverage") or ``measure_relative`` ("relative")."""
+    ``measure_coverage_pair`` ("coverage"), ``measure_relative`` ("relative") or
+    ``measure_magent2_pair`` ("pair raw", "pair parallel_env")."""
     what = {"main": ["--_child", preset, str(n)],
             "coverage": ["--_child-coverage", preset, str(n)],
-            "relative": ["--_child-relative", preset, str(n), str(args.relative_to)]}[kind]
+            "relative": ["--_child-relative", preset, str(n), str(args.relative_to)],
+            "pair raw": ["--_child-pair", preset, str(n), "raw"],
+            "pair parallel_env": ["--_child-pair", preset, str(n), "parallel_env"]}[kind]
     cmd = [sys.executable, "-m", "swarm_env.cli", "bench", *what,
            "--agent-steps", str(args.agent_steps), "--min-steps", str(args.min_steps),
            "--repeats", str(args.repeats)]
@@ -364,6 +432,11 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("magent2_parallel_env_agent_steps_per_s", "battle_v4 env"),
 )
 """The table's agent-steps/s columns (key, heading); MAgent2's only with --against."""
+RATIO_COLUMNS: tuple[tuple[str, str], ...] = (
+    (PAIRED_KEYS["raw"], "x raw, paired"),
+    (PAIRED_KEYS["parallel_env"], "x env, paired"),
+)
+"""The paired ratios to MAgent2 (``measure_magent2_pair``), with --against magent2."""
 
 
 def _columns(args: argparse.Namespace) -> list[tuple[str, str]]:
@@ -371,11 +444,27 @@ def _columns(args: argparse.Namespace) -> list[tuple[str, str]]:
             if not key.startswith("magent2") or "magent2" in args.against]
 
 
+def _ratio_columns(args: argparse.Namespace) -> list[tuple[str, str]]:
+    """(key, heading) of the ratio columns: MAgent2's pairs, then ``--relative-to``."""
+    columns = list(RATIO_COLUMNS) if "magent2" in args.against else []
+    if "parallel_env" in args.skip:
+        columns = columns[:1]
+    if args.relative_to is not None:
+        columns.append(("step_ratio", f"x {args.relative_to}"))
+    return columns
+
+
+def _pair_kinds(args: argparse.Namespace) -> list[str]:
+    """The children that pair ours with MAgent2 (each may fail alone: MAgent2 can crash)."""
+    if "magent2" not in args.against:
+        return []
+    return ["pair raw"] + ([] if "parallel_env" in args.skip else ["pair parallel_env"])
+
+
 def _row_text(row: dict[str, Any], columns: list[tuple[str, str]],
-              relative_to: str | None = None) -> str:
+              ratios: list[tuple[str, str]]) -> str:
     cells = [f"{row[key]:14,.0f}" if key in row else f"{'-':>14}" for key, _ in columns]
-    if relative_to is not None:
-        cells.append(f"{row['step_ratio']:>12.3f}" if "step_ratio" in row else f"{'-':>12}")
+    cells += [f"{row[key]:>13.3f}" if key in row else f"{'-':>13}" for key, _ in ratios]
     return (f"{row['preset']:>16} {row['sensing_path']:>7} {row['n_agents']:>9,} "
             f"{row['steps']:>6} {' '.join(cells)} "
             f"{row['step_s']:8.4f} {row['peak_rss_mib']:9.0f}")
@@ -396,6 +485,11 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(measure_coverage_pair(preset, n, args.agent_steps, args.min_steps,
                                                args.repeats)))
         return 0
+    if args._child_pair is not None:
+        preset, n, what = args._child_pair[0], int(args._child_pair[1]), args._child_pair[2]
+        print(json.dumps(measure_magent2_pair(preset, n, what, args.agent_steps,
+                                              args.min_steps, args.repeats)))
+        return 0
     if args._child_relative is not None:
         preset, n, base = args._child_relative[0], int(args._child_relative[1]), \
             args._child_relative[2]
@@ -406,11 +500,10 @@ def run(args: argparse.Namespace) -> int:
 
     description = machine.describe(args.threads)
     columns = _columns(args)
+    ratios = _ratio_columns(args)
     print(f"agent-steps per second, random actions, each preset as it comes at its own "
           f"density (coverage on), on {machine.summary(description)}")
-    titles = [f"{title:>14}" for _, title in columns]
-    if args.relative_to is not None:
-        titles.append(f"{'x ' + args.relative_to:>12}")
+    titles = [f"{title:>14}" for _, title in columns] + [f"{title:>13}" for _, title in ratios]
     print(f"{'preset':>16} {'sensing':>7} {'N':>9} {'steps':>6} " + " ".join(titles)
           + f" {'s/step':>8} {'peak MiB':>9}")
     child_env = os.environ.copy()  # this process's own numba settings stay as they are
@@ -426,16 +519,22 @@ def run(args: argparse.Namespace) -> int:
             kinds.append("coverage")
         if args.relative_to not in (None, preset):
             kinds.append("relative")
-        for kind in kinds:
+        for kind in kinds + _pair_kinds(args):
             proc = subprocess.run(_child_command(args, preset, n, kind), capture_output=True,
                                   text=True, env={**child_env, "SWARM_SENSING_PATH": path},
                                   check=False)
+            if proc.returncode != 0 and kind.startswith("pair"):  # MAgent2 crashed: noted
+                last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
+                row.setdefault("magent2_errors", []).append(
+                    f"the {kind} with MAgent2 at {n} agents failed (exit {proc.returncode}): "
+                    f"{last}")
+                continue
             if proc.returncode != 0:
                 print(proc.stderr, file=sys.stderr)
                 return proc.returncode
             row.update(json.loads(proc.stdout.strip().splitlines()[-1]))
         rows.append(with_coverage_off(row))
-        print(_row_text(row, columns, args.relative_to), flush=True)
+        print(_row_text(row, columns, ratios), flush=True)
         for error in row.get("magent2_errors", []):
             print(f"  ({error})", flush=True)
     if args.json:

@@ -6,6 +6,7 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from swarm_env.cli import main
@@ -97,6 +98,43 @@ def test_bench_against_magent2(capsys: pytest.CaptureFixture) -> None:
     assert row["magent2_agents"] == 60 and row["magent2_raw_agent_steps_per_s"] > 0
     assert row["magent2_parallel_env_agent_steps_per_s"] > 0
     assert "MAgent2 raw" in printed and "battle_v4 env" in printed
+    # each of our figures paired with MAgent2's, alternating chunks in a process of its own
+    for key in ("paired_x_magent2_raw", "paired_x_battle_v4_env"):
+        assert row[key] > 0 and row[f"{key}_chunks"] >= 8 and row[f"{key}_chunk_steps"] >= 2
+    header, line = printed.splitlines()[1], printed.splitlines()[2]
+    assert "x raw, paired" in header and "x env, paired" in header
+    assert f"{row['paired_x_magent2_raw']:.3f}" in line
+    assert f"{row['paired_x_battle_v4_env']:.3f}" in line
+
+
+def test_alternate_runs_the_steppers_in_turn_and_times_each_chunk() -> None:
+    """With a clock that each step moves on by its own cost, the chunks' seconds per
+    agent-step are exact, and so is the ratio a pair reports."""
+    from swarm_env.bench import EPISODE_STEPS, alternate
+
+    now = [0.0]
+    calls: list[str] = []
+    resets: list[int] = []
+
+    def stepper(name: str, cost: float, agents: int):
+        def step() -> int:
+            calls.append(name)
+            now[0] += cost
+            return agents
+        return step
+
+    ours, theirs = stepper("ours", 2.0, 10), stepper("theirs", 3.0, 5)
+    mine, other = alternate([ours, theirs], [lambda: resets.append(len(calls)), None], 40, 5,
+                            clock=lambda: now[0])
+    np.testing.assert_array_equal(mine, np.full(5, 0.2))
+    np.testing.assert_array_equal(other, np.full(5, 0.6))
+    assert np.median(other / mine) == pytest.approx(3.0)
+    blocks = [calls[k] for k in range(0, len(calls), 40)]
+    assert blocks == ["ours", "theirs", "theirs", "ours", "ours", "theirs", "theirs", "ours",
+                      "ours", "theirs"]
+    # ours resets before a chunk that would take it past EPISODE_STEPS (100) steps since
+    # the last: before its 3rd and 5th chunks (theirs has no reset)
+    assert EPISODE_STEPS == 100 and resets == [160, 320]
 
 
 @pytest.mark.parametrize("argv,pattern", [
