@@ -19,20 +19,21 @@ filled. That sees everything that holds an object (a handed-out dict, a list or 
 a memoryview, ``torch.as_tensor``/``torch.from_numpy`` of a row) and every numpy view
 derived from a row (numpy makes the buffer its base, so the buffer's count rises). It
 does not see a raw address kept without the object (``ndarray.ctypes.data``), which is
-unsafe with any array that may be freed, nor an action-mask row that a caller took out of
-an info dict, replacing the dict's entry with something else, and kept after letting the
-dict go (the row's count is then what it was).
+unsafe with any array that may be freed.
 
 The five dicts are the caller's to change: they are copies. An info dict a caller changed
 and let go (any change: a key added, removed, renamed or moved, a value replaced) is made
-whole when its set is taken again; CPython gives a dict a new version at every change
-(``refcounts.RAW_VERSIONS``), so a fill finds the changed ones among the N in one pass,
-and writes into the others only the ``moved`` and ``blocked`` values that differ from what
-they hold (where versions cannot be read, every dict is made whole every fill).
+whole before its set is taken again, and the set is then counted again, so an action-mask
+row the caller took out of it and kept (replacing the entry) counts as held. CPython gives
+a dict a new version at every change (``refcounts.RAW_VERSIONS``), so the changed ones are
+found among the N in one pass; a fill then writes into the info dicts only the ``moved``
+and ``blocked`` values that differ from what they hold. Where versions cannot be read,
+every dict is made whole each time a set is taken.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -85,12 +86,18 @@ class StepObjects:
     def state(self) -> int:
         """``refcounts.HIGHER`` if something outside refers to an object of this set, else
         ``SAME`` (as when last filled) or ``LOWER`` (a caller replaced or removed an info
-        dict's mask: the fill makes that dict whole)."""
+        dict's mask, and :meth:`unreferenced` has not yet made that dict whole)."""
         return self._watched.compare(self._made)
 
     def unreferenced(self) -> bool:
-        """Whether nothing outside this set refers to its buffers, rows or info dicts."""
-        return self.state() != HIGHER
+        """Whether nothing outside this set refers to its buffers, rows or info dicts. An
+        info dict a caller changed and let go is made whole first (so a mask row the caller
+        took out of it and kept then counts as held)."""
+        if self.state() == HIGHER:
+            return False
+        if self._restore_changed_infos():
+            return self.state() != HIGHER
+        return True
 
     def fill(self, keys: list[str], rows: np.ndarray | None, obs: np.ndarray,
              mask: np.ndarray, moved: np.ndarray, blocked: np.ndarray, rewards: list[float],
@@ -100,10 +107,12 @@ class StepObjects:
 
         ``obs`` (N, obs_dim) and ``mask`` (N, 9) are over all N agents; ``moved``,
         ``blocked``, ``terminated`` and ``truncated`` ((K,) bool arrays) and ``rewards`` are
-        over ``keys``. Nothing outside may hold this set (:meth:`StepObjectPool.take`)."""
+        over ``keys``. Nothing outside may hold this set, and its changed info dicts must
+        have been made whole: :meth:`unreferenced` is True (as :meth:`StepObjectPool.take`
+        makes sure)."""
         np.copyto(self.obs, obs)
         np.copyto(self.mask, mask)  # bool -> int8: 0 or 1
-        self._write_infos(rows, moved, blocked)
+        self._write_flags(rows, moved, blocked)
         if self.keys is None or keys != self.keys:
             self._key_templates(keys, rows)
             # counted before any copy is made: no local refers to a watched object here
@@ -114,22 +123,30 @@ class StepObjects:
                 _flag_dict(self._no_flags, keys, terminated),
                 _flag_dict(self._no_flags, keys, truncated), self._per_agent_infos.copy())
 
-    def _write_infos(self, rows: np.ndarray | None, moved: np.ndarray,
-                     blocked: np.ndarray) -> None:
-        """Make whole the info dicts changed since this set last wrote them, then write the
-        step's ``moved`` and ``blocked`` where they differ from what the dicts of ``rows``
-        hold."""
+    def _restore_changed_infos(self) -> bool:
+        """Make whole the info dicts changed since this set last wrote them (all of them
+        where dict versions cannot be read), with the values they held; whether any was."""
         versions = self._watched_infos.dict_versions()
         if versions is None or self._info_versions is None:
-            changed = range(len(self.infos))
+            changed: Iterable[int] = range(len(self.infos))
         else:
             changed = np.flatnonzero(versions != self._info_versions).tolist()
+        restored = False
         for i in changed:
             info = self.infos[i]
             info.clear()
             info["action_mask"] = self.mask_rows[i]
             info["moved"] = bool(self._moved_held[i])
             info["blocked"] = bool(self._blocked_held[i])
+            restored = True
+        if restored:
+            self._info_versions = self._watched_infos.dict_versions()
+        return restored
+
+    def _write_flags(self, rows: np.ndarray | None, moved: np.ndarray,
+                     blocked: np.ndarray) -> None:
+        """Write the step's ``moved`` and ``blocked`` into the info dicts of ``rows`` where
+        they differ from what those hold."""
         for name, values, held in (("moved", moved, self._moved_held),
                                    ("blocked", blocked, self._blocked_held)):
             differ = np.flatnonzero(values != (held if rows is None else held[rows]))

@@ -47,13 +47,6 @@ def _frozen(held: Any) -> Any:
     return bytes(held) if isinstance(held, memoryview) else held.tobytes()
 
 
-def _later_steps(env: Any, n_steps: int, seed: int) -> tuple[dict, ...]:
-    """The last of ``n_steps`` steps (its five dicts), the others let go."""
-    for j in range(n_steps):
-        step = env.step(_actions(env, seed + j))
-    return step
-
-
 HOLDS: dict[str, Callable[[tuple[dict, ...]], Any]] = {
     "the observation dict": lambda step: step[0],
     "one observation row": lambda step: step[0]["robot_3"],
@@ -68,24 +61,53 @@ HOLDS: dict[str, Callable[[tuple[dict, ...]], Any]] = {
     "the terminations dict": lambda step: step[2],
     "the truncations dict": lambda step: step[3],
     "the step's tuple": lambda step: step,
+    "a mask taken out of its info dict": lambda step: step[4]["robot_3"].pop("action_mask"),
+    "a mask swapped out of its info dict": lambda step: _swap_mask(step[4]["robot_3"]),
 }
+
+
+def _swap_mask(info: dict) -> np.ndarray:
+    """The info dict's mask row, its entry replaced by another array."""
+    mask = info["action_mask"]
+    info["action_mask"] = np.zeros(9, dtype=np.int8)
+    return mask
 
 
 @pytest.mark.parametrize("hold", sorted(HOLDS))
 @pytest.mark.parametrize("preset", ["imperfect", "death+imperfect"])
 def test_what_a_caller_holds_is_never_written_again(hold: str, preset: str,
                                                     versions: str) -> None:
+    """Nor is a buffer under it handed out again (its values may not change anyway: an
+    action mask is often the same from step to step)."""
     env = _env(preset)
     env.reset(seed=3)
     latest = env.step(_actions(env, 1))
     for k in range(12):
         held = HOLDS[hold](latest)  # the caller keeps this, and drops the rest
         then = _frozen(held)
-        latest = _later_steps(env, 3, seed=100 * k)  # which reuse whatever is free
+        under = _buffers(held)
+        for j in range(3):  # steps that reuse whatever is free
+            latest = env.step(_actions(env, 100 * k + j))
+            assert not under & _buffers(latest)
         assert _frozen(held) == then
         del held
         if "robot_3" not in latest[0]:  # died: nothing of it left to hold
             break
+
+
+def _buffers(held: Any) -> set[int]:
+    """The ids of the buffers under every array (or memoryview) in ``held``."""
+    if isinstance(held, memoryview):
+        held = held.obj
+    if isinstance(held, np.ndarray):
+        while isinstance(held.base, np.ndarray):
+            held = held.base
+        return {id(held)}
+    if isinstance(held, dict):
+        held = list(held.values())
+    if isinstance(held, (list, tuple)):
+        return set().union(*map(_buffers, held))
+    return set()
 
 
 def test_a_held_info_dict_keeps_its_values() -> None:
