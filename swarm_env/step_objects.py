@@ -39,11 +39,35 @@ from typing import Any
 import numpy as np
 
 from .directions import N_ACTIONS
-from .refcounts import HIGHER, WatchedObjects
+from .refcounts import HIGHER, SAME, WatchedObjects
 
 StepDicts = tuple[dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool],
                   dict[str, dict[str, Any]]]
 """(observations, rewards, terminations, truncations, infos), each keyed by agent."""
+
+
+class KeyedTemplates:
+    """The templates the sets of one pool share, keyed by the step's agents: ``zero_rewards``
+    (every agent 0.0) and ``no_flags`` (every agent False), and ``keys``, a copy of the
+    agents they are keyed by (None before the first :meth:`key`). Shared, since they depend
+    on the keys alone: at 1,000,000 agents each dict is about 40 MB."""
+
+    __slots__ = ("keys", "no_flags", "zero_rewards")
+
+    def __init__(self) -> None:
+        self.keys: list[str] | None = None
+        self.zero_rewards: dict[str, float] = {}
+        self.no_flags: dict[str, bool] = {}
+
+    def key(self, keys: list[str]) -> list[str]:
+        """The templates' own copy of ``keys``: a new one, with new templates, when ``keys``
+        differ from the last (a set whose own templates are keyed by another copy keys them
+        anew)."""
+        if self.keys is None or keys != self.keys:
+            self.keys = list(keys)
+            self.zero_rewards = dict.fromkeys(keys, 0.0)
+            self.no_flags = dict.fromkeys(keys, False)
+        return self.keys
 
 
 class StepObjects:
@@ -51,43 +75,48 @@ class StepObjects:
 
     ``obs``: (N, obs_dim) float32 buffer; ``obs_rows``: its N row views. ``mask``: (N, 9)
     int8 buffer; ``mask_rows``: its N row views. ``infos``: N dicts, ``infos[i]["action_mask"]
-    is mask_rows[i]``. ``keys``: the agents the set's private templates of the five dicts
-    are keyed by (None before the first fill); each fill hands out copies of them
-    (``dict.copy`` of a template is a few us at N = 2,000, a dict built entry by entry
-    about 0.2 ms), so a caller never holds, nor can change, a dict the set reuses.
+    is mask_rows[i]``. The set's own templates of the observation and info dicts, and the
+    pool's ``templates`` of the others (:class:`KeyedTemplates`), are keyed by the step's
+    agents; each fill hands out copies of them (``dict.copy`` of a template is a few us at
+    N = 2,000, a dict built entry by entry about 0.2 ms), so a caller never holds, nor can
+    change, a dict the set reuses.
     """
 
-    __slots__ = ("_blocked_held", "_info_versions", "_made", "_moved_held", "_no_flags",
-                 "_observations", "_per_agent_infos", "_watched", "_watched_infos",
-                 "_zero_rewards", "infos", "keys", "mask", "mask_rows", "obs", "obs_rows")
+    __slots__ = ("_blocked_held", "_info_versions", "_infos_made", "_keyed_by", "_made",
+                 "_moved_held", "_observations", "_per_agent_infos", "_templates", "_watched",
+                 "_watched_infos", "infos", "mask", "mask_rows", "obs", "obs_rows")
 
-    def __init__(self, n_agents: int, obs_dim: int) -> None:
+    def __init__(self, n_agents: int, obs_dim: int,
+                 templates: KeyedTemplates | None = None) -> None:
         self.obs = np.zeros((n_agents, obs_dim), dtype=np.float32)
         self.obs_rows: list[np.ndarray] = list(self.obs)
         self.mask = np.zeros((n_agents, N_ACTIONS), dtype=np.int8)
         self.mask_rows: list[np.ndarray] = list(self.mask)
         self.infos: list[dict[str, Any]] = [
             {"action_mask": m, "moved": False, "blocked": False} for m in self.mask_rows]
-        self.keys: list[str] | None = None
+        self._templates = KeyedTemplates() if templates is None else templates
+        self._keyed_by: list[str] | None = None  # the templates' keys this set's are keyed by
         self._observations: dict[str, np.ndarray] = {}
         self._per_agent_infos: dict[str, dict[str, Any]] = {}
-        self._zero_rewards: dict[str, float] = {}
-        self._no_flags: dict[str, bool] = {}
         # the buffers first: a held set is most often seen at one of them
-        self._watched = WatchedObjects([self.obs, self.mask, *self.infos, *self.obs_rows,
-                                        *self.mask_rows])
+        self._watched = WatchedObjects([self.obs, self.mask, *self.obs_rows, *self.mask_rows])
         self._watched_infos = WatchedObjects(self.infos)
         # what each info dict holds, and its version, as this set last wrote it
         self._moved_held = np.zeros(n_agents, dtype=bool)
         self._blocked_held = np.zeros(n_agents, dtype=bool)
         self._info_versions = self._watched_infos.dict_versions()
         self._made = self._watched.counts()
+        self._infos_made = self._watched_infos.counts()
 
     def state(self) -> int:
         """``refcounts.HIGHER`` if something outside refers to an object of this set, else
         ``SAME`` (as when last filled) or ``LOWER`` (a caller replaced or removed an info
         dict's mask, and :meth:`unreferenced` has not yet made that dict whole)."""
-        return self._watched.compare(self._made)
+        rows = self._watched.compare(self._made)
+        if rows == HIGHER:
+            return HIGHER
+        infos = self._watched_infos.compare(self._infos_made)
+        return infos if infos != SAME else rows
 
     def unreferenced(self) -> bool:
         """Whether nothing outside this set refers to its buffers, rows or info dicts. An
@@ -113,15 +142,18 @@ class StepObjects:
         np.copyto(self.obs, obs)
         np.copyto(self.mask, mask)  # bool -> int8: 0 or 1
         self._write_flags(rows, moved, blocked)
-        if self.keys is None or keys != self.keys:
-            self._key_templates(keys, rows)
+        templates = self._templates
+        shared_keys = templates.key(keys)
+        if self._keyed_by is not shared_keys:
+            self._key_templates(shared_keys, rows)
             # counted before any copy is made: no local refers to a watched object here
             self._made = self._watched.counts()
-        reward_dict = self._zero_rewards.copy()
+            self._infos_made = self._watched_infos.counts()
+        reward_dict = templates.zero_rewards.copy()
         reward_dict.update(zip(keys, rewards))
         return (self._observations.copy(), reward_dict,
-                _flag_dict(self._no_flags, keys, terminated),
-                _flag_dict(self._no_flags, keys, truncated), self._per_agent_infos.copy())
+                _flag_dict(templates.no_flags, keys, terminated),
+                _flag_dict(templates.no_flags, keys, truncated), self._per_agent_infos.copy())
 
     def _restore_changed_infos(self) -> bool:
         """Make whole the info dicts changed since this set last wrote them (all of them
@@ -157,16 +189,14 @@ class StepObjects:
         self._info_versions = self._watched_infos.dict_versions()
 
     def _key_templates(self, keys: list[str], rows: np.ndarray | None) -> None:
-        """Key the templates by ``keys``: the rows and info dicts of ``rows``, rewards 0.0,
-        flags False."""
+        """Key this set's templates by ``keys`` (the pool's templates' copy): the rows and
+        info dicts of ``rows``."""
         chosen = None if rows is None else rows.tolist()
         self._observations = dict(zip(keys, self.obs_rows if chosen is None
                                       else map(self.obs_rows.__getitem__, chosen)))
         self._per_agent_infos = dict(zip(keys, self.infos if chosen is None
                                          else map(self.infos.__getitem__, chosen)))
-        self._zero_rewards = dict.fromkeys(keys, 0.0)
-        self._no_flags = dict.fromkeys(keys, False)
-        self.keys = list(keys)
+        self._keyed_by = keys
 
 
 def _flag_dict(no_flags: dict[str, bool], keys: list[str], flags: np.ndarray) -> dict[str, bool]:
@@ -194,6 +224,7 @@ class StepObjectPool:
         self.keep = keep
         self.made = 0
         self._sets: list[StepObjects] = []
+        self._templates = KeyedTemplates()
 
     def take(self) -> StepObjects:
         """A set no caller refers to, least recently taken first; it becomes the most
@@ -202,7 +233,7 @@ class StepObjectPool:
             if objects.unreferenced():
                 self._sets.append(self._sets.pop(i))
                 return objects
-        objects = StepObjects(self.n_agents, self.obs_dim)
+        objects = StepObjects(self.n_agents, self.obs_dim, self._templates)
         self.made += 1
         self._sets.append(objects)
         if len(self._sets) > self.keep:
@@ -210,5 +241,6 @@ class StepObjectPool:
         return objects
 
     def clear(self) -> None:
-        """Let every set go (the caller's references stay valid)."""
+        """Let every set go, and the shared templates (the caller's references stay valid)."""
         self._sets.clear()
+        self._templates = KeyedTemplates()

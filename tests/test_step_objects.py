@@ -10,7 +10,7 @@ import pytest
 
 from swarm_env import refcounts
 from swarm_env.pettingzoo_env import parallel_env
-from swarm_env.step_objects import StepObjectPool, StepObjects
+from swarm_env.step_objects import KeyedTemplates, StepObjectPool, StepObjects
 
 N = 40
 
@@ -275,6 +275,21 @@ def test_step_objects_layout() -> None:
     del step, obs, rewards, terminations, truncations, infos
     assert objects.unreferenced()
     assert objects.state() == refcounts.SAME
+
+
+def test_the_sets_of_a_pool_share_the_templates_that_depend_on_the_keys_alone() -> None:
+    pool = StepObjectPool(4, 3)
+    first, second = pool.take(), StepObjects(4, 3, pool._templates)
+    assert first._templates is second._templates is pool._templates
+    templates = KeyedTemplates()
+    keys = ["a", "b"]
+    shared = templates.key(keys)
+    assert shared == keys and shared is not keys and templates.key(list(keys)) is shared
+    assert templates.zero_rewards == {"a": 0.0, "b": 0.0}
+    assert templates.no_flags == {"a": False, "b": False}
+    assert templates.key(["a"]) is not shared and templates.zero_rewards == {"a": 0.0}
+    pool.clear()
+    assert pool._templates is not first._templates
 
 
 def test_pool_keep_must_be_positive() -> None:
