@@ -11,9 +11,10 @@ timing. The table's header names the CPU, the vector extensions numba compiles f
 and the threads. ``--against magent2`` times MAgent2 in the same child, beside ours
 (:mod:`swarm_env.bench_magent2`), and pairs each of our two figures with its MAgent2
 counterpart, the two alternating chunks in a process of their own
-(``measure_magent2_pair``): the ratio the speed targets name, free of the machine's drift. Prints agent-steps per second; ``--json PATH`` (or ``-``)
-writes the same figures. ``--repeats K`` times every figure K times and keeps the fastest
-(the least disturbed by whatever else the machine runs, as ``timeit`` does).
+(``measure_magent2_pair``): the ratio the speed targets name, free of the machine's drift.
+Prints agent-steps per second; ``--json PATH`` (or ``-``) writes the same figures.
+``--repeats K`` times every figure K times and keeps the fastest (the least disturbed by
+whatever else the machine runs, as ``timeit`` does).
 ``--relative-to BASE`` adds each preset's step time over BASE's at the same N, the two
 worlds alternating chunks in a process of their own (``measure_relative``), as the
 coverage pair does.
