@@ -32,6 +32,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from . import bench_magent2
 from .sensors import SENSING_PATHS, resolve_sensing_path, sensing_path
 
 HELP = "Benchmark agent-steps/s of Swarm.step, the scripted decision and the ParallelEnv."
@@ -201,8 +202,6 @@ def measure(preset: str, n: int, agent_steps: float, min_steps: int, skip: list[
         result.update(_measure_parallel_env(config, n, n_steps, repeats))
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if "magent2" in (against or []):
-        from . import bench_magent2
-
         result.update(bench_magent2.measure(n, n_steps, repeats, skip))
     return result
 
@@ -272,8 +271,6 @@ def measure_magent2_pair(preset: str, n: int, what: str, agent_steps: float, min
     ParallelEnv round trip with its battle_v4 env (``bench_magent2``). The figure is the
     median over rounds of their seconds per agent-step over ours."""
     import numpy as np
-
-    from . import bench_magent2
 
     chunk, rounds = _pair_rounds(n, agent_steps, min_steps, repeats)
     config = bench_config(preset, n)
@@ -409,12 +406,9 @@ def _check_args(args: argparse.Namespace) -> str | None:
         return f"--min-steps={args.min_steps} is invalid: allowed an int >= 1"
     if args.repeats < 1:
         return f"--repeats={args.repeats} is invalid: allowed an int >= 1"
-    if "magent2" in args.against:
-        from . import bench_magent2
-
-        if not bench_magent2.available():
-            return ("--against magent2: MAgent2 is not installed (install it beside the "
-                    f"project with '{bench_magent2.INSTALL}')")
+    if "magent2" in args.against and not bench_magent2.available():
+        return ("--against magent2: MAgent2 is not installed (install it beside the "
+                f"project with '{bench_magent2.INSTALL}')")
     if args.json not in (None, "-"):
         folder = os.path.dirname(os.path.abspath(args.json))
         if not os.path.isdir(folder) or not os.access(folder, os.W_OK) or os.path.isdir(
@@ -433,11 +427,8 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("magent2_parallel_env_agent_steps_per_s", "battle_v4 env"),
 )
 """The table's agent-steps/s columns (key, heading); MAgent2's only with --against."""
-RATIO_COLUMNS: tuple[tuple[str, str], ...] = (
-    (PAIRED_KEYS["raw"], "x raw, paired"),
-    (PAIRED_KEYS["parallel_env"], "x env, paired"),
-)
-"""The paired ratios to MAgent2 (``measure_magent2_pair``), with --against magent2."""
+PAIRED_TITLES = {"raw": "x raw, paired", "parallel_env": "x env, paired"}
+"""The headings of the paired ratios to MAgent2 (``measure_magent2_pair``), by what."""
 
 
 def _columns(args: argparse.Namespace) -> list[tuple[str, str]]:
@@ -445,21 +436,20 @@ def _columns(args: argparse.Namespace) -> list[tuple[str, str]]:
             if not key.startswith("magent2") or "magent2" in args.against]
 
 
+def _paired(args: argparse.Namespace) -> list[str]:
+    """What is paired with MAgent2 (``measure_magent2_pair``'s ``what``): each of our
+    figures that is timed, with --against magent2."""
+    if "magent2" not in args.against:
+        return []
+    return ["raw"] + ([] if "parallel_env" in args.skip else ["parallel_env"])
+
+
 def _ratio_columns(args: argparse.Namespace) -> list[tuple[str, str]]:
     """(key, heading) of the ratio columns: MAgent2's pairs, then ``--relative-to``."""
-    columns = list(RATIO_COLUMNS) if "magent2" in args.against else []
-    if "parallel_env" in args.skip:
-        columns = columns[:1]
+    columns = [(PAIRED_KEYS[what], PAIRED_TITLES[what]) for what in _paired(args)]
     if args.relative_to is not None:
         columns.append(("step_ratio", f"x {args.relative_to}"))
     return columns
-
-
-def _pair_kinds(args: argparse.Namespace) -> list[str]:
-    """The children that pair ours with MAgent2 (each may fail alone: MAgent2 can crash)."""
-    if "magent2" not in args.against:
-        return []
-    return ["pair raw"] + ([] if "parallel_env" in args.skip else ["pair parallel_env"])
 
 
 def _row_text(row: dict[str, Any], columns: list[tuple[str, str]],
@@ -520,15 +510,14 @@ def run(args: argparse.Namespace) -> int:
             kinds.append("coverage")
         if args.relative_to not in (None, preset):
             kinds.append("relative")
-        for kind in kinds + _pair_kinds(args):
+        # each pair with MAgent2 in a child of its own, which may fail alone (MAgent2 can crash)
+        for kind in kinds + [f"pair {what}" for what in _paired(args)]:
             proc = subprocess.run(_child_command(args, preset, n, kind), capture_output=True,
                                   text=True, env={**child_env, "SWARM_SENSING_PATH": path},
                                   check=False)
             if proc.returncode != 0 and kind.startswith("pair"):  # MAgent2 crashed: noted
-                last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
-                row.setdefault("magent2_errors", []).append(
-                    f"the {kind} with MAgent2 at {n} agents failed (exit {proc.returncode}): "
-                    f"{last}")
+                row.setdefault("magent2_errors", []).append(bench_magent2.failure(
+                    f"the {kind} with MAgent2 at {n} agents", proc))
                 continue
             if proc.returncode != 0:
                 print(proc.stderr, file=sys.stderr)

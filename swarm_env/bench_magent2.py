@@ -141,9 +141,14 @@ def _in_subprocess(what: str, n: int, n_steps: int, repeats: int) -> tuple[dict[
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=False)
     if proc.returncode != 0:
-        last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
-        return {}, f"MAgent2 {what} at {n} agents failed (exit {proc.returncode}): {last}"
+        return {}, failure(f"MAgent2 {what} at {n} agents", proc)
     return json.loads(proc.stdout.strip().splitlines()[-1]), None
+
+
+def failure(subject: str, proc: subprocess.CompletedProcess) -> str:
+    """'SUBJECT failed (exit CODE): the last line of its stderr', of a child that failed."""
+    last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
+    return f"{subject} failed (exit {proc.returncode}): {last}"
 
 
 def measure_one(what: str, n: int, n_steps: int, repeats: int) -> dict[str, Any]:

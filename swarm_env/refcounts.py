@@ -1,26 +1,25 @@
 """CPython reference counts and dict versions of a fixed list of objects, read in one pass.
 
-:mod:`swarm_env.step_objects` asks each ParallelEnv step whether any of its 3 N + 7
+:mod:`swarm_env.step_objects` asks each ParallelEnv step whether any of its 3 N + 2
 objects gained a referrer from outside. ``sys.getrefcount`` costs about 55 ns an object
-(0.33 ms a step at N = 2,000 on a 2-core AMD EPYC, LLVM znver1, CPython 3.11), and
-``len`` over N dicts about as much. In CPython's default build on a 64-bit machine every
-object begins with its reference count (a ``Py_ssize_t`` at offset 0) and a dict's
-entry count (``ma_used``, what ``len`` returns) is the word after its type pointer
-(offset 16). :class:`WatchedObjects` reads those words for all its objects in one numba
-loop, from the addresses ``id()`` gives (the list it keeps holds the objects alive, and
-CPython never moves an object).
+(0.33 ms a step at N = 2,000 on a 2-core AMD EPYC, LLVM znver1, CPython 3.11). In
+CPython's default build on a 64-bit machine every object begins with its reference count
+(a ``Py_ssize_t`` at offset 0). :class:`WatchedObjects` reads that word for all its
+objects in one numba loop, from the addresses ``id()`` gives (the list it keeps holds the
+objects alive, and CPython never moves an object).
 
 ``RAW_READS`` says whether this interpreter passed a layout check at import: probe
 objects' words at offset 0 must move by one when a reference is added and dropped and
 differ from ``sys.getrefcount`` by the same constant for all; a dict's word at offset 16
-must be its length. Elsewhere (another implementation, a free-threaded build, a 32-bit
-build, numba's JIT off) the same numbers come from ``sys.getrefcount`` and ``len``;
-counts from the two sources are compared only with counts from the same source.
+(``ma_used``, after the count and the type pointer) must be its length, which places the
+version word below. Elsewhere (another implementation, a free-threaded build, a 32-bit
+build, numba's JIT off) the counts come from ``sys.getrefcount``; counts from the two
+sources are compared only with counts from the same source.
 
-A dict's version (``ma_version_tag``, PEP 509, the word at offset 24 from CPython 3.6 to at
-least 3.13) takes a new value at every change to the dict: an entry set, added or deleted,
-``clear``, ``update``, ``pop``. ``RAW_VERSIONS`` says whether an import-time check saw it do
-so for each of those changes, and stay put when the dict was only read; elsewhere
+A dict's version (``ma_version_tag``, PEP 509, the word after ``ma_used``) takes a new
+value at every change to the dict: an entry set, added or deleted, ``clear``, ``update``,
+``pop``. ``RAW_VERSIONS`` says whether an import-time check saw it do so for each of those
+changes, and stay put when the dict was only read (it did on CPython 3.11 here); elsewhere
 :meth:`WatchedObjects.dict_versions` returns None and the caller must assume every dict
 changed.
 """
@@ -69,6 +68,13 @@ def _words(addresses: np.ndarray, offset: int, out: np.ndarray) -> None:
         out[k] = _word_at(addresses[k] + offset)
 
 
+def _read_words(addresses: np.ndarray, offset: int) -> np.ndarray:
+    """(len(addresses),) int64: the words at addresses[k] + offset."""
+    out = np.empty(addresses.size, np.int64)
+    _words(addresses, offset, out)
+    return out
+
+
 @njit(cache=True)
 def _compare(addresses: np.ndarray, offset: int, expected: np.ndarray) -> int:
     """HIGHER at the first word above ``expected``; else LOWER if any is below; else SAME."""
@@ -82,15 +88,6 @@ def _compare(addresses: np.ndarray, offset: int, expected: np.ndarray) -> int:
     return -1 if lower else 0
 
 
-@njit(cache=True)
-def _all_words_are(addresses: np.ndarray, offset: int, value: int) -> bool:
-    """Whether the int64 at addresses[k] + offset is ``value`` for every k."""
-    for k in range(addresses.size):
-        if _word_at(addresses[k] + offset) != value:
-            return False
-    return True
-
-
 def _raw_reads_hold() -> bool:
     """Whether raw words read as reference counts and dict sizes here (see the module)."""
     if (sys.implementation.name != "cpython" or sys.maxsize != 2**63 - 1
@@ -98,25 +95,19 @@ def _raw_reads_hold() -> bool:
         return False
     probes: list[object] = [{}, {"a": 1}, dict.fromkeys(range(9)), np.zeros(3), [1, 2], object()]
     addresses = np.fromiter(map(id, probes), np.int64, len(probes))
-
-    def read(offset: int = 0) -> np.ndarray:
-        out = np.empty(len(probes), np.int64)
-        _words(addresses, offset, out)
-        return out
-
-    before = read()
+    before = _read_words(addresses, 0)
     extra = list(probes)  # one more referrer each
-    added = read()
+    added = _read_words(addresses, 0)
     del extra
-    dropped = read()
+    dropped = _read_words(addresses, 0)
     offsets = before - np.fromiter(map(getrefcount, probes), np.int64, len(probes))
     return (bool(np.all(added == before + 1)) and bool(np.all(dropped == before))
             and bool(np.all(offsets == offsets[0])) and bool(np.all(before >= 1))
-            and read(DICT_SIZE_OFFSET)[:3].tolist() == [0, 1, 9])
+            and _read_words(addresses, DICT_SIZE_OFFSET)[:3].tolist() == [0, 1, 9])
 
 
 RAW_READS: bool = _raw_reads_hold()
-"""Whether counts and sizes are read from memory (else ``sys.getrefcount`` and ``len``)."""
+"""Whether counts are read from memory (else ``sys.getrefcount``)."""
 
 _DICT_CHANGES = (
     lambda d: d.__setitem__("a", object()),  # a value replaced
@@ -139,18 +130,12 @@ def _dict_versions_move() -> bool:
     dicts = [{"a": 1, "b": 2, "c": 3} for _ in _DICT_CHANGES]
     untouched = {"a": 1, "b": 2, "c": 3}
     addresses = np.fromiter(map(id, [*dicts, untouched]), np.int64, len(dicts) + 1)
-
-    def read() -> np.ndarray:
-        out = np.empty(addresses.size, np.int64)
-        _words(addresses, DICT_VERSION_OFFSET, out)
-        return out
-
-    before = read()
+    before = _read_words(addresses, DICT_VERSION_OFFSET)
     for change, d in zip(_DICT_CHANGES, dicts):
         change(d)
     _ = (untouched.get("a"), "b" in untouched, len(untouched), list(untouched),
          untouched.copy())
-    after = read()
+    after = _read_words(addresses, DICT_VERSION_OFFSET)
     return bool(np.all(after[:-1] != before[:-1])) and bool(after[-1] == before[-1])
 
 
@@ -172,9 +157,7 @@ class WatchedObjects:
         """(len(objects),) int64: each object's reference count (up to a constant)."""
         if not RAW_READS:
             return np.fromiter(map(getrefcount, self.objects), np.int64, len(self.objects))
-        out = np.empty(len(self.objects), np.int64)
-        _words(self._addresses, 0, out)
-        return out
+        return _read_words(self._addresses, 0)
 
     def compare(self, expected: np.ndarray) -> int:
         """HIGHER, SAME or LOWER: the counts now against ``expected`` (from ``counts``)."""
@@ -188,9 +171,7 @@ class WatchedObjects:
         cannot be read (``RAW_VERSIONS``)."""
         if not RAW_VERSIONS:
             return None
-        out = np.empty(len(self.objects), np.int64)
-        _words(self._addresses, DICT_VERSION_OFFSET, out)
-        return out
+        return _read_words(self._addresses, DICT_VERSION_OFFSET)
 
 
 def _sign(now: np.ndarray, expected: np.ndarray) -> int:

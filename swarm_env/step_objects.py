@@ -33,7 +33,7 @@ every dict is made whole each time a set is taken.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -160,20 +160,18 @@ class StepObjects:
         where dict versions cannot be read), with the values they held; whether any was."""
         versions = self._watched_infos.dict_versions()
         if versions is None or self._info_versions is None:
-            changed: Iterable[int] = range(len(self.infos))
+            changed: Sequence[int] = range(len(self.infos))
         else:
             changed = np.flatnonzero(versions != self._info_versions).tolist()
-        restored = False
         for i in changed:
             info = self.infos[i]
             info.clear()
             info["action_mask"] = self.mask_rows[i]
             info["moved"] = bool(self._moved_held[i])
             info["blocked"] = bool(self._blocked_held[i])
-            restored = True
-        if restored:
+        if len(changed):
             self._info_versions = self._watched_infos.dict_versions()
-        return restored
+        return len(changed) > 0
 
     def _write_flags(self, rows: np.ndarray | None, moved: np.ndarray,
                      blocked: np.ndarray) -> None:
