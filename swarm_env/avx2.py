@@ -1,7 +1,6 @@
 """AVX2 steps of the dense sensing kernel: int32 lanes and table-driven compaction.
 
-On CPUs without AVX-512 (``simd.VECTOR_STEPS`` off) the scalar loops of
-:mod:`swarm_env.cell_grid` spend most of their time in three places LLVM's loop
+The scalar loops of :mod:`swarm_env.cell_grid` spend most of their time in three places LLVM's loop
 vectoriser leaves poor or scalar: the scan of the candidates (int64 lanes, whose
 multiplies and minima AVX2 lacks and emulates), the compaction of those in range and
 detected (a loop with a dependent store index never vectorises) and the pseudo-angles
@@ -22,15 +21,15 @@ write those steps as LLVM vector IR that maps onto AVX2:
   halves: the same bits) against the threshold table (``vpgatherdq``: LLVM would split a
   gather into scalar loads on AMD CPUs) and the compaction of those detected, in place.
   The draws come after the range test (half the candidates scanned are out of range);
-  fusing them into the scan (as ``simd`` does) measured slower here.
+  fusing them into the scan measured slower on a Zen 3.
 * ``angles_in_span_narrow``: over those kept, 4 a step, the packed key (d2 << 32 | id) and
   the pseudo-angle (the IEEE operations of ``cell_grid.pseudo_angle``: the same bits),
   keeping those within some sector's reach (``COMPRESS_4``: ``vpermd`` over int32 pairs).
 * ``sector_minima_narrow``: sector by sector, the least key surely inside and maybe inside
   (``cell_grid._nearest_in_sector``'s two min-reductions), 4 candidates a step, as
   doubles (key | the bits of 1.0 is 1 + key / 2**52, normal, ordered like the key):
-  AVX2 has a double minimum but no int64 one. (The sectors as lanes, as ``simd`` does,
-  measured slower with 4-lane registers.)
+  AVX2 has a double minimum but no int64 one. (The sectors as lanes measured slower with
+  4-lane registers.)
 
 The lanes past a run's end (the blocks are whole) are masked (their int32 arithmetic
 may wrap: they are members of other cells or the grid's far sentinels; indices into the
@@ -38,8 +37,12 @@ threshold table are clamped unsigned). Only the compress (``llvm.x86.avx2.permd`
 the gather need x86 instructions; ``AVX2_STEPS`` says whether the CPU numba compiles for
 has them (elsewhere these intrinsics compile to a portable lane-by-lane form, which the
 kernel does not take: the scalar loops run, with the same results; under
-NUMBA_DISABLE_JIT too). These steps would also run on AVX-512 CPUs (unmeasured), but
-there ``simd`` is used.
+NUMBA_DISABLE_JIT too). CPUs with AVX-512 run these steps too (numba compiles them for
+the host, so LLVM may widen what it likes): an 8-lane int64 build for AVX-512 (the scan,
+detection draws and compress fused in one pass, the sectors as lanes of the minima) measured
+1.03 x these steps on a Zen 5 (242 against 250 ns per observer at N = 2,000, 247 against
+254 at 100,000, alternating calls on a captured step; 1.00 x on a whole ``Swarm.step``), and
+was removed.
 
 Where the time goes (N = 2,000, ``imperfect``, one thread, AMD EPYC Zen 3 without
 AVX-512, about 445 ns per observer): a ``perf record -e cpu-clock`` profile of the kernel's
@@ -67,8 +70,6 @@ from numba import njit, types
 from numba.core import cgutils, config
 from numba.extending import intrinsic
 
-from .simd import _ADJACENT_DIRECTION, _NONE, _data, _declare, pseudo_angle_ir
-
 
 def _target_has_avx2() -> bool:
     """Whether the CPU numba compiles for has AVX2 (numba's own configuration first)."""
@@ -81,10 +82,18 @@ def _target_has_avx2() -> bool:
 
 _AVX2_CPU_NAMES = {"haswell", "broadwell", "skylake", "skylake-avx512", "cascadelake",
                    "icelake-client", "icelake-server", "znver1", "znver2", "znver3", "znver4",
-                   "alderlake", "sapphirerapids", "x86-64-v3", "x86-64-v4"}
+                   "znver5", "alderlake", "sapphirerapids", "x86-64-v3", "x86-64-v4"}
 
 AVX2_STEPS = _target_has_avx2() and not config.DISABLE_JIT
 """Whether these intrinsics can run here (AVX2 target, JIT on)."""
+
+LANES = 8
+"""Lanes of the scan's and the detection pass's running outputs (``adjacency``,
+``nearest``)."""
+_NONE = 0x7FFFFFFFFFFFFFFF
+"""``cell_grid.NONE`` (this module cannot import cell_grid; a test checks)."""
+_ADJACENT_DIRECTION = 0x1_2300_4765
+"""``cell_grid.ADJACENT_DIRECTION``."""
 
 OFFSET_BIAS32 = 1024
 """Added to each half of a narrow packed offset (dx + b) | (dy + b) << 16 (|dx|, |dy| <= the
@@ -132,6 +141,32 @@ COMPRESS_8 = compress_table(8)
 """``vpermd`` indices compressing 8 int32 lanes by an 8-bit mask."""
 COMPRESS_4 = compress_table(4)
 """``vpermd`` indices compressing 4 int64 lanes (as int32 pairs) by a 4-bit mask."""
+
+
+def _declare(builder: ir.IRBuilder, name: str, ret: ir.Type, args: list[ir.Type]):
+    return cgutils.get_or_insert_function(builder.module, ir.FunctionType(ret, args), name)
+
+
+def _data(context, builder, array_type, array_value) -> ir.Value:
+    return context.make_array(array_type)(context, builder, array_value).data
+
+
+def pseudo_angle_ir(builder: ir.IRBuilder, fdx: ir.Value, fdy: ir.Value, hc: ir.Value,
+                    hs: ir.Value) -> ir.Value:
+    """IR of ``cell_grid.pseudo_angle`` of offsets (fdx, fdy) turned by a heading (cos hc,
+    sin hs), over vectors of doubles of any width, with the same IEEE operations (the same
+    bits)."""
+    vector = fdx.type
+    width = vector.count
+    zero, two, four = (ir.Constant(vector, [v] * width) for v in (0.0, 2.0, 4.0))
+    fabs = _declare(builder, f"llvm.fabs.v{width}f64", vector, [vector])
+    copysign = _declare(builder, f"llvm.copysign.v{width}f64", vector, [vector, vector])
+    x = builder.fadd(builder.fmul(fdx, hc), builder.fmul(fdy, hs))
+    y = builder.fsub(builder.fmul(fdy, hc), builder.fmul(fdx, hs))
+    p = builder.fdiv(y, builder.fadd(builder.call(fabs, [x]), builder.call(fabs, [y])))
+    left = builder.fsub(builder.call(copysign, [two, y]), p)
+    q = builder.select(builder.fcmp_ordered(">=", x, zero), p, left)
+    return builder.select(builder.fcmp_ordered(">=", q, two), builder.fsub(q, four), q)
 
 
 def _const(vector_type: ir.VectorType, value) -> ir.Constant:
@@ -498,12 +533,15 @@ def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span
 
 @intrinsic
 def sector_minima_narrow(typingctx, q, keys, n, bounds, n_sectors, seam_q, best, wide):
-    """``simd.sector_minima`` 4 candidates a step, sector by sector: for each sector s <
-    n_sectors, the least key among candidates 0 .. n - 1 surely inside it (``best[s]``) and
-    among those that may be inside (``wide[s]``), NONE if none.
+    """``cell_grid._nearest_in_sector``'s two min-reductions, 4 candidates a step, sector by
+    sector: for each sector s < n_sectors, the least key among candidates 0 .. n - 1 surely
+    inside it (``best[s]``) and among those that may be inside (``wide[s]``), NONE if none.
 
-    ``bounds``: (5, S') float64 rows lo_in, hi_in, lo_out, hi_out, touch (``simd``'s);
-    ``q`` NaN past n (in no sector, as ``keep_detected_narrow`` leaves it); keys < 2**52.
+    ``bounds``: (5, S') float64 rows lo_in, hi_in, lo_out, hi_out, touch
+    (``cell_grid._sector_bounds`` of each sector, touch 1.0 or 0.0): surely inside when
+    lo_in < q < hi_in and q is not behind (|q| < seam_q); maybe inside when lo_out <= q <
+    hi_out, or when q is behind and touch > 0. NaN q (the observer itself) is in none.
+    ``q`` NaN past n (in no sector, as ``angles_in_span_narrow`` leaves it); keys < 2**52.
     """
     sig = types.void(q, keys, types.int64, bounds, types.int64, types.float64, best, wide)
 

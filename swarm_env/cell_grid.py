@@ -17,17 +17,19 @@ object detector), from the same pass.
 The grid is dense over the bounding box; ``grid_fits`` says when that is
 affordable (a swarm with far outliers uses the hashed grid of ``kernels``).
 
-Three builds of the kernel's inner steps give the same bits: the scalar loops (any CPU,
-and plain Python), the 8-lane int64 steps of :mod:`swarm_env.simd` (``vector``, CPUs with
-AVX-512) and the int32 steps of :mod:`swarm_env.avx2` (``narrow``, CPUs with AVX2 but not
-AVX-512). The narrow build scans int32 copies of the grid (coordinates relative to its
-origin, ``avx2.narrow_grid``), compacting those in range with a permutation table (less
+Two builds of the kernel's inner steps give the same bits: the scalar loops (any CPU,
+and plain Python) and the int32 steps of :mod:`swarm_env.avx2` (``narrow``, every CPU with
+AVX2, AVX-512 ones included). The narrow build scans int32 copies of the grid
+(coordinates relative to its origin, ``avx2.narrow_grid``), compacting those in range with a permutation table (less
 those behind every sector's reach, ``behind_cones``, unless near enough to be the nearest
 neighbour; their detection draws are counter-based, so no other draw changes); then,
 under imperfect sensing, draws detection for those only and compacts again (the nearest
 neighbour taken in the same pass); then gives pseudo-angles to the detected ones within
 the sectors' span and takes the per-sector minima sector by sector. Measured on an AMD EPYC
-(Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer.
+(Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer; on a Zen 5 (AVX-512),
+346 -> 250 ns. (An 8-lane int64 build for AVX-512 CPUs, which fused the detection draws
+into the scan, was removed: on that Zen 5 it took 242 ns per observer against these steps'
+250, 1.03 x, under the 1.3 x that code for one vector extension must earn.)
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from . import libm
 from .avx2 import (
     COMPRESS_4,
     COMPRESS_8,
+    LANES,
     angles_in_span_narrow,
     detect_narrow,
     narrow_grid,
@@ -50,7 +53,6 @@ from .avx2 import (
 )
 from .kernels import splitmix64, wrap_pi, write_sector
 from .layers import cell_blocked, segment_hits
-from .simd import LANES, pseudo_angles_in_span, scan_run_detected, scan_run_in_range, sector_minima
 
 DELTA_Q = 1e-9
 """Candidates within this of a sector edge, in pseudo-angle units (at most ~2e-9 rad),
@@ -294,7 +296,7 @@ def _keep_detected(n, keys, offsets, ikey, imperfect, thresholds, draws):
     """Compact the candidates in range and (under imperfect sensing) detected to the front
     of keys and offsets and return how many (the scalar path: those in range first, then
     their detection draws, in a loop the compiler vectorises, into ``draws``, then those
-    detected; ``simd.scan_run_detected`` does this in the scan)."""
+    detected; ``avx2.detect_narrow`` does this for the narrow build)."""
     kept = np.int64(0)
     for m in range(n):
         k = keys[m]
@@ -382,7 +384,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                  offsets, edges, imperfect, thresholds, bearings, b_reach, key, out,
                  nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, obstacles,
                  obstacles_x0, obstacles_y0, adjacent, occluders, occluders_x0, occluders_y0,
-                 cones, vector, narrow):
+                 cones, narrow):
     """Fused neighbour detector + nearest neighbour over a dense grid (see module doc).
 
     Per observer: phase 1 walks the grid rows that cross its sensing disc (each
@@ -390,9 +392,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     arrays, branch-free so that the compiler vectorises it (each chunk of observers
     first gathers its own state, in a loop of independent loads); the candidates in
     range and (under imperfect sensing: the counter-based draw against the threshold
-    table) detected are then compacted (with ``vector``: in the same pass as the scan,
-    ``simd.scan_run_detected``), and only they get a pseudo-angle (with ``vector`` under
-    imperfect sensing, those outside every sector's reach are then dropped); phase 2 takes
+    table) detected are then compacted, and only they get a pseudo-angle (with ``narrow``,
+    those outside every sector's reach are then dropped); phase 2 takes
     per sector the least packed key (nearest, ties to the lower index) among the
     candidates strictly inside the sector's pseudo-angle interval (two min-reductions:
     sure-inside and maybe-inside), and settles the few within ``DELTA_Q`` of an edge
@@ -421,12 +422,10 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     ``cones``: (8, 5) int64 ``behind_cones`` per heading: the narrow scan drops the
     candidates behind every sector's reach (unless within ``nn_radius``) before their
     detection draws (the draws are counter-based, so the others' bits do not change).
-    ``vector``: True to scan and compact the candidates and take the sector minima with the
-    8-lane steps of ``simd`` (where ``simd.VECTOR_STEPS``), None for the scalar loops (a kernel
-    compiled for None has no vector steps); ``narrow`` (with vector None): True for the int32
-    steps of ``avx2`` (where ``avx2.AVX2_STEPS``; cells up to 2**NARROW_SHIFT_MAX inches and
-    a grid whose coordinates fit ``avx2.narrow_grid``, else the scalar loops), None for
-    none; the same results every way. Needs max_range < MAX_RANGE.
+    ``narrow``: True for the int32 steps of ``avx2`` (where ``avx2.AVX2_STEPS``; cells up to
+    2**NARROW_SHIFT_MAX inches and a grid whose coordinates fit ``avx2.narrow_grid``, else
+    the scalar loops), None for the scalar loops (a kernel compiled for None has no vector
+    steps); the same results either way. Needs max_range < MAX_RANGE.
     """
     n_sectors = sector_lo.shape[0]
     occluding = occluders.shape[0] > 0
@@ -445,7 +444,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     origin_x = min_cx << shift_x
     origin_y = min_cy << shift_y
     narrow_x = narrow_y = narrow_ids = np.empty(0, np.int32)
-    if narrow is not None and vector is None and max(shift_x, shift_y) <= NARROW_SHIFT_MAX:
+    if narrow is not None and max(shift_x, shift_y) <= NARROW_SHIFT_MAX:
         narrow_x, narrow_y, narrow_ids = narrow_grid(xs, ys, ids, origin_x, origin_y)
     narrowed = narrow_ids.shape[0] > 0  # else (too far apart for int32): the scalar loops
     nn_r2_narrow = min(nn_r2_cells, r2_cells)
@@ -472,21 +471,18 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     own_edges[u, s, 1] = edges[i, s, 1]
         if not stride:
             own_edges[0] = edges[0]
-        bounds = np.empty((5, LANES))  # per sector (lane): lo_in, hi_in, lo_out, hi_out, touch
-        bounds[0:3:2] = np.inf  # sectors past n_sectors: never inside
-        bounds[1:4:2] = -np.inf
-        bounds[4] = 0.0
-        best_of = np.empty(LANES, np.int64)
-        wide_of = np.empty(LANES, np.int64)
+        bounds = np.empty((5, n_sectors))  # per sector: lo_in, hi_in, lo_out, hi_out, touch
+        best_of = np.empty(n_sectors, np.int64)
+        wide_of = np.empty(n_sectors, np.int64)
         q = np.empty(capacity, np.float64)
         keys = np.empty(capacity, np.int64)
         deltas = np.empty(capacity, np.int64)
-        draws = np.empty(capacity if vector is None and imperfect else 0, np.int64)
+        draws = np.empty(capacity if not narrowed and imperfect else 0, np.int64)
         d2s = np.empty(capacity if narrowed else 0, np.int32)  # the narrow scan's outputs
         js = np.empty(capacity if narrowed else 0, np.int32)
         deltas32 = np.empty(capacity if narrowed else 0, np.int32)
         nn_lanes = np.empty(LANES, np.int64)
-        acc = np.empty(2 * LANES, np.int64)  # the fused scan's running lanes: nearest, adjacency
+        adjacency_lanes = np.empty(LANES, np.int64)  # the narrow scan's running adjacency bits
         for u in range(count):
             i = order[first + u]
             e = u * stride
@@ -499,9 +495,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
             nn_best = NONE
             adjacent_bits = np.int64(0)
             n = np.int64(0)
-            if vector is not None or narrowed:
-                acc[:LANES] = NONE
-                acc[LANES:] = 0
+            if narrowed:
+                adjacency_lanes[:] = 0
             row_lo = max(((yi - reach) >> shift_y) - min_cy, np.int64(0))
             row_hi = min(((yi + reach) >> shift_y) - min_cy, height - 1)
             for row in range(row_lo, row_hi + 1):
@@ -520,27 +515,16 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     n = scan_run_narrow(narrow_x, narrow_y, narrow_ids, a, b - a, xi - origin_x,
                                         yi - origin_y, r2_cells, nn_r2_narrow,
                                         cones[own_heading[u]], COMPRESS_8, d2s, js, deltas32,
-                                        n, acc[LANES:])
-                    continue
-                if vector is not None:  # scan, draw and compact in one pass
-                    if imperfect:
-                        n = scan_run_detected(xs, ys, ids, a, b - a, xi, yi, r2_cells,
-                                              nn_r2_cells, ikey, thresholds, keys, deltas, n,
-                                              acc)
-                    else:
-                        n = scan_run_in_range(xs, ys, ids, a, b - a, xi, yi, r2_cells,
-                                              nn_r2_cells, ikey, thresholds, keys, deltas, n,
-                                              acc)
+                                        n, adjacency_lanes)
                     continue
                 c = a + ((b - a + RUN_PAD - 1) // RUN_PAD) * RUN_PAD  # whole blocks (RUN_PAD)
                 nn_best, adjacent_bits = _scan_run(
                     xs[a:c], ys[a:c], ids[a:c], xi, yi, r2_cells, nn_r2_cells, nn_best,
                     adjacent_bits, keys[n:n + c - a], deltas[n:n + c - a])
                 n += b - a  # the block's tail is overwritten by the next run, or left out
-            if vector is not None or narrowed:
+            if narrowed:
                 for k in range(LANES):
-                    nn_best = min(nn_best, acc[k])
-                    adjacent_bits |= acc[LANES + k]
+                    adjacent_bits |= adjacency_lanes[k]
             if want_adjacent:
                 for d in range(8):
                     tx = xi + moves[d + 1, 0]
@@ -548,11 +532,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     wall = cell_blocked(tx, ty, arena_w, arena_h, obstacles, obstacles_x0,
                                         obstacles_y0)
                     adjacent[i, d] = wall or (adjacent_bits >> d) & 1 != 0
-            if vector is None and not narrowed:
-                n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, draws)
-            lanes = vector is not None and imperfect  # few candidates kept: one loop
-            minima = lanes or narrowed
-            if minima:
+            if narrowed:  # the nearest and the draws, then the pseudo-angles of those kept
                 span_lo = np.inf  # where any sector may reach: the candidates elsewhere
                 span_hi = -np.inf  # (behind the observer) are dropped before the minima
                 seam = False
@@ -570,28 +550,24 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                 if seam:  # some sector reaches straight behind: keep every candidate
                     span_lo = -np.inf
                     span_hi = np.inf
-                if narrowed:  # the nearest and the draws, then the pseudo-angles of those kept
-                    if imperfect:
-                        n = detect_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
-                                          thresholds, COMPRESS_8, nn_lanes)
-                    else:
-                        n = nearest_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
-                                           thresholds, COMPRESS_8, nn_lanes)
-                    n = angles_in_span_narrow(d2s, js, deltas32, n, hc, hs, span_lo, span_hi,
-                                              COMPRESS_4, keys, q)
-                    for k in range(LANES):
-                        nn_best = min(nn_best, nn_lanes[k])
-                    sector_minima_narrow(q, keys, n, bounds, n_sectors, EDGE_Q, best_of,
-                                         wide_of)
+                if imperfect:
+                    n = detect_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
+                                      thresholds, COMPRESS_8, nn_lanes)
                 else:
-                    n = pseudo_angles_in_span(deltas, keys, n, hc, hs, span_lo, span_hi, q)
-                    sector_minima(q, keys, n, bounds, EDGE_Q, best_of, wide_of)
+                    n = nearest_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
+                                       thresholds, COMPRESS_8, nn_lanes)
+                n = angles_in_span_narrow(d2s, js, deltas32, n, hc, hs, span_lo, span_hi,
+                                          COMPRESS_4, keys, q)
+                for k in range(LANES):
+                    nn_best = min(nn_best, nn_lanes[k])
+                sector_minima_narrow(q, keys, n, bounds, n_sectors, EDGE_Q, best_of, wide_of)
             else:
+                n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, draws)
                 _pseudo_angles(n, deltas, hc, hs, q)  # the kept only (never the observer itself)
             nn_out[i] = nn_best >> 32 if nn_best != NONE else np.int64(-1)
             for s in range(n_sectors):
                 offset = own_offsets[u, s]
-                if minima and wide_of[s] >= best_of[s]:
+                if narrowed and wide_of[s] >= best_of[s]:
                     best = best_of[s]  # no candidate near an edge beats the sure ones
                 else:
                     best = _nearest_in_sector(n, q, keys, own_edges[e, s, 0],

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from . import grid_moves, kernels, mission_metrics, simd
+from . import grid_moves, kernels, mission_metrics
 from .config import COMPASS, SwarmConfig, direction_degrees
 from .coverage import SweptArea, covered_area
 from .directions import EAST, MOVES, N_ACTIONS
@@ -52,6 +52,7 @@ from .metrics import SwarmMetrics, in_tolerance, motion_columns
 from .mission_metrics import contour_radius
 from .parallel import use_parallel
 from .rewards import REWARD_TERMS, TERM_NAMES, TaskSignals, compute_rewards
+from .row_copies import ROW_COPIES, c_contiguous, mask_rows
 from .sensors import SensingContext, Sensor, default_sensors
 from .state import SwarmState
 
@@ -578,8 +579,8 @@ class Swarm:
         s.nearest = nearest  # within _nearest_radius, for the next step's moves
         mask = np.empty((n, N_ACTIONS), dtype=bool)
         adjacent = ctx.adjacent()
-        if simd.ROW_COPIES and simd.c_contiguous(adjacent, np.bool_) and adjacent.shape == (n, 8):
-            simd.mask_rows(s.active, adjacent, mask)  # one store a row
+        if ROW_COPIES and c_contiguous(adjacent, np.bool_) and adjacent.shape == (n, 8):
+            mask_rows(s.active, adjacent, mask)  # one store a row
         else:
             kernels.action_mask(s.active, adjacent, mask)
         s.action_mask = mask

@@ -2,7 +2,7 @@
 
 Numba keys a cached kernel on its own source file's modification time and size only. A
 kernel inlines functions and LLVM intrinsics from other modules (``cell_grid``'s sensing
-kernel takes ``avx2``'s and ``simd``'s steps and ``kernels.splitmix64``; ``baselines``'
+kernel takes ``avx2``'s steps and ``kernels.splitmix64``; ``baselines``'
 controller takes ``swarm_env.directions``), so after an edit or a ``git pull`` that changes
 only those (an editable install, as the README's set-up makes), the cached kernel would go
 on running the old code: other bits, silently. ``drop_stale_caches`` (called when

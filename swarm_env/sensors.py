@@ -37,11 +37,18 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import avx2, cell_grid, kernels, simd
+from . import avx2, cell_grid, kernels
 from .config import SensingConfig, SwarmConfig
 from .directions import HEADING_ANGLES, MOVES
 from .layers import World
 from .parallel import use_parallel
+from .row_copies import (
+    ROW_COPIES,
+    bool_rows_as_float32,
+    c_contiguous,
+    rows_contiguous,
+    table_pairs,
+)
 
 HEADING_CS = np.array([[math.cos(a), math.sin(a)] for a in HEADING_ANGLES.tolist()])
 """(8, 2) float64: cos, sin of each heading (Python's math: the C library's, as ``libm``)."""
@@ -197,11 +204,12 @@ class Sensor(Protocol):
         ...
 
 
-SENSING_PATHS: tuple[str, ...] = ("auto", "avx512", "avx2", "scalar")
+SENSING_PATHS: tuple[str, ...] = ("auto", "avx2", "scalar")
 """Values of the environment variable ``SWARM_SENSING_PATH``: which steps the dense kernel
-takes (``auto``: AVX-512's where the CPU has it, else AVX2's where it has that, else the
-scalar loops). All give the same bits; forcing one lets a machine time them side by side
-(``swarm bench --sensing-path``)."""
+takes (``auto``: AVX2's where the CPU has it, AVX-512 CPUs included, else the scalar
+loops; the AVX-512 steps that ``avx512`` asked for were removed, see ``avx2``). Both give
+the same bits; forcing one lets a machine time them side by side (``swarm bench
+--sensing-path``)."""
 
 
 def sensing_path() -> str:
@@ -214,12 +222,12 @@ def resolve_sensing_path(asked: str) -> str:
     """``asked`` (one of ``SENSING_PATHS``) as the steps that run here; ValueError if this
     CPU cannot run them."""
     asked = asked.strip().lower() or "auto"
-    available = {"avx512": simd.VECTOR_STEPS, "avx2": avx2.AVX2_STEPS, "scalar": True}
+    available = {"avx2": avx2.AVX2_STEPS, "scalar": True}
     if asked not in SENSING_PATHS:
         raise ValueError(f"SWARM_SENSING_PATH={asked!r} is invalid: allowed one of "
                          f"{SENSING_PATHS}")
     if asked == "auto":
-        return next(name for name in ("avx512", "avx2", "scalar") if available[name])
+        return next(name for name in ("avx2", "scalar") if available[name])
     if not available[asked]:
         runs = [name for name, ok in available.items() if ok]
         raise ValueError(f"SWARM_SENSING_PATH={asked!r} is invalid here: this CPU (as numba "
@@ -259,12 +267,9 @@ class NeighbourDetector:
             raise ValueError(f"kernel={kernel!r} is invalid: allowed one of {KERNELS}")
         self.kernel = kernel
         path = sensing_path()
-        self.vector_steps = path == "avx512"
-        """Whether the dense kernel takes the 8-lane steps of ``simd`` (default: where the
-        CPU has AVX-512; ``sensing_path``); the same bits either way."""
         self.narrow_steps = path == "avx2"
-        """Whether, without those, it takes the int32 steps of ``avx2`` (default: where the
-        CPU has AVX2 and not AVX-512); the same bits either way."""
+        """Whether the dense kernel takes the int32 steps of ``avx2`` (default: where the
+        CPU has AVX2; ``sensing_path``); the same bits either way."""
         dense_possible = sensing.max_range < cell_grid.MAX_RANGE
         if kernel == "dense" and not dense_possible:
             raise ValueError(f"kernel='dense' needs max_range < {cell_grid.MAX_RANGE:g}, got "
@@ -337,7 +342,7 @@ class NeighbourDetector:
                thresholds, bearings, b_reach, np.uint64(ctx.key), out,
                float(ctx.nearest_radius if want_nearest else 0.0), nearest, want_adjacent,
                MOVES, *ctx.blocked_args(), adjacent, *self._occluders(ctx), cones,
-               True if self.vector_steps else None, True if self.narrow_steps else None)
+               True if self.narrow_steps else None)
         if want_nearest:
             ctx.nearest_sq = nearest
         if want_adjacent:
@@ -407,10 +412,10 @@ class ObjectDetector:
 
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
         adjacent = ctx.adjacent()
-        if (simd.ROW_COPIES and simd.rows_contiguous(out, np.float32, 8)
-                and simd.c_contiguous(adjacent, np.bool_) and adjacent.shape == out.shape
-                and simd.c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
-            simd.bool_rows_as_float32(out, adjacent, ctx.observer)
+        if (ROW_COPIES and rows_contiguous(out, np.float32, 8)
+                and c_contiguous(adjacent, np.bool_) and adjacent.shape == out.shape
+                and c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
+            bool_rows_as_float32(out, adjacent, ctx.observer)
         else:
             kernels.copy_observer_rows(out, adjacent, ctx.observer)
 
@@ -430,10 +435,10 @@ class HeadingSensor:
         return None
 
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
-        if (simd.ROW_COPIES and simd.rows_contiguous(out, np.float32, 2)
-                and simd.c_contiguous(ctx.heading, np.int64) and len(ctx.heading) == len(out)
-                and simd.c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
-            simd.table_pairs(out, HEADING_CS_F32, ctx.heading, ctx.observer)
+        if (ROW_COPIES and rows_contiguous(out, np.float32, 2)
+                and c_contiguous(ctx.heading, np.int64) and len(ctx.heading) == len(out)
+                and c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
+            table_pairs(out, HEADING_CS_F32, ctx.heading, ctx.observer)
         else:
             kernels.copy_table_rows(out, HEADING_CS_F32, ctx.heading, ctx.observer)
 

@@ -6,17 +6,14 @@ import numpy as np
 import pytest
 from conftest import assert_script_prints_ok
 
-from swarm_env import NeighbourDetector, SensingConfig, SensingContext, avx2, cell_grid, simd
-
-_RUNS_HERE = avx2.AVX2_STEPS or not simd.VECTOR_STEPS  # the intrinsics' portable form runs too
+from swarm_env import NeighbourDetector, SensingConfig, SensingContext, avx2, cell_grid
 
 
 def _observe(narrow: bool, sensing: SensingConfig, x, y, heading, key: int,
              visible=None, nearest_radius: float = 36.0):
-    """One observation with the int32 steps (narrow) or the scalar loops (no ``simd``)."""
+    """One observation with the int32 steps (narrow) or the scalar loops."""
     n = len(x)
     det = NeighbourDetector(sensing, kernel="dense")
-    det.vector_steps = False
     det.narrow_steps = narrow
     offsets = det.init_state(np.random.default_rng(key), n)
     ctx = SensingContext(x=x, y=y, heading=heading, types=np.arange(n, dtype=np.int64) % 2,
@@ -55,7 +52,6 @@ def test_narrow_grid_copies_or_gives_up() -> None:
     assert avx2.narrow_grid(xs, ys, ids, np.int64(0), np.int64(0))[0].shape == (0,)
 
 
-@pytest.mark.skipif(not _RUNS_HERE, reason="needs AVX2 (or a CPU without AVX-512)")
 @pytest.mark.parametrize("layout", ["random", "lattice", "clustered"])
 def test_kernel_with_and_without_narrow_steps_gives_the_same_bits(layout: str) -> None:
     """Lattices put many candidates exactly on sector edges (the exact rule settles them);
@@ -95,7 +91,6 @@ def test_kernel_with_and_without_narrow_steps_gives_the_same_bits(layout: str) -
             assert (scalar[1] >= 0).any()
 
 
-@pytest.mark.skipif(not _RUNS_HERE, reason="needs AVX2 (or a CPU without AVX-512)")
 def test_parallel_kernel_with_narrow_steps_gives_the_same_bits() -> None:
     """Above ``parallel``'s threshold the kernel runs over chunks of observers in threads."""
     rng = np.random.default_rng(4)
@@ -116,8 +111,8 @@ def test_narrow_steps_compile_and_agree_without_avx2(tmp_path) -> None:
     permutes, LLVM's generic gather) still compiles and gives the same bits."""
     script = (
         "import numpy as np\n"
-        "from swarm_env import avx2, simd, SensingConfig, NeighbourDetector\n"
-        "assert not avx2.AVX2_STEPS and not simd.VECTOR_STEPS\n"
+        "from swarm_env import avx2, SensingConfig, NeighbourDetector\n"
+        "assert not avx2.AVX2_STEPS\n"
         "assert not NeighbourDetector(SensingConfig()).narrow_steps\n"
         "import tests.test_avx2 as t\n"
         "rng = np.random.default_rng(0)\n"
@@ -133,6 +128,9 @@ def test_narrow_steps_compile_and_agree_without_avx2(tmp_path) -> None:
 
 
 def test_constants_shared_with_cell_grid() -> None:
-    """Kept offsets fit the narrow packing; a run's d2 fits in int32."""
+    """Kept offsets fit the narrow packing; a run's d2 fits in int32; the copies of
+    cell_grid's constants (avx2 cannot import it) agree."""
+    assert avx2._NONE == int(cell_grid.NONE)
+    assert avx2._ADJACENT_DIRECTION == int(cell_grid.ADJACENT_DIRECTION)
     assert avx2.OFFSET_BIAS32 >= cell_grid.MAX_RANGE and 2 * avx2.OFFSET_BIAS32 <= 2**16
     assert 2 * ((1 << cell_grid.NARROW_SHIFT_MAX) + cell_grid.MAX_RANGE) ** 2 < 2**31

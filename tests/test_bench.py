@@ -145,9 +145,10 @@ def test_alternate_runs_the_steppers_in_turn_and_times_each_chunk() -> None:
     (["--agent-steps", "-1"], "--agent-steps=-1.0 is invalid"),
     (["--repeats", "0"], "--repeats=0 is invalid"),
     (["--relative-to", "plane"], None),
-    *([(["--sensing-path", "avx512"],
-         "--sensing-path avx512: SWARM_SENSING_PATH='avx512' is invalid here")]
-      if "avx512" not in _RUNNABLE else []),
+    (["--sensing-path", "avx512"], None),  # its steps were removed
+    *([(["--sensing-path", "avx2"],
+        "--sensing-path avx2: SWARM_SENSING_PATH='avx2' is invalid here")]
+      if "avx2" not in _RUNNABLE else []),
 ])
 def test_bench_refuses_bad_arguments(argv: list[str], pattern: str | None,
                                      capsys: pytest.CaptureFixture) -> None:
@@ -155,7 +156,8 @@ def test_bench_refuses_bad_arguments(argv: list[str], pattern: str | None,
         with pytest.raises(SystemExit) as exit_:
             main(["bench", *argv])
         assert exit_.value.code == 2
-        assert "invalid choice: 'plane'" in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert f"invalid choice: '{argv[1]}'" in err and "choose from" in err
         return
     assert main(["bench", *argv]) == 2
     assert pattern in capsys.readouterr().err

@@ -381,8 +381,7 @@ def test_sensing_path_variable_picks_the_steps(monkeypatch: pytest.MonkeyPatch) 
     for path in ("scalar", "auto"):
         monkeypatch.setenv("SWARM_SENSING_PATH", path)
         det = NeighbourDetector(config.sensing)
-        assert (det.vector_steps, det.narrow_steps) == (sensing_path() == "avx512",
-                                                        sensing_path() == "avx2")
+        assert det.narrow_steps == (sensing_path() == "avx2")
         swarm = Swarm(config)
         obs = [swarm.reset(seed=4)]
         rng = np.random.default_rng(0)
@@ -390,6 +389,8 @@ def test_sensing_path_variable_picks_the_steps(monkeypatch: pytest.MonkeyPatch) 
             obs.append(swarm.step(rng.integers(0, 9, 300))[0])
         rollouts[path] = np.stack(obs)
     np.testing.assert_array_equal(rollouts["scalar"], rollouts["auto"])
-    monkeypatch.setenv("SWARM_SENSING_PATH", "sse9")
-    with pytest.raises(ValueError, match="SWARM_SENSING_PATH='sse9' is invalid: allowed one of"):
-        NeighbourDetector(config.sensing)
+    for bad in ("sse9", "avx512"):  # avx512: its steps were removed
+        monkeypatch.setenv("SWARM_SENSING_PATH", bad)
+        with pytest.raises(ValueError, match=f"SWARM_SENSING_PATH='{bad}' is invalid: allowed "
+                           r"one of \('auto', 'avx2', 'scalar'\)"):
+            NeighbourDetector(config.sensing)
