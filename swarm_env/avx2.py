@@ -81,8 +81,10 @@ def _target_has_avx2() -> bool:
 
 
 _AVX2_CPU_NAMES = {"haswell", "broadwell", "skylake", "skylake-avx512", "cascadelake",
-                   "icelake-client", "icelake-server", "znver1", "znver2", "znver3", "znver4",
-                   "znver5", "alderlake", "sapphirerapids", "x86-64-v3", "x86-64-v4"}
+                   "cooperlake", "cannonlake", "icelake-client", "icelake-server", "tigerlake",
+                   "rocketlake", "alderlake", "raptorlake", "meteorlake", "sapphirerapids",
+                   "emeraldrapids", "graniterapids", "znver1", "znver2", "znver3", "znver4",
+                   "znver5", "x86-64-v3", "x86-64-v4"}
 
 AVX2_STEPS = _target_has_avx2() and not config.DISABLE_JIT
 """Whether these intrinsics can run here (AVX2 target, JIT on)."""

@@ -72,3 +72,17 @@ def test_the_project_file_is_for_the_default_settings() -> None:
                       .read_text())
     assert (data["n_agents"], data["steps"], data["seed"]) == (300, 120, 7)
     assert len(data["worlds"]) == 8 and data["machine"]["llvm_cpu"]
+
+
+@pytest.mark.parametrize("path", ["auto", "scalar"])
+def test_this_machine_gives_the_project_fingerprints(path: str, monkeypatch: pytest.MonkeyPatch,
+                                                     capsys: pytest.CaptureFixture) -> None:
+    """Every preset's scripted rollout has the bits of docs/fingerprints.json on whatever
+    CPU runs the suite (written on a znver1; the same on a znver3 and on a znver5 with
+    AVX-512), with the default sensing path and with the scalar loops: the same-bits rule,
+    checked on every CI machine."""
+    monkeypatch.setenv("SWARM_SENSING_PATH", path)
+    project_file = Path(__file__).resolve().parents[1] / "docs" / "fingerprints.json"
+    assert main(["fingerprint", "--check", str(project_file)]) == 0, capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert out.count(" same") == 8, out
