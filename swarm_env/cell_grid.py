@@ -20,14 +20,14 @@ affordable (a swarm with far outliers uses the hashed grid of ``kernels``).
 Two builds of the kernel's inner steps give the same bits: the scalar loops (any CPU,
 and plain Python) and the int32 steps of :mod:`swarm_env.avx2` (``narrow``, every CPU with
 AVX2, AVX-512 ones included). The narrow build scans int32 copies of the grid
-(coordinates relative to its origin, ``avx2.narrow_grid``), compacting those in range with a permutation table (less
-those behind every sector's reach, ``behind_cones``, unless near enough to be the nearest
-neighbour; their detection draws are counter-based, so no other draw changes); then,
-under imperfect sensing, draws detection for those only and compacts again (the nearest
-neighbour taken in the same pass); then gives pseudo-angles to the detected ones within
-the sectors' span and takes the per-sector minima sector by sector. Measured on an AMD EPYC
-(Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer; on a Zen 5 (AVX-512),
-346 -> 250 ns. (An 8-lane int64 build for AVX-512 CPUs, which fused the detection draws
+(coordinates relative to its origin, ``avx2.narrow_grid``), compacting those in range with
+a permutation table (less those behind every sector's reach, ``behind_cones``, unless near
+enough to be the nearest neighbour; their detection draws are counter-based, so no other
+draw changes); then, under imperfect sensing, draws detection for those only and compacts
+again (the nearest neighbour taken in the same pass); then gives pseudo-angles to the
+detected ones within the sectors' span and takes the per-sector minima sector by sector.
+Measured on an AMD EPYC (Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer;
+on a Zen 5 (AVX-512), 346 -> 250 ns. (An 8-lane int64 build for AVX-512 CPUs, which fused the detection draws
 into the scan, was removed: on that Zen 5 it took 242 ns per observer against these steps'
 250, 1.03 x, under the 1.3 x that code for one vector extension must earn.)
 """
@@ -296,7 +296,8 @@ def _keep_detected(n, keys, offsets, ikey, imperfect, thresholds, draws):
     """Compact the candidates in range and (under imperfect sensing) detected to the front
     of keys and offsets and return how many (the scalar path: those in range first, then
     their detection draws, in a loop the compiler vectorises, into ``draws``, then those
-    detected; ``avx2.detect_narrow`` does this for the narrow build)."""
+    detected; in the narrow build ``avx2.scan_run_narrow`` and then ``avx2.detect_narrow``
+    do this)."""
     kept = np.int64(0)
     for m in range(n):
         k = keys[m]

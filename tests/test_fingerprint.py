@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import platform
 from pathlib import Path
 
 import pytest
 
 from swarm_env.cli import main
+from swarm_env.sensors import resolve_sensing_path, sensing_path
 
 SMALL = ["--n-agents", "40", "--steps", "15", "--worlds", "imperfect", "perimeter"]
 
@@ -74,14 +76,19 @@ def test_the_project_file_is_for_the_default_settings() -> None:
     assert len(data["worlds"]) == 8 and data["machine"]["llvm_cpu"]
 
 
+@pytest.mark.skipif(platform.system() != "Linux" or platform.libc_ver()[0] != "glibc",
+                    reason="the file was written with glibc's libm; another C library's exp, "
+                           "cos, ... may round otherwise")
 @pytest.mark.parametrize("path", ["auto", "scalar"])
 def test_this_machine_gives_the_project_fingerprints(path: str, monkeypatch: pytest.MonkeyPatch,
                                                      capsys: pytest.CaptureFixture) -> None:
     """Every preset's scripted rollout has the bits of docs/fingerprints.json on whatever
     CPU runs the suite (written on a znver1; the same on a znver3 and on a znver5 with
     AVX-512), with the default sensing path and with the scalar loops: the same-bits rule,
-    checked on every CI machine."""
+    checked on every CI machine (Linux, glibc: the bits also depend on the C library's
+    libm, ``swarm_env.libm``)."""
     monkeypatch.setenv("SWARM_SENSING_PATH", path)
+    assert sensing_path() == (resolve_sensing_path("auto") if path == "auto" else "scalar")
     project_file = Path(__file__).resolve().parents[1] / "docs" / "fingerprints.json"
     assert main(["fingerprint", "--check", str(project_file)]) == 0, capsys.readouterr().out
     out = capsys.readouterr().out
