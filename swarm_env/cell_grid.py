@@ -27,9 +27,10 @@ draw changes); then, under imperfect sensing, draws detection for those only and
 again (the nearest neighbour taken in the same pass); then gives pseudo-angles to the
 detected ones within the sectors' span and takes the per-sector minima sector by sector.
 Measured on an AMD EPYC (Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer;
-on a Zen 5 (AVX-512), 346 -> 250 ns. (An 8-lane int64 build for AVX-512 CPUs, which fused the detection draws
-into the scan, was removed: on that Zen 5 it took 242 ns per observer against these steps'
-250, 1.03 x, under the 1.3 x that code for one vector extension must earn.)
+on a Zen 5 (AVX-512), 346 -> 250 ns. (An 8-lane int64 build for AVX-512 CPUs, which
+fused the detection draws into the scan, was removed: on that Zen 5 it took 242 ns per
+observer against these steps' 250, 1.03 x, under the 1.3 x that code for one vector
+extension must earn.)
 """
 
 from __future__ import annotations

@@ -23,37 +23,61 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine() or "unknown CPU"
 
 
-def vector_extensions() -> list[str]:
+def target_cpu() -> str:
+    """The CPU numba compiles the kernels for, as LLVM names it: NUMBA_CPU_NAME where set
+    (and not "host"), else the host's."""
+    import llvmlite.binding as llvm
+    from numba.core import config
+
+    if config.CPU_NAME and config.CPU_NAME != "host":
+        return str(config.CPU_NAME)
+    return llvm.get_host_cpu_name()
+
+
+def vector_extensions() -> list[str] | None:
     """The vector extensions of ``VECTOR_EXTENSIONS`` that numba's target CPU has (what the
-    kernels are compiled for: the host's, unless NUMBA_CPU_NAME/NUMBA_CPU_FEATURES say
-    otherwise)."""
+    kernels are compiled for): NUMBA_CPU_FEATURES' where set, the host's where numba
+    compiles for the host, None where NUMBA_CPU_NAME names another CPU without features
+    (LLVM's own for that name, which llvmlite does not list)."""
     import llvmlite.binding as llvm
     from numba.core import config
 
     if config.CPU_FEATURES:
         features = {f[1:] for f in config.CPU_FEATURES.split(",") if f.startswith("+")}
+    elif target_cpu() != llvm.get_host_cpu_name():
+        return None
     else:
         features = {name for name, on in llvm.get_host_cpu_features().items() if on}
     return [name for name in VECTOR_EXTENSIONS if name in features]
 
 
 def describe(threads: int | None = None) -> dict[str, object]:
-    """{cpu, llvm_cpu, vector_extensions, threads, cores} of this machine (``threads``:
-    the numba threads the figures used; default numba's)."""
+    """{cpu, llvm_cpu, target_cpu, vector_extensions, threads, cores} of this machine
+    (``llvm_cpu``: the host's LLVM name; ``target_cpu`` and ``vector_extensions``: what
+    numba compiles for; ``threads``: the numba threads the figures used, default numba's)."""
     import os
 
     import llvmlite.binding as llvm
     import numba
 
     return {"cpu": cpu_model(), "llvm_cpu": llvm.get_host_cpu_name(),
-            "vector_extensions": vector_extensions(),
+            "target_cpu": target_cpu(), "vector_extensions": vector_extensions(),
             "threads": threads if threads is not None else numba.config.NUMBA_NUM_THREADS,
             "cores": os.cpu_count()}
 
 
 def summary(description: dict[str, object]) -> str:
-    """One line: 'AMD EPYC (znver3; avx2 fma ...), 1 thread of 2 cores'."""
-    extensions = " ".join(description["vector_extensions"]) or "no vector extensions named"
+    """One line: 'AMD EPYC (znver3; avx2 fma ...), 1 thread of 2 cores', or 'AMD EPYC
+    (znver5, compiled for znver3; ...)' where numba compiles for another CPU."""
+    extensions = description["vector_extensions"]
+    if extensions is None:
+        named = "the extensions LLVM gives that CPU"
+    else:
+        named = " ".join(extensions) or "no vector extensions named"
+    cpu = description["llvm_cpu"]
+    target = description.get("target_cpu", cpu)
+    if target != cpu:
+        cpu = f"{cpu}, compiled for {target}"
     threads = description["threads"]
-    return (f"{description['cpu']} ({description['llvm_cpu']}; {extensions}), "
+    return (f"{description['cpu']} ({cpu}; {named}), "
             f"{threads} thread{'s' if threads != 1 else ''} of {description['cores']} cores")
