@@ -10,6 +10,13 @@ on running the old code: other bits, silently. ``drop_stale_caches`` (called whe
 cache directory, a stamp of the sources of both packages, and when the stamp differs
 deletes that directory's cache files (``*.nbi``, ``*.nbc``), so the kernels compile anew
 once. Set ``SWARM_KEEP_NUMBA_CACHE=1`` to skip it.
+
+Numba's index does not key on the settings that change the code it emits either (its own
+``NUMBA_*`` variables, ``NUMBA_SETTINGS``): a kernel compiled once under
+``NUMBA_ENABLE_PROFILING=1`` (for ``perf``: with debug info, and in its machine code
+out-of-line calls for ``min`` and ``max`` of two numbers) was loaded by every later process
+and ran 13 % slower (0.454 against 0.400 ms a call of the sensing kernel at N = 2,000, AMD EPYC
+znver5, three alternating processes each). The stamp holds those settings too.
 """
 
 from __future__ import annotations
@@ -29,6 +36,10 @@ STAMP_NAME = "swarm_sources.stamp"
 """The stamp's file name, in each cache directory."""
 CACHE_SUFFIXES = (".nbi", ".nbc")
 """Numba's index and data files."""
+NUMBA_SETTINGS = ("OPT", "LOOP_VECTORIZE", "SLP_VECTORIZE", "ENABLE_AVX", "DEBUGINFO_DEFAULT",
+                  "ENABLE_PROFILING", "BOUNDSCHECK", "EXTEND_VARIABLE_LIFETIMES")
+"""``numba.core.config`` settings that change the code numba emits and that its cache index
+does not key on (the target CPU and its features it does)."""
 
 
 def sources_stamp(roots: Iterable[Path]) -> str:
@@ -63,10 +74,18 @@ def cache_dirs(modules: Iterable[ModuleType]) -> set[Path]:
     return dirs
 
 
+def settings_stamp() -> str:
+    """The values of ``NUMBA_SETTINGS`` in this process, as one string."""
+    from numba.core import config
+
+    return repr([(name, getattr(config, name, None)) for name in NUMBA_SETTINGS])
+
+
 @functools.cache
 def current_stamp() -> str:
-    """``sources_stamp`` of ``package_roots()``, computed once a process."""
-    return sources_stamp(package_roots())
+    """``sources_stamp`` of ``package_roots()`` and ``settings_stamp()``, computed once a
+    process."""
+    return f"{sources_stamp(package_roots())} {settings_stamp()}"
 
 
 def package_modules(package: str) -> list[ModuleType]:

@@ -60,6 +60,26 @@ def test_the_stamp_follows_every_source_file(tmp_path) -> None:
     assert numba_cache.sources_stamp([package]) != first
 
 
+def test_the_stamp_follows_numbas_code_settings() -> None:
+    """A process with another setting that changes the emitted code (here
+    NUMBA_ENABLE_PROFILING, whose kernels numba's own index would hand to every later
+    process) has another stamp; the same settings give the same stamp."""
+    script = "from swarm_env import numba_cache; print(numba_cache.current_stamp())"
+
+    def stamp(**environ: str) -> str:
+        env = {k: v for k, v in os.environ.items() if k != "NUMBA_ENABLE_PROFILING"}
+        env["SWARM_KEEP_NUMBA_CACHE"] = "1"  # leave the project's caches alone
+        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                              timeout=300, env={**env, **environ}, check=False)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.strip()
+
+    plain = stamp()
+    assert plain == numba_cache.current_stamp() and "('ENABLE_PROFILING', 0)" in plain
+    profiled = stamp(NUMBA_ENABLE_PROFILING="1")
+    assert profiled != plain and profiled.split()[0] == plain.split()[0]
+
+
 def test_the_packages_caches_are_stamped_on_import() -> None:
     dirs = numba_cache.cache_dirs(numba_cache.package_modules("swarm_env"))
     assert dirs, "no cache=True kernel found in swarm_env"
