@@ -54,6 +54,13 @@ time within 1 % of 16 x 128, 16 x 32 7 % slower (the scan's per-run cost against
 overscan). The drop of candidates behind the sectors (the scan's cones) took 4 % off a
 step at N = 2,000 and 5 % at 100,000 (``imperfect`` as it comes, coverage on; in-process
 A/B against the same kernel with no cone).
+On a Zen 5 (AVX-512; numba compiles these steps for it), N = 2,000, about 200-250 ns per
+observer, the same kind of profile (14,000 samples of the kernel on a captured step) gives
+the scan 24 %, the detection pass 18 %, the pseudo-angles 14 %, the sector minima 17 %,
+writing the outputs 9 % and the rest (per-observer set-up, the rows of cells, the object
+detector) 19 %: no step is more than a quarter of the kernel. (Profile with ``perf record``
+and a plain build: kernels compiled under ``NUMBA_ENABLE_PROFILING=1`` are slower, see
+``numba_cache``.)
 The scan's and the pseudo-angle pass's tests as sign bits read by one ``vmovmskps`` /
 ``vmovmskpd`` (``_sign_bits``; as vectors of i1, each compare was packed to 16-bit lanes:
 3 instructions more a compare) took the kernel from 468-517 to 432-448 ns per observer
