@@ -155,23 +155,29 @@ def world_stepper(config: Any, n: int) -> tuple[Callable[[], int], Callable[[], 
 
 def env_round_trip(config: Any, n: int) -> tuple[Callable[[], int], Callable[[], Any]]:
     """(step, reset) of the ParallelEnv's dict round trip with random actions (the caller's
-    action dict included), reset to seed 0: ``step()`` returns the agents stepped."""
+    action dict included), reset to seed 0: ``step()`` returns the agents stepped. Like an
+    RL loop's ``obs, rewards, ... = env.step(actions)``, it holds the latest step's (or
+    reset's) dicts until the next has returned, so the env's per-agent objects alternate
+    two sets (``step_objects``), as they do for such a caller."""
     import numpy as np
 
     from .pettingzoo_env import parallel_env
 
     env = parallel_env(config)
-    env.reset(seed=0)
+    latest: list[Any] = [env.reset(seed=0)]
     table = np.random.default_rng(0).integers(0, 9, size=(8, n))
     counter = iter(range(10**12))
 
     def step() -> int:
         row = table[next(counter) % 8]
         agents = env.agents
-        env.step(dict(zip(agents, row[: len(agents)].tolist())))
+        latest[0] = env.step(dict(zip(agents, row[: len(agents)].tolist())))
         return len(agents)
 
-    return step, lambda: env.reset(seed=0)
+    def reset() -> None:
+        latest[0] = env.reset(seed=0)
+
+    return step, reset
 
 
 def _time_world(config: Any, n: int, n_steps: int, repeats: int) -> tuple[float, float, Any]:

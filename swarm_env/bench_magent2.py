@@ -82,25 +82,30 @@ def raw_step(n: int, seed: int = 0) -> tuple[Callable[[], int], int]:
 
 def parallel_env_step(n: int, seed: int = 0) -> tuple[Callable[[], int], Callable[[], None], int]:
     """(step, reset, agents) of MAgent2's battle_v4 ParallelEnv sized for about ``n`` agents;
-    ``step()`` returns the agents it stepped (a finished episode resets)."""
+    ``step()`` returns the agents it stepped (a finished episode resets). It holds the
+    latest step's (or reset's) dicts until the next has returned, as ``bench.env_round_trip``
+    does for ours."""
     import numpy as np
     from magent2.environments import battle_v4
 
     map_size = max(12, round(math.sqrt(n / 0.08)))
     env = battle_v4.parallel_env(map_size=map_size, max_cycles=10**9)
-    env.reset(seed=seed)
+    latest: list[Any] = [env.reset(seed=seed)]
     rng = np.random.default_rng(seed)
     n_actions = env.action_space(env.agents[0]).n
 
+    def reset() -> None:
+        latest[0] = env.reset(seed=seed)
+
     def step() -> int:
         if not env.agents:
-            env.reset(seed=seed)
+            reset()
         agents = env.agents
         actions = dict(zip(agents, rng.integers(0, n_actions, size=len(agents)).tolist()))
-        env.step(actions)
+        latest[0] = env.step(actions)
         return len(agents)
 
-    return step, lambda: env.reset(seed=seed), len(env.agents)
+    return step, reset, len(env.agents)
 
 
 def agent_steps_per_s(step: Callable[[], int], n_steps: int, repeats: int) -> float:

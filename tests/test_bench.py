@@ -161,3 +161,46 @@ def test_bench_refuses_bad_arguments(argv: list[str], pattern: str | None,
         return
     assert main(["bench", *argv]) == 2
     assert pattern in capsys.readouterr().err
+
+
+def test_the_round_trip_holds_the_latest_step_as_an_rl_loop_does(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """``obs, rewards, ... = env.step(actions)`` keeps the previous step's dicts alive until
+    the new ones return (so our env alternates two sets of per-agent objects): the bench's
+    round trip holds them the same way, from the reset on, and lets go once replaced."""
+    import weakref
+
+    from swarm_env import bench, pettingzoo_env
+
+    class Result:
+        pass
+
+    alive_at_step: list[bool] = []
+
+    class FakeEnv:
+        def __init__(self) -> None:
+            self.agents = ["a", "b"]
+            self.last: weakref.ref | None = None
+
+        def _new(self) -> Result:
+            result = Result()
+            self.last = weakref.ref(result)
+            return result
+
+        def reset(self, seed: int | None = None) -> Result:
+            return self._new()
+
+        def step(self, actions: dict) -> Result:
+            assert set(actions) == {"a", "b"}
+            alive_at_step.append(self.last is not None and self.last() is not None)
+            return self._new()
+
+    fake = FakeEnv()
+    monkeypatch.setattr(pettingzoo_env, "parallel_env", lambda config: fake)
+    step, reset = bench.env_round_trip(None, 2)
+    assert step() == 2 and step() == 2
+    reset()
+    first_of_episode = fake.last
+    assert step() == 2
+    assert alive_at_step == [True, True, True]
+    assert first_of_episode() is None  # the reset's result, replaced, is let go
