@@ -41,7 +41,7 @@ NUMBA_DISABLE_JIT too). CPUs with AVX-512 run these steps too (numba compiles th
 the host, so LLVM may widen what it likes): an 8-lane int64 build for AVX-512 (the scan,
 detection draws and compress fused in one pass, the sectors as lanes of the minima) measured
 1.03 x these steps on a Zen 5 (242 against 250 ns per observer at N = 2,000, 247 against
-254 at 100,000, alternating calls on a captured step; 1.01 and 0.99 x on a whole
+254 at 100,000, alternating calls on a captured step; 0.99 and 1.01 x on a whole
 ``Swarm.step``, alternating chunks), and was removed.
 
 Where the time goes (N = 2,000, ``imperfect``, one thread, AMD EPYC Zen 3 without

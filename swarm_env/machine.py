@@ -34,18 +34,15 @@ def target_cpu() -> str:
     return llvm.get_host_cpu_name()
 
 
-def vector_extensions() -> list[str] | None:
-    """The vector extensions of ``VECTOR_EXTENSIONS`` that numba's target CPU has (what the
-    kernels are compiled for): NUMBA_CPU_FEATURES' where set, the host's where numba
-    compiles for the host, None where NUMBA_CPU_NAME names another CPU without features
-    (LLVM's own for that name, which llvmlite does not list)."""
+def vector_extensions() -> list[str]:
+    """The vector extensions of ``VECTOR_EXTENSIONS`` that numba's target has (what the
+    kernels are compiled with): NUMBA_CPU_FEATURES' where set, else the host's (numba takes
+    the host's features even where NUMBA_CPU_NAME names another CPU: the name only tunes)."""
     import llvmlite.binding as llvm
     from numba.core import config
 
     if config.CPU_FEATURES:
         features = {f[1:] for f in config.CPU_FEATURES.split(",") if f.startswith("+")}
-    elif target_cpu() != llvm.get_host_cpu_name():
-        return None
     else:
         features = {name for name, on in llvm.get_host_cpu_features().items() if on}
     return [name for name in VECTOR_EXTENSIONS if name in features]
@@ -69,11 +66,7 @@ def describe(threads: int | None = None) -> dict[str, object]:
 def summary(description: dict[str, object]) -> str:
     """One line: 'AMD EPYC (znver3; avx2 fma ...), 1 thread of 2 cores', or 'AMD EPYC
     (znver5, compiled for znver3; ...)' where numba compiles for another CPU."""
-    extensions = description["vector_extensions"]
-    if extensions is None:
-        named = "the extensions LLVM gives that CPU"
-    else:
-        named = " ".join(extensions) or "no vector extensions named"
+    named = " ".join(description["vector_extensions"]) or "no vector extensions named"
     cpu = description["llvm_cpu"]
     target = description.get("target_cpu", cpu)
     if target != cpu:

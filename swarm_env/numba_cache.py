@@ -37,9 +37,11 @@ STAMP_NAME = "swarm_sources.stamp"
 CACHE_SUFFIXES = (".nbi", ".nbc")
 """Numba's index and data files."""
 NUMBA_SETTINGS = ("OPT", "LOOP_VECTORIZE", "SLP_VECTORIZE", "ENABLE_AVX", "DEBUGINFO_DEFAULT",
-                  "ENABLE_PROFILING", "BOUNDSCHECK", "EXTEND_VARIABLE_LIFETIMES")
-"""``numba.core.config`` settings that change the code numba emits and that its cache index
-does not key on (the target CPU and its features it does)."""
+                  "ENABLE_PROFILING", "BOUNDSCHECK", "EXTEND_VARIABLE_LIFETIMES",
+                  "DISABLE_INTEL_SVML")
+"""``numba.core.config`` settings that change the code numba emits, which its cache index
+may not key on (it keys on the target CPU and its features; ``ENABLE_AVX`` may reach those,
+and is kept here to be sure)."""
 
 
 def sources_stamp(roots: Iterable[Path]) -> str:

@@ -20,9 +20,9 @@ def test_by_default_the_target_is_the_host() -> None:
 
 
 def test_a_named_numba_target_is_said(tmp_path) -> None:
-    """NUMBA_CPU_NAME (numba compiles for that CPU, not the host's): the line names both;
-    with NUMBA_CPU_FEATURES the extensions are those features, without them none are
-    listed (llvmlite cannot list a named CPU's)."""
+    """NUMBA_CPU_NAME (numba tunes for that CPU, not the host): the line names both; the
+    extensions are the host's (numba keeps them unless NUMBA_CPU_FEATURES is set), or those
+    of NUMBA_CPU_FEATURES."""
     script = (
         "import llvmlite.binding as llvm\n"
         "from swarm_env import machine\n"
@@ -30,9 +30,11 @@ def test_a_named_numba_target_is_said(tmp_path) -> None:
         "assert d['target_cpu'] == 'haswell' and d['llvm_cpu'] == llvm.get_host_cpu_name()\n"
         "line = machine.summary(d)\n"
         "assert f\"({d['llvm_cpu']}, compiled for haswell; \" in line, line\n"
+        "host = {n for n, on in llvm.get_host_cpu_features().items() if on}\n"
         "assert d['vector_extensions'] {check}, d\n"
         "print('ok')\n")
-    assert_script_prints_ok(script.replace("{check}", "is None"), 300,
+    host = "== [n for n in machine.VECTOR_EXTENSIONS if n in host]"
+    assert_script_prints_ok(script.replace("{check}", host), 300,
                             NUMBA_CPU_NAME="haswell", NUMBA_CACHE_DIR=str(tmp_path))
     assert_script_prints_ok(script.replace("{check}", "== ['avx', 'avx2', 'fma']"), 300,
                             NUMBA_CPU_NAME="haswell", NUMBA_CPU_FEATURES="+avx,+avx2,+fma,-avx512f",

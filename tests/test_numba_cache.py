@@ -60,7 +60,7 @@ def test_the_stamp_follows_every_source_file(tmp_path) -> None:
     assert numba_cache.sources_stamp([package]) != first
 
 
-def test_the_stamp_follows_numbas_code_settings() -> None:
+def test_the_stamp_follows_numbas_code_settings(tmp_path) -> None:
     """A process with another setting that changes the emitted code (here
     NUMBA_ENABLE_PROFILING, whose kernels numba's own index would hand to every later
     process) has another stamp; the same settings give the same stamp."""
@@ -68,7 +68,8 @@ def test_the_stamp_follows_numbas_code_settings() -> None:
 
     def stamp(**environ: str) -> str:
         env = {k: v for k, v in os.environ.items() if k != "NUMBA_ENABLE_PROFILING"}
-        env["SWARM_KEEP_NUMBA_CACHE"] = "1"  # leave the project's caches alone
+        env["SWARM_KEEP_NUMBA_CACHE"] = "1"  # leave the project's caches alone, and put
+        env["NUMBA_CACHE_DIR"] = str(tmp_path)  # what its import compiles elsewhere
         done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                               timeout=300, env={**env, **environ}, check=False)
         assert done.returncode == 0, done.stderr[-2000:]
