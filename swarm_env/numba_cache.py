@@ -11,12 +11,12 @@ cache directory, a stamp of the sources of both packages, and when the stamp dif
 deletes that directory's cache files (``*.nbi``, ``*.nbc``), so the kernels compile anew
 once. Set ``SWARM_KEEP_NUMBA_CACHE=1`` to skip it.
 
-Numba's index does not key on the settings that change the code it emits either (its own
+Nor does numba's index key on all the settings that change the code it emits (its own
 ``NUMBA_*`` variables, ``NUMBA_SETTINGS``): a kernel compiled once under
 ``NUMBA_ENABLE_PROFILING=1`` (for ``perf``: with debug info, and in its machine code
 out-of-line calls for ``min`` and ``max`` of two numbers) was loaded by every later process
-and ran 13 % slower (0.454 against 0.400 ms a call of the sensing kernel at N = 2,000, AMD EPYC
-znver5, three alternating processes each). The stamp holds those settings too.
+and ran 13 % slower (0.454 against 0.400 ms a call of the sensing kernel at N = 2,000, AMD
+EPYC znver5, three alternating processes each). The stamp holds those settings too.
 """
 
 from __future__ import annotations
