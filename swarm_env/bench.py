@@ -86,6 +86,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "N, the two worlds alternating chunks in a process of their own "
                              "(the median of the chunks' time ratios; e.g. perfect, the open "
                              "plane, for the missions)")
+    parser.add_argument("--relative-size", metavar="N0", type=int, default=None,
+                        help="also time each N's Swarm.step against N0's (the same preset), "
+                             "the two swarms alternating chunks in a process of their own: "
+                             "the speed at N over the speed at N0, the median of the chunks' "
+                             "ratios (e.g. 2000, for N = 100,000 against 2,000)")
     parser.add_argument("--json", metavar="PATH", help="write the figures as JSON ('-': stdout)")
     parser.add_argument("--_child", nargs=2, metavar=("PRESET", "N"), help=argparse.SUPPRESS)
     parser.add_argument("--_child-relative", nargs=3, metavar=("PRESET", "N", "BASE"),
@@ -93,6 +98,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--_child-coverage", nargs=2, metavar=("PRESET", "N"),
                         help=argparse.SUPPRESS)
     parser.add_argument("--_child-pair", nargs=3, metavar=("PRESET", "N", "WHAT"),
+                        help=argparse.SUPPRESS)
+    parser.add_argument("--_child-size", nargs=3, metavar=("PRESET", "N", "N0"),
                         help=argparse.SUPPRESS)
 
 
@@ -221,21 +228,24 @@ def wants_coverage_pair(preset: str, n: int, skip: list[str]) -> bool:
 
 
 def alternate(steps: Sequence[Callable[[], int]], resets: Sequence[Callable[[], Any] | None],
-              chunk: int, rounds: int,
+              chunk: int | Sequence[int], rounds: int,
               clock: Callable[[], float] = time.perf_counter) -> list[Any]:
     """Seconds per agent-step of each chunk, one (rounds,) array per stepper, of the
     steppers ``steps`` (each call one step, returning the agents it stepped) running
-    ``chunk`` steps each in turn, ``rounds`` times (in the order 0, 1, 1, 0, 0, 1, ...). A
-    stepper with a reset starts a fresh episode (untimed) before a chunk that would take it
-    past ``EPISODE_STEPS`` steps since the last. The machine's drift then moves every
-    stepper alike, so ratios of their chunks' times are free of it."""
+    ``chunk`` steps each (or ``chunk[w]`` for stepper w) in turn, ``rounds`` times (in the
+    order 0, 1, 1, 0, 0, 1, ...). A stepper with a reset starts a fresh episode (untimed)
+    before a chunk that would take it past ``EPISODE_STEPS`` steps since the last. The
+    machine's drift then moves every stepper alike, so ratios of their chunks' times are
+    free of it."""
     import numpy as np
 
+    chunks = [chunk] * len(steps) if isinstance(chunk, int) else list(chunk)
     seconds: list[list[float]] = [[] for _ in steps]
     since_reset = [0] * len(steps)
     order = list(range(len(steps)))
     for r in range(rounds):
         for w in (order if r % 2 == 0 else order[::-1]):
+            chunk = chunks[w]
             reset = resets[w]
             if reset is not None and since_reset[w] + chunk > EPISODE_STEPS:
                 reset()
@@ -327,6 +337,27 @@ def measure_relative(preset: str, n: int, base: str, agent_steps: float, min_ste
             "relative_chunks": int(rounds), "relative_chunk_steps": int(chunk)}
 
 
+def measure_size_pair(preset: str, n: int, n0: int, agent_steps: float, min_steps: int,
+                      repeats: int = 1) -> dict[str, Any]:
+    """``Swarm.step``'s speed at n agents over its speed at n0 (the same preset, each as it
+    comes), the two swarms alternating chunks in this process (``alternate``; each its own
+    chunk of ``_pair_rounds`` steps): the median over rounds of their agent-step time at
+    n0 over at n."""
+    import numpy as np
+
+    (chunk, rounds), (chunk0, rounds0) = (_pair_rounds(size, agent_steps, min_steps, repeats)
+                                          for size in (n, n0))
+    worlds = [world_stepper(bench_config(preset, size), size) for size in (n, n0)]
+    for step, reset, _ in worlds:
+        reset()
+        step()  # warm-up (compilation)
+    rounds = max(rounds, rounds0)
+    at_n, at_n0 = alternate([w[0] for w in worlds], [w[1] for w in worlds], [chunk, chunk0],
+                            rounds)
+    return {"relative_size": n0, "size_ratio": float(np.median(at_n0 / at_n)),
+            "size_chunks": int(rounds), "size_chunk_steps": [int(chunk), int(chunk0)]}
+
+
 def with_coverage_off(row: dict[str, Any]) -> dict[str, Any]:
     """The row with its coverage-off column: ``Swarm.step``'s figure without coverage's
     share (the pair's own rates ran at another moment, and the machine drifts)."""
@@ -371,11 +402,13 @@ def _measure_parallel_env(config: Any, n: int, n_steps: int, repeats: int) -> di
 def _child_command(args: argparse.Namespace, preset: str, n: int,
                    kind: str = "main") -> list[str]:
     """The command of the child that measures (preset, n): ``measure`` (kind "main"),
-    ``measure_coverage_pair`` ("coverage"), ``measure_relative`` ("relative") or
-    ``measure_magent2_pair`` ("pair raw", "pair parallel_env")."""
+    ``measure_coverage_pair`` ("coverage"), ``measure_relative`` ("relative"),
+    ``measure_size_pair`` ("size") or ``measure_magent2_pair`` ("pair raw", "pair
+    parallel_env")."""
     what = {"main": ["--_child", preset, str(n)],
             "coverage": ["--_child-coverage", preset, str(n)],
             "relative": ["--_child-relative", preset, str(n), str(args.relative_to)],
+            "size": ["--_child-size", preset, str(n), str(args.relative_size)],
             "pair raw": ["--_child-pair", preset, str(n), "raw"],
             "pair parallel_env": ["--_child-pair", preset, str(n), "parallel_env"]}[kind]
     cmd = [sys.executable, "-m", "swarm_env.cli", "bench", *what,
@@ -395,12 +428,14 @@ def _check_args(args: argparse.Namespace) -> str | None:
     top = numba.config.NUMBA_NUM_THREADS
     if args.threads is not None and not 1 <= args.threads <= top:
         return f"--threads={args.threads} is invalid: allowed 1..{top}"
-    for n in args.sizes:  # each world measured must be one the config takes
+    for n in [*args.sizes, *([args.relative_size] if args.relative_size is not None else [])]:
+        # each world measured must be one the config takes
         for preset in [*args.presets, *([args.relative_to] if args.relative_to else [])]:
             try:
                 bench_config(preset, n)
             except ValueError as err:
-                return f"--sizes {n} is invalid: {err}"
+                option = "--sizes" if n in args.sizes else "--relative-size"
+                return f"{option} {n} is invalid: {err}"
     for path in args.sensing_path:
         try:
             resolve_sensing_path(path)
@@ -451,10 +486,13 @@ def _paired(args: argparse.Namespace) -> list[str]:
 
 
 def _ratio_columns(args: argparse.Namespace) -> list[tuple[str, str]]:
-    """(key, heading) of the ratio columns: MAgent2's pairs, then ``--relative-to``."""
+    """(key, heading) of the ratio columns: MAgent2's pairs, then ``--relative-to``, then
+    ``--relative-size``."""
     columns = [(PAIRED_KEYS[what], PAIRED_TITLES[what]) for what in _paired(args)]
     if args.relative_to is not None:
         columns.append(("step_ratio", f"x {args.relative_to}"))
+    if args.relative_size is not None:
+        columns.append(("size_ratio", f"x {args.relative_size:,} speed"))
     return columns
 
 
@@ -487,6 +525,11 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(measure_magent2_pair(preset, n, what, args.agent_steps,
                                               args.min_steps, args.repeats)))
         return 0
+    if args._child_size is not None:
+        preset, n, n0 = args._child_size[0], int(args._child_size[1]), int(args._child_size[2])
+        print(json.dumps(measure_size_pair(preset, n, n0, args.agent_steps, args.min_steps,
+                                           args.repeats)))
+        return 0
     if args._child_relative is not None:
         preset, n, base = args._child_relative[0], int(args._child_relative[1]), \
             args._child_relative[2]
@@ -516,6 +559,8 @@ def run(args: argparse.Namespace) -> int:
             kinds.append("coverage")
         if args.relative_to not in (None, preset):
             kinds.append("relative")
+        if args.relative_size not in (None, n):
+            kinds.append("size")
         # each pair with MAgent2 in a child of its own, which may fail alone (MAgent2 can crash)
         for kind in kinds + [f"pair {what}" for what in _paired(args)]:
             proc = subprocess.run(_child_command(args, preset, n, kind), capture_output=True,

@@ -137,6 +137,53 @@ def test_alternate_runs_the_steppers_in_turn_and_times_each_chunk() -> None:
     assert EPISODE_STEPS == 100 and resets == [160, 320]
 
 
+def test_alternate_takes_a_chunk_for_each_stepper() -> None:
+    """Chunks of their own (a big world's few steps beside a small one's many): each chunk
+    has its own length, and each stepper resets by its own steps."""
+    from swarm_env.bench import alternate
+
+    now = [0.0]
+    calls: list[str] = []
+    resets: list[tuple[str, int]] = []
+
+    def stepper(name: str, cost: float, agents: int):
+        def step() -> int:
+            calls.append(name)
+            now[0] += cost
+            return agents
+        return step
+
+    big, small = stepper("big", 50.0, 1000), stepper("small", 1.0, 20)
+    at_big, at_small = alternate(
+        [big, small], [lambda: resets.append(("big", len(calls))),
+                       lambda: resets.append(("small", len(calls)))], [2, 60], 4,
+        clock=lambda: now[0])
+    np.testing.assert_array_equal(at_big, np.full(4, 0.05))
+    np.testing.assert_array_equal(at_small, np.full(4, 0.05))
+    # rounds in the order big, small / small, big / big, small / small, big
+    assert calls == (["big"] * 2 + ["small"] * 120 + ["big"] * 4 + ["small"] * 120
+                     + ["big"] * 2)
+    # small resets before each chunk that would take it past 100 steps (its 2nd, 3rd and
+    # 4th); big's 8 steps never do
+    assert resets == [("small", 62), ("small", 126), ("small", 186)]
+
+
+def test_bench_relative_size_times_each_n_against_n0_in_pairs(tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture
+                                                              ) -> None:
+    out = tmp_path / "sizes.json"
+    assert main(["bench", "--sizes", "300", "600", "--relative-size", "300", "--agent-steps",
+                 "3000", "--min-steps", "2", "--threads", "1", "--skip", "scripted",
+                 "parallel_env", "coverage_off", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert "size_ratio" not in rows[0], "N0 is not timed against itself"
+    assert rows[1]["relative_size"] == 300 and rows[1]["size_ratio"] > 0
+    assert rows[1]["size_chunk_steps"] == [5, 10] and rows[1]["size_chunks"] >= 8
+    printed = capsys.readouterr().out
+    assert "x 300 speed" in printed.splitlines()[1]
+    assert f"{rows[1]['size_ratio']:.3f}" in printed.splitlines()[3]
+
+
 @pytest.mark.parametrize("argv,pattern", [
     (["--threads", "0"], "--threads=0 is invalid"),
     (["--sizes", "0"], "--sizes 0 is invalid"),
@@ -145,6 +192,7 @@ def test_alternate_runs_the_steppers_in_turn_and_times_each_chunk() -> None:
     (["--agent-steps", "-1"], "--agent-steps=-1.0 is invalid"),
     (["--repeats", "0"], "--repeats=0 is invalid"),
     (["--relative-to", "plane"], None),
+    (["--relative-size", "0"], "--relative-size 0 is invalid: n_agents"),
     (["--sensing-path", "avx512"], None),  # its steps were removed
     *([(["--sensing-path", "avx2"],
         "--sensing-path avx2: SWARM_SENSING_PATH='avx2' is invalid here")]
