@@ -1,10 +1,10 @@
 """AVX2 steps of the dense sensing kernel: int32 lanes and table-driven compaction.
 
-The scalar loops of :mod:`swarm_env.cell_grid` spend most of their time in three places LLVM's loop
-vectoriser leaves poor or scalar: the scan of the candidates (int64 lanes, whose
-multiplies and minima AVX2 lacks and emulates), the compaction of those in range and
-detected (a loop with a dependent store index never vectorises) and the pseudo-angles
-and per-sector minima over the few candidates kept (short loops). These intrinsics
+The scalar loops of :mod:`swarm_env.cell_grid` spend most of their time in three places
+LLVM's loop vectoriser leaves poor or scalar: the scan of the candidates (int64 lanes,
+whose multiplies and minima AVX2 lacks and emulates), the compaction of those in range and
+detected (a loop with a dependent store index never vectorises) and the pseudo-angles and
+per-sector minima over the few candidates kept (short loops). These intrinsics
 write those steps as LLVM vector IR that maps onto AVX2:
 
 * ``scan_run_narrow``: the scan over int32 copies of the grid's coordinates and ids

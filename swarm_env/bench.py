@@ -272,12 +272,20 @@ def _alternating_chunks(configs: list[Any], n: int, agent_steps: float, min_step
     of the worlds ``configs`` (at n agents) stepping in turn (``alternate``), each from a
     fresh episode every ``EPISODE_STEPS`` steps, as in ``measure``."""
     chunk, rounds = _pair_rounds(n, agent_steps, min_steps, repeats)
-    worlds = [world_stepper(config, n) for config in configs]
-    for step, reset, _ in worlds:
+    steps, resets = _ready_worlds([(config, n) for config in configs])
+    seconds = alternate(steps, resets, chunk, rounds)
+    return [times * n for times in seconds], rounds, chunk
+
+
+def _ready_worlds(worlds: list[tuple[Any, int]]) -> tuple[list[Callable[[], int]],
+                                                         list[Callable[[], Any]]]:
+    """(steps, resets) of ``world_stepper`` for each (config, n), each reset and stepped
+    once (compilation) before any is timed."""
+    steppers = [world_stepper(config, n) for config, n in worlds]
+    for step, reset, _ in steppers:
         reset()
         step()  # warm-up (compilation)
-    seconds = alternate([w[0] for w in worlds], [w[1] for w in worlds], chunk, rounds)
-    return [times * n for times in seconds], rounds, chunk
+    return [w[0] for w in steppers], [w[1] for w in steppers]
 
 
 def measure_magent2_pair(preset: str, n: int, what: str, agent_steps: float, min_steps: int,
@@ -347,13 +355,9 @@ def measure_size_pair(preset: str, n: int, n0: int, agent_steps: float, min_step
 
     (chunk, rounds), (chunk0, rounds0) = (_pair_rounds(size, agent_steps, min_steps, repeats)
                                           for size in (n, n0))
-    worlds = [world_stepper(bench_config(preset, size), size) for size in (n, n0)]
-    for step, reset, _ in worlds:
-        reset()
-        step()  # warm-up (compilation)
     rounds = max(rounds, rounds0)
-    at_n, at_n0 = alternate([w[0] for w in worlds], [w[1] for w in worlds], [chunk, chunk0],
-                            rounds)
+    steps, resets = _ready_worlds([(bench_config(preset, size), size) for size in (n, n0)])
+    at_n, at_n0 = alternate(steps, resets, [chunk, chunk0], rounds)
     return {"relative_size": n0, "size_ratio": float(np.median(at_n0 / at_n)),
             "size_chunks": int(rounds), "size_chunk_steps": [int(chunk), int(chunk0)]}
 

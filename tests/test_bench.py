@@ -107,25 +107,36 @@ def test_bench_against_magent2(capsys: pytest.CaptureFixture) -> None:
     assert f"{row['paired_x_battle_v4_env']:.3f}" in line
 
 
+class _FakeClock:
+    """A clock that each step of its steppers moves on by that stepper's cost; ``calls``
+    names the stepper of every step, in order."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+        self.calls: list[str] = []
+
+    def __call__(self) -> float:
+        return self.now
+
+    def stepper(self, name: str, cost: float, agents: int):
+        def step() -> int:
+            self.calls.append(name)
+            self.now += cost
+            return agents
+        return step
+
+
 def test_alternate_runs_the_steppers_in_turn_and_times_each_chunk() -> None:
     """With a clock that each step moves on by its own cost, the chunks' seconds per
     agent-step are exact, and so is the ratio a pair reports."""
     from swarm_env.bench import EPISODE_STEPS, alternate
 
-    now = [0.0]
-    calls: list[str] = []
+    clock = _FakeClock()
+    calls = clock.calls
     resets: list[int] = []
-
-    def stepper(name: str, cost: float, agents: int):
-        def step() -> int:
-            calls.append(name)
-            now[0] += cost
-            return agents
-        return step
-
-    ours, theirs = stepper("ours", 2.0, 10), stepper("theirs", 3.0, 5)
+    ours, theirs = clock.stepper("ours", 2.0, 10), clock.stepper("theirs", 3.0, 5)
     mine, other = alternate([ours, theirs], [lambda: resets.append(len(calls)), None], 40, 5,
-                            clock=lambda: now[0])
+                            clock=clock)
     np.testing.assert_array_equal(mine, np.full(5, 0.2))
     np.testing.assert_array_equal(other, np.full(5, 0.6))
     assert np.median(other / mine) == pytest.approx(3.0)
@@ -142,22 +153,14 @@ def test_alternate_takes_a_chunk_for_each_stepper() -> None:
     has its own length, and each stepper resets by its own steps."""
     from swarm_env.bench import alternate
 
-    now = [0.0]
-    calls: list[str] = []
+    clock = _FakeClock()
+    calls = clock.calls
     resets: list[tuple[str, int]] = []
-
-    def stepper(name: str, cost: float, agents: int):
-        def step() -> int:
-            calls.append(name)
-            now[0] += cost
-            return agents
-        return step
-
-    big, small = stepper("big", 50.0, 1000), stepper("small", 1.0, 20)
+    big, small = clock.stepper("big", 50.0, 1000), clock.stepper("small", 1.0, 20)
     at_big, at_small = alternate(
         [big, small], [lambda: resets.append(("big", len(calls))),
                        lambda: resets.append(("small", len(calls)))], [2, 60], 4,
-        clock=lambda: now[0])
+        clock=clock)
     np.testing.assert_array_equal(at_big, np.full(4, 0.05))
     np.testing.assert_array_equal(at_small, np.full(4, 0.05))
     # rounds in the order big, small / small, big / big, small / small, big
