@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 COMMANDS: dict[str, str] = {
     "bench": "swarm_env.bench",
+    "bench-stages": "swarm_env.kernel_stages",
     "table1": "baselines.table1",
     "figures": "baselines.figures",
     "remedies": "baselines.remedies",
