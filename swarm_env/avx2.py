@@ -24,12 +24,17 @@ write those steps as LLVM vector IR that maps onto AVX2:
   fusing them into the scan measured slower on a Zen 3.
 * ``angles_in_span_narrow``: over those kept, 4 a step, the packed key (d2 << 32 | id) and
   the pseudo-angle (the IEEE operations of ``cell_grid.pseudo_angle``: the same bits),
-  keeping those within some sector's reach (``COMPRESS_4``: ``vpermd`` over int32 pairs).
+  keeping those within some sector's reach (``COMPRESS_4``: ``vpermd`` over int32 pairs),
+  with their narrow packed offsets.
 * ``sector_minima_narrow``: sector by sector, the least key surely inside and maybe inside
   (``cell_grid._nearest_in_sector``'s two min-reductions), 4 candidates a step, as
   doubles (key | the bits of 1.0 is 1 + key / 2**52, normal, ordered like the key):
   AVX2 has a double minimum but no int64 one. (The sectors as lanes measured slower with
-  4-lane registers.)
+  4-lane registers.) The surely-inside minimum carries its candidate's packed offset (a
+  compare and two selects for its minimum), so the kernel takes the reading's bearing
+  without reading the winner's coordinates: in a world of 1,000,000 agents those reads
+  miss the caches (the kernel took 0.875 x its time without them there, paired, on a
+  Zen 3; 1.006 x at 2,000, within the machine's noise).
 
 The lanes past a run's end (the blocks are whole) are masked (their int32 arithmetic
 may wrap: they are members of other cells or the grid's far sentinels; indices into the
@@ -481,24 +486,26 @@ def nearest_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, threshol
 
 @intrinsic
 def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span_hi, table,
-                          keys, q):
+                          keys, q, kept_offsets):
     """Packed keys (d2 << 32 | id) and pseudo-angles (narrow offsets turned by the heading,
     cos hc, sin hs, with the IEEE operations of ``cell_grid.pseudo_angle``) of the n
     candidates, keeping, compacted in order, those with span_lo <= q < span_hi (4 a
-    step); returns how many, with 4 NaN in q after them (in no sector).
+    step), with their narrow packed offsets (int64, in ``kept_offsets``); returns how many,
+    with 4 NaN in q after them (in no sector).
 
-    ``table``: ``COMPRESS_4``; ``keys``, ``q``: room for n + 4.
+    ``table``: ``COMPRESS_4``; ``keys``, ``q``, ``kept_offsets``: room for n + 4.
     """
     f64 = types.float64
-    sig = types.int64(d2s, ids, offsets, types.int64, f64, f64, f64, f64, table, keys, q)
+    sig = types.int64(d2s, ids, offsets, types.int64, f64, f64, f64, f64, table, keys, q,
+                      kept_offsets)
 
     def codegen(context, builder, signature, args):
         d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k])
                              for k in range(3))
         n = args[3]
         hc, hs, span_lo, span_hi = args[4:8]
-        table_p, keys_p, q_p = (_data(context, builder, signature.args[k], args[k])
-                                for k in range(8, 11))
+        table_p, keys_p, q_p, kept_off_p = (_data(context, builder, signature.args[k], args[k])
+                                            for k in range(8, 12))
         q_bits_p = builder.bitcast(q_p, _I64.as_pointer())
         n_v = _splat(builder, builder.trunc(n, _I32), _V4_I32)
         hc_v, hs_v, lo_v, hi_v = (_splat(builder, v, _V4_F64)
@@ -529,7 +536,8 @@ def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span
             order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32,
                            4)
             kept = builder.load(kept_slot)
-            for value, base in ((key, keys_p), (builder.bitcast(qv, _V4_I64), q_bits_p)):
+            for value, base in ((key, keys_p), (builder.bitcast(qv, _V4_I64), q_bits_p),
+                                (builder.zext(packed, _V4_I64), kept_off_p)):
                 moved = _permd(builder, builder.bitcast(value, _V8_I32), order)
                 _vstore(builder, builder.bitcast(moved, _V4_I64), base, kept, 8)
             builder.store(builder.add(kept, _popcount(builder, mask)), kept_slot)
@@ -541,10 +549,12 @@ def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span
 
 
 @intrinsic
-def sector_minima_narrow(typingctx, q, keys, n, bounds, n_sectors, seam_q, best, wide):
+def sector_minima_narrow(typingctx, q, keys, n, bounds, n_sectors, seam_q, best, wide,
+                         payloads, best_payload):
     """``cell_grid._nearest_in_sector``'s two min-reductions, 4 candidates a step, sector by
     sector: for each sector s < n_sectors, the least key among candidates 0 .. n - 1 surely
-    inside it (``best[s]``) and among those that may be inside (``wide[s]``), NONE if none.
+    inside it (``best[s]``, with that candidate's ``payloads`` entry in ``best_payload[s]``,
+    anything where none is) and among those that may be inside (``wide[s]``), NONE if none.
 
     ``bounds``: (5, S') float64 rows lo_in, hi_in, lo_out, hi_out, touch
     (``cell_grid._sector_bounds`` of each sector, touch 1.0 or 0.0): surely inside when
@@ -552,15 +562,18 @@ def sector_minima_narrow(typingctx, q, keys, n, bounds, n_sectors, seam_q, best,
     hi_out, or when q is behind and touch > 0. NaN q (the observer itself) is in none.
     ``q`` NaN past n (in no sector, as ``angles_in_span_narrow`` leaves it); keys < 2**52.
     """
-    sig = types.void(q, keys, types.int64, bounds, types.int64, types.float64, best, wide)
+    sig = types.void(q, keys, types.int64, bounds, types.int64, types.float64, best, wide,
+                     payloads, best_payload)
 
     def codegen(context, builder, signature, args):
-        q_v, keys_v, n, bounds_v, n_sectors, seam, best_v, wide_v = args
+        q_v, keys_v, n, bounds_v, n_sectors, seam, best_v, wide_v, payloads_v, pay_v = args
         q_p = _data(context, builder, signature.args[0], q_v)
         keys_p = _data(context, builder, signature.args[1], keys_v)
         bounds_a = context.make_array(signature.args[3])(context, builder, bounds_v)
         best_p = _data(context, builder, signature.args[6], best_v)
         wide_p = _data(context, builder, signature.args[7], wide_v)
+        payloads_p = _data(context, builder, signature.args[8], payloads_v)
+        pay_p = _data(context, builder, signature.args[9], pay_v)
         row = builder.extract_value(bounds_a.shape, 1)
         one_bits = _const(_V4_I64, _ONE_BITS)
         none_f = _const(_V4_F64, _NONE_F)
@@ -575,6 +588,7 @@ def sector_minima_narrow(typingctx, q, keys, n, bounds, n_sectors, seam_q, best,
             touches = builder.fcmp_ordered(">", touch, _const(_V4_F64, 0.0))
             best_slot = cgutils.alloca_once_value(builder, none_f)
             wide_slot = cgutils.alloca_once_value(builder, none_f)
+            pay_slot = cgutils.alloca_once_value(builder, _const(_V4_I64, 0))
             builder.store(none_f, best_slot)
             builder.store(none_f, wide_slot)
             with cgutils.for_range(builder, blocks) as loop:
@@ -590,15 +604,35 @@ def sector_minima_narrow(typingctx, q, keys, n, bounds, n_sectors, seam_q, best,
                 maybe = builder.and_(builder.fcmp_ordered(">=", qv, lo_out),
                                      builder.fcmp_ordered("<", qv, hi_out))
                 maybe = builder.or_(maybe, builder.and_(behind, touches))
-                builder.store(_fmin(builder, builder.load(best_slot),
-                                    builder.select(sure, key, none_f)), best_slot)
+                # best carries its candidate's payload: a compare and two selects (the
+                # least of the surely-inside keys is the same as _fmin's)
+                payload = _vload(builder, payloads_p, start, _V4_I64, 8)
+                best_so_far = builder.load(best_slot)
+                better = builder.fcmp_ordered("<", builder.select(sure, key, none_f),
+                                              best_so_far)
+                builder.store(builder.select(better, key, best_so_far), best_slot)
+                builder.store(builder.select(better, payload, builder.load(pay_slot)), pay_slot)
                 builder.store(_fmin(builder, builder.load(wide_slot),
                                     builder.select(maybe, key, none_f)), wide_slot)
             for slot, out_p in ((best_slot, best_p), (wide_slot, wide_p)):
                 v = builder.load(slot)
                 lanes = [builder.extract_element(v, ir.Constant(_I32, k)) for k in range(4)]
-                least = _fmin(builder, _fmin(builder, lanes[0], lanes[1]),
-                              _fmin(builder, lanes[2], lanes[3]))
+                if slot is best_slot:
+                    pays = builder.load(pay_slot)
+                    pay_lanes = [builder.extract_element(pays, ir.Constant(_I32, k))
+                                 for k in range(4)]
+                    pairs = []
+                    for a, b in ((0, 1), (2, 3)):
+                        first = builder.fcmp_ordered("<", lanes[a], lanes[b])
+                        pairs.append((builder.select(first, lanes[a], lanes[b]),
+                                      builder.select(first, pay_lanes[a], pay_lanes[b])))
+                    first = builder.fcmp_ordered("<", pairs[0][0], pairs[1][0])
+                    least = builder.select(first, pairs[0][0], pairs[1][0])
+                    builder.store(builder.select(first, pairs[0][1], pairs[1][1]),
+                                  builder.gep(pay_p, [s]))
+                else:
+                    least = _fmin(builder, _fmin(builder, lanes[0], lanes[1]),
+                                  _fmin(builder, lanes[2], lanes[3]))
                 bits = builder.bitcast(least, _I64)
                 found = builder.fcmp_ordered("<", least, ir.Constant(_F64, _NONE_F))
                 result = builder.select(found, builder.sub(bits, ir.Constant(_I64, _ONE_BITS)),

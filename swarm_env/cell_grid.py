@@ -25,8 +25,10 @@ a permutation table (less those behind every sector's reach, ``behind_cones``, u
 enough to be the nearest neighbour; their detection draws are counter-based, so no other
 draw changes); then, under imperfect sensing, draws detection for those only and compacts
 again (the nearest neighbour taken in the same pass); then gives pseudo-angles to the
-detected ones within the sectors' span and takes the per-sector minima sector by sector.
-Measured on an AMD EPYC (Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer;
+detected ones within the sectors' span and takes the per-sector minima sector by sector,
+the sure nearest's offset carried along (its bearing then needs no read of its coordinates,
+nor, where every type is 0, of its type: in a large world those rows miss the caches).
+``swarm bench-stages`` (:mod:`swarm_env.kernel_stages`) times these stages. Measured on an AMD EPYC (Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer;
 on a Zen 5 (AVX-512), 346 -> 250 ns. (An 8-lane int64 build for AVX-512 CPUs, which
 fused the detection draws into the scan, was removed: on that Zen 5 it took 242 ns per
 observer against these steps' 250, 1.03 x, under the 1.3 x that code for one vector
@@ -45,6 +47,7 @@ from .avx2 import (
     COMPRESS_4,
     COMPRESS_8,
     LANES,
+    OFFSET_BIAS32,
     angles_in_span_narrow,
     detect_narrow,
     narrow_grid,
@@ -402,6 +405,9 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     (when one of them would win) by the exact rule of ``kernels.sense_neighbours``, so
     the output is bit-identical to that kernel's.
 
+    ``types``: (N,) int64 the agents' types, or (0,) when every type is 0 (the readings'
+    type column is then 0, with no read of a winner's row, which misses the caches in a
+    large world);
     ``shift_x``, ``shift_y``: cells are 2**shift_x inches wide and 2**shift_y tall (floor
     division is a shift);
     ``edges``: (M, S, 2) pseudo-angles of each sector's edges (``sector_edges``),
@@ -483,6 +489,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
         d2s = np.empty(capacity if narrowed else 0, np.int32)  # the narrow scan's outputs
         js = np.empty(capacity if narrowed else 0, np.int32)
         deltas32 = np.empty(capacity if narrowed else 0, np.int32)
+        kept_deltas = np.empty(capacity if narrowed else 0, np.int64)  # of those in a span
+        delta_of = np.empty(n_sectors, np.int64)  # each sector's sure nearest's offset
         nn_lanes = np.empty(LANES, np.int64)
         adjacency_lanes = np.empty(LANES, np.int64)  # the narrow scan's running adjacency bits
         for u in range(count):
@@ -559,17 +567,19 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     n = nearest_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
                                        thresholds, COMPRESS_8, nn_lanes)
                 n = angles_in_span_narrow(d2s, js, deltas32, n, hc, hs, span_lo, span_hi,
-                                          COMPRESS_4, keys, q)
+                                          COMPRESS_4, keys, q, kept_deltas)
                 for k in range(LANES):
                     nn_best = min(nn_best, nn_lanes[k])
-                sector_minima_narrow(q, keys, n, bounds, n_sectors, EDGE_Q, best_of, wide_of)
+                sector_minima_narrow(q, keys, n, bounds, n_sectors, EDGE_Q, best_of, wide_of,
+                                     kept_deltas, delta_of)
             else:
                 n = _keep_detected(n, keys, deltas, ikey, imperfect, thresholds, draws)
                 _pseudo_angles(n, deltas, hc, hs, q)  # the kept only (never the observer itself)
             nn_out[i] = nn_best >> 32 if nn_best != NONE else np.int64(-1)
             for s in range(n_sectors):
                 offset = own_offsets[u, s]
-                if narrowed and wide_of[s] >= best_of[s]:
+                sure = narrowed and wide_of[s] >= best_of[s]
+                if sure:
                     best = best_of[s]  # no candidate near an edge beats the sure ones
                 else:
                     best = _nearest_in_sector(n, q, keys, own_edges[e, s, 0],
@@ -590,9 +600,18 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                 j = best & LOW32
                 bearing = 0.0
                 if found:
-                    bearing = wrap_pi(_atan2(x[j] - xi, y[j] - yi, bearings, b_reach)
-                                      - h_angle) + offset
-                write_sector(out, i, s, found, best >> 32, bearing, types[j] if found else 0)
+                    # the sure nearest's offset came with it (no read of its coordinates,
+                    # which miss the caches in a large world); else (the exact rule, an
+                    # occluded one) its coordinates
+                    if sure and not occluding:
+                        dx = (delta_of[s] & 0xFFFF) - OFFSET_BIAS32
+                        dy = (delta_of[s] >> 16) - OFFSET_BIAS32
+                    else:
+                        dx = x[j] - xi
+                        dy = y[j] - yi
+                    bearing = wrap_pi(_atan2(dx, dy, bearings, b_reach) - h_angle) + offset
+                kind = types[j] if found and types.shape[0] > 0 else 0
+                write_sector(out, i, s, found, best >> 32, bearing, kind)
 
 
 sense_dense_serial = njit(cache=True, error_model="numpy")(_sense_dense)

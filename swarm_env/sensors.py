@@ -57,6 +57,8 @@ HEADING_CS_F32 = HEADING_CS.astype(np.float32)
 
 _NO_OBSTACLES = np.zeros((0, 0), dtype=np.uint8)
 _NO_OCCLUSION = (_NO_OBSTACLES, np.int64(0), np.int64(0))
+NO_TYPES = np.zeros(0, dtype=np.int64)
+"""The dense kernel's ``types`` where every agent's type is 0."""
 
 
 @dataclass
@@ -336,7 +338,8 @@ class NeighbourDetector:
         shift_x, shift_y = self._shift_args
         order = cell_grid.observer_order(ids[:starts[-1]], ctx.observer, ctx.visible, ctx.y,
                                          self._band)
-        kernel(ctx.x, ctx.y, ctx.heading, ctx.types, order, starts, ids, xs, ys, shift_x,
+        types = ctx.types if ctx.types.any() else NO_TYPES  # all 0: the kernel reads none
+        kernel(ctx.x, ctx.y, ctx.heading, types, order, starts, ids, xs, ys, shift_x,
                shift_y, min_cx, min_cy, width, height, float(max_range), HEADING_ANGLES,
                HEADING_CS, self.sector_lo, self.sector_hi, state, edges, self.sensing.imperfect,
                thresholds, bearings, b_reach, np.uint64(ctx.key), out,
