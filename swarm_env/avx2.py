@@ -18,8 +18,13 @@ write those steps as LLVM vector IR that maps onto AVX2:
 * ``detect_narrow`` (imperfect sensing; ``nearest_narrow`` under perfect): over those in
   range, 8 a step, the nearest neighbour (a lexicographic (d2, id) minimum in int32
   lanes), the counter-based detection draw (``kernels.splitmix64`` over two 4 x int64
-  halves: the same bits) against the threshold table (``vpgatherdq``: LLVM would split a
-  gather into scalar loads on AMD CPUs) and the compaction of those detected, in place.
+  halves: the same bits) against the threshold table and the compaction of those
+  detected, in place. The draw's top 32 bits meet the threshold's (``thresholds_high``:
+  one ``vpgatherdd`` of 8 lanes from a table half the size, one compare, one ``movmsk``);
+  only where they tie (odds 2**-32 a lane) does the block take the exact 53-bit test
+  (``vpgatherdq``: LLVM would split a gather into scalar loads on AMD CPUs). That first
+  test took the kernel to 0.968 x its time at 2,000 agents and 0.955 x at 1,000,000
+  (paired, captured arguments, a Zen 3).
   The draws come after the range test (half the candidates scanned are out of range);
   fusing them into the scan measured slower on a Zen 3.
 * ``angles_in_span_narrow``: over those kept, 4 a step, the packed key (d2 << 32 | id) and
@@ -390,15 +395,49 @@ def _half(builder: ir.IRBuilder, value: ir.Value, high: bool) -> ir.Value:
                                   ir.Constant(_V4_I32, lanes))
 
 
+def _gather32(builder: ir.IRBuilder, table: ir.Value, index: ir.Value) -> ir.Value:
+    """table[index[k]] for 8 int32 indices into an int32 table (``vpgatherdd``; elsewhere,
+    LLVM's generic gather)."""
+    if AVX2_STEPS:
+        gather = _declare(builder, "llvm.x86.avx2.gather.d.d.256", _V8_I32,
+                          [_V8_I32, ir.PointerType(_I8), _V8_I32, _V8_I32, _I8])
+        return builder.call(gather, [_const(_V8_I32, 0), builder.bitcast(table, ir.PointerType(
+            _I8)), index, _const(_V8_I32, -1), ir.Constant(_I8, 4)])
+    base = _splat(builder, builder.ptrtoint(table, _I64), _V8_I64)
+    pointers = builder.inttoptr(builder.add(base, builder.shl(builder.zext(index, _V8_I64),
+                                                              _const(_V8_I64, 2))),
+                                ir.VectorType(table.type, 8))
+    name = f"llvm.masked.gather.v8i32.v8{table.type.intrinsic_name}"
+    v8_i1 = ir.VectorType(_I1, 8)
+    gather = _declare(builder, name, _V8_I32, [pointers.type, _I32, v8_i1, _V8_I32])
+    return builder.call(gather, [pointers, ir.Constant(_I32, 4), _const(v8_i1, 1),
+                                 _const(_V8_I32, 0)])
+
+
+def _high_halves(builder: ir.IRBuilder, low: ir.Value, high: ir.Value) -> ir.Value:
+    """The upper 32 bits of 4 + 4 int64 lanes, as 8 x int32 (lanes of ``low`` first)."""
+    a = builder.bitcast(low, _V8_I32)
+    b = builder.bitcast(high, _V8_I32)
+    return builder.shuffle_vector(a, b, ir.Constant(_V8_I32, [1, 3, 5, 7, 9, 11, 13, 15]))
+
+
+def _sign_of_true(builder: ir.IRBuilder, mask: ir.Value) -> ir.Value:
+    """An 8 x i1 test as an int64 bit mask, through int32 lanes of all ones (``vpcmpgtd``
+    then ``vmovmskps``, not the packs that an i1 vector's bitcast takes on AVX2)."""
+    return _sign_bits(builder, builder.sext(mask, _V8_I32))
+
+
 def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value:
     d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k]) for k in range(3))
     n, ikey, nn_r2, t_max = args[3:7]
-    thresholds_p, table_p, nn_p = (_data(context, builder, signature.args[k], args[k])
-                                   for k in (7, 8, 9))
+    thresholds_p, high_p, table_p, nn_p = (_data(context, builder, signature.args[k], args[k])
+                                           for k in (7, 8, 9, 10))
     n_v = _splat(builder, builder.trunc(n, _I32), _V8_I32)
     ikey_v = _splat(builder, ikey, _V4_I64)
     nn_r2_v = _splat(builder, builder.trunc(nn_r2, _I32), _V8_I32)
     t_max_v = _splat(builder, builder.trunc(t_max, _I32), _V4_I32)
+    t_max_8 = _splat(builder, builder.trunc(t_max, _I32), _V8_I32)
+    flip = _const(_V8_I32, -(2**31))  # int32 xor this: unsigned order as signed
     iota = ir.Constant(_V8_I32, list(range(8)))
     # The nearest so far, lexicographic (d2, id) over 8 int32 lanes (none: d2 0x7FFFFFFF,
     # id -1, which pack into NONE).
@@ -422,19 +461,36 @@ def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value
         builder.store(builder.select(better, d2, nn_d2), nn_d2_slot)
         builder.store(builder.select(better, agent, nn_id), nn_id_slot)
         if detect:
-            bits = []
-            for high in (False, True):
-                id_h = builder.zext(_half(builder, agent, high), _V4_I64)
-                d2_h = _half(builder, d2, high)
-                draw = builder.lshr(_splitmix64(builder, builder.xor(ikey_v, id_h)),
-                                    _const(_V4_I64, 11))
-                # lanes past n hold anything: an unsigned min keeps every index in the table
-                index = builder.select(builder.icmp_unsigned("<", d2_h, t_max_v), d2_h,
-                                       t_max_v)
-                threshold = _gather(builder, thresholds_p, index)
-                bits.append(_mask_bits(builder, builder.icmp_signed("<", draw, threshold), _I4))
-            mask = builder.and_(builder.or_(bits[0], builder.shl(bits[1], ir.Constant(_I64, 4))),
-                                _mask_bits(builder, valid, _I8))
+            # The draw's top 32 bits against the threshold's (thresholds_high, 8 lanes, one
+            # gather from a table half the size): they decide unless equal (odds 2**-32 a
+            # lane), and then the exact 53-bit test below does.
+            hashes = [_splitmix64(builder, builder.xor(ikey_v, builder.zext(
+                _half(builder, agent, high), _V4_I64))) for high in (False, True)]
+            draw_high = _high_halves(builder, hashes[0], hashes[1])
+            # lanes past n hold anything: an unsigned min keeps every index in the table
+            index8 = builder.select(builder.icmp_unsigned("<", d2, t_max_8), d2, t_max_8)
+            threshold_high = _gather32(builder, high_p, index8)
+            valid_bits = _mask_bits(builder, valid, _I8)
+            below = _sign_of_true(builder, builder.icmp_signed(
+                "<", builder.xor(draw_high, flip), builder.xor(threshold_high, flip)))
+            tied = builder.and_(_sign_of_true(builder, builder.icmp_signed(
+                "==", draw_high, threshold_high)), valid_bits)
+            mask_slot = cgutils.alloca_once_value(builder, below)
+            builder.store(below, mask_slot)
+            with builder.if_then(builder.icmp_unsigned("!=", tied, ir.Constant(_I64, 0)),
+                                 likely=False):
+                bits = []
+                for high in (False, True):
+                    d2_h = _half(builder, d2, high)
+                    draw = builder.lshr(hashes[int(high)], _const(_V4_I64, 11))
+                    index = builder.select(builder.icmp_unsigned("<", d2_h, t_max_v), d2_h,
+                                           t_max_v)
+                    threshold = _gather(builder, thresholds_p, index)
+                    bits.append(_mask_bits(builder, builder.icmp_signed("<", draw, threshold),
+                                           _I4))
+                builder.store(builder.or_(bits[0], builder.shl(bits[1], ir.Constant(_I64, 4))),
+                              mask_slot)
+            mask = builder.and_(builder.load(mask_slot), valid_bits)
             order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32, 4)
             kept = builder.load(kept_slot)
             for base_p, value in ((d2_p, d2), (id_p, agent),
@@ -448,22 +504,33 @@ def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value
     return builder.load(kept_slot) if detect else n
 
 
-def _detect_signature(d2s, ids, offsets, thresholds, table, nearest):
+def _detect_signature(d2s, ids, offsets, thresholds, thresholds_high, table, nearest):
     i64 = types.int64
-    return i64(d2s, ids, offsets, i64, types.uint64, i64, i64, thresholds, table, nearest)
+    return i64(d2s, ids, offsets, i64, types.uint64, i64, i64, thresholds, thresholds_high,
+               table, nearest)
+
+
+def thresholds_high(thresholds: np.ndarray) -> np.ndarray:
+    """(size,) int32: the top 32 of each threshold's 53 bits (``thresholds >> 21``, as
+    unsigned bits; 2**53, a certain detection, saturates and is settled by the exact test),
+    for ``detect_narrow``."""
+    high = np.minimum(np.asarray(thresholds, np.int64) >> 21, 2**32 - 1)
+    return high.astype(np.uint32).view(np.int32)
 
 
 @intrinsic
-def detect_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, thresholds, table,
-                  nearest):
+def detect_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, thresholds,
+                  thresholds_high, table, nearest):
     """Over the n candidates in range of ``scan_run_narrow`` (8 a step): keep, compacted in
     place and in order, those detected ((splitmix64(ikey ^ id) >> 11) < thresholds[min(d2,
     t_max)], the draw of ``cell_grid._keep_detected``); returns how many.
 
-    ``table``: ``COMPRESS_8``; ``nearest``: (8,) int64, set to the lanes' least packed key
-    (d2 << 32 | id) with d2 <= nn_r2 among all n (detected or not). Room for n + 8.
+    ``thresholds_high``: ``thresholds_high(thresholds)`` (the test's top 32 bits, which
+    decide it but where equal); ``table``: ``COMPRESS_8``; ``nearest``: (8,) int64, set to
+    the lanes' least packed key (d2 << 32 | id) with d2 <= nn_r2 among all n (detected or
+    not). Room for n + 8.
     """
-    sig = _detect_signature(d2s, ids, offsets, thresholds, table, nearest)
+    sig = _detect_signature(d2s, ids, offsets, thresholds, thresholds_high, table, nearest)
 
     def codegen(context, builder, signature, args):
         return _detect_codegen(context, builder, signature, args, detect=True)
@@ -472,11 +539,11 @@ def detect_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, threshold
 
 
 @intrinsic
-def nearest_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, thresholds, table,
-                   nearest):
+def nearest_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, thresholds,
+                   thresholds_high, table, nearest):
     """``detect_narrow``'s ``nearest`` alone (perfect sensing: every candidate kept; returns
-    n; ``ikey``, ``t_max``, ``thresholds``, ``table`` unused)."""
-    sig = _detect_signature(d2s, ids, offsets, thresholds, table, nearest)
+    n; ``ikey``, ``t_max``, the thresholds and ``table`` unused)."""
+    sig = _detect_signature(d2s, ids, offsets, thresholds, thresholds_high, table, nearest)
 
     def codegen(context, builder, signature, args):
         return _detect_codegen(context, builder, signature, args, detect=False)

@@ -386,7 +386,8 @@ def _nearest_in_sector(n, q, keys, lo, hi, rule_lo, rule_hi, x, y, xi, yi, h_ang
 def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shift_y, min_cx,
                  min_cy,
                  width, height, max_range, heading_angles, heading_cs, sector_lo, sector_hi,
-                 offsets, edges, imperfect, thresholds, bearings, b_reach, key, out,
+                 offsets, edges, imperfect, thresholds, thresholds_high, bearings, b_reach,
+                 key, out,
                  nn_radius, nn_out, want_adjacent, moves, arena_w, arena_h, obstacles,
                  obstacles_x0, obstacles_y0, adjacent, occluders, occluders_x0, occluders_y0,
                  cones, narrow):
@@ -412,7 +413,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     division is a shift);
     ``edges``: (M, S, 2) pseudo-angles of each sector's edges (``sector_edges``),
     M = N (per-agent offsets) or 1 (shared); ``heading_cs``: (8, 2) cos, sin of each
-    heading; ``thresholds``: ``detection_thresholds`` for every d2 <= max_range**2;
+    heading; ``thresholds``: ``detection_thresholds`` for every d2 <= max_range**2, and
+    ``thresholds_high``: ``avx2.thresholds_high`` of it (the narrow draws' first test);
     ``bearings``: ``bearing_table(b_reach)`` with b_reach >= max_range.
     ``out``: (N, 4 S) float32 as in ``kernels.sense_neighbours``; ``nn_out``: (N,)
     int64 squared distance to the nearest member within ``nn_radius`` (any
@@ -562,10 +564,10 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     span_hi = np.inf
                 if imperfect:
                     n = detect_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
-                                      thresholds, COMPRESS_8, nn_lanes)
+                                      thresholds, thresholds_high, COMPRESS_8, nn_lanes)
                 else:
                     n = nearest_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
-                                       thresholds, COMPRESS_8, nn_lanes)
+                                       thresholds, thresholds_high, COMPRESS_8, nn_lanes)
                 n = angles_in_span_narrow(d2s, js, deltas32, n, hc, hs, span_lo, span_hi,
                                           COMPRESS_4, keys, q, kept_deltas)
                 for k in range(LANES):

@@ -133,7 +133,13 @@ def capture_arguments(preset: str, n: int, warm_steps: int = 3) -> tuple[Any, ..
     return args
 
 
-OUTPUTS = {"out": 27, "nn_out": 29, "adjacent": 37}
+def _position(name: str) -> int:
+    from . import cell_grid
+
+    return list(inspect.signature(cell_grid._sense_dense).parameters).index(name)
+
+
+OUTPUTS = {name: _position(name) for name in ("out", "nn_out", "adjacent")}
 """Positions of the kernel's output arrays in its arguments."""
 
 
@@ -175,7 +181,7 @@ def measure(args: tuple[Any, ...], stages: Sequence[str] = STAGE_NAMES, rounds: 
     for _ in range(rounds):
         for name, kernel in kernels.items():
             per_round[name].append(_median_call(kernel, args, calls))
-    observers = args[4].shape[0]
+    observers = args[_position("order")].shape[0]
     rows = []
     previous = 0.0
     for name in wanted:
@@ -236,12 +242,13 @@ def run(args: argparse.Namespace) -> int:
             return 1
         rows = measure(captured, args.stages, args.rounds, args.calls or _calls_for(n))
         total = rows[-1]["cumulative_ns"]
-        print(f"\nN = {n:,} ({captured[4].shape[0]:,} observers)")
+        observers = captured[_position("order")].shape[0]
+        print(f"\nN = {n:,} ({observers:,} observers)")
         print(f"{'stage':<15}{'cumulative':>12}{'stage':>9}{'share':>8}  adds")
         for row in rows:
             print(f"{row['stage']:<15}{row['cumulative_ns']:>12.1f}{row['stage_ns']:>9.1f}"
                   f"{100 * row['stage_ns'] / total:>7.1f}%  {row['adds']}")
-        results["sizes"].append({"n_agents": n, "observers": int(captured[4].shape[0]),
+        results["sizes"].append({"n_agents": n, "observers": int(observers),
                                  "rows": rows})
     if args.json:
         text = json.dumps(results, indent=2)

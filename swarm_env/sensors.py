@@ -288,7 +288,7 @@ class NeighbourDetector:
         self._shared_edges = cell_grid.sector_edges(self.sector_lo, self.sector_hi,
                                                     np.zeros((1, self.n_sectors)))
         self._edge_cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._tables: tuple[np.ndarray, np.ndarray, np.int64] | None = None
+        self._tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.int64] | None = None
 
     def columns(self) -> tuple[str, ...]:
         return tuple(f"sector{s}_{what}" for s in range(self.n_sectors)
@@ -326,7 +326,7 @@ class NeighbourDetector:
             return
         min_cx, min_cy, width, height, starts, ids, xs, ys = grid
         edges, cones = self._edges(state)
-        thresholds, bearings, b_reach = self._dense_tables()
+        thresholds, thresholds_high, bearings, b_reach = self._dense_tables()
         max_range = self.sensing.max_range
         n = len(ctx.x)
         want_nearest = ctx.nearest_radius is not None and ctx.nearest_radius <= max_range
@@ -342,7 +342,7 @@ class NeighbourDetector:
         kernel(ctx.x, ctx.y, ctx.heading, types, order, starts, ids, xs, ys, shift_x,
                shift_y, min_cx, min_cy, width, height, float(max_range), HEADING_ANGLES,
                HEADING_CS, self.sector_lo, self.sector_hi, state, edges, self.sensing.imperfect,
-               thresholds, bearings, b_reach, np.uint64(ctx.key), out,
+               thresholds, thresholds_high, bearings, b_reach, np.uint64(ctx.key), out,
                float(ctx.nearest_radius if want_nearest else 0.0), nearest, want_adjacent,
                MOVES, *ctx.blocked_args(), adjacent, *self._occluders(ctx), cones,
                True if self.narrow_steps else None)
@@ -381,17 +381,17 @@ class NeighbourDetector:
             self._edge_cache = (offsets, edges, cones)
         return self._edge_cache[1], self._edge_cache[2]
 
-    def _dense_tables(self) -> tuple[np.ndarray, np.ndarray, np.int64]:
-        """(detection thresholds, atan2 table, its reach) for the dense kernel: built on
-        first use, covering every offset within range."""
+    def _dense_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.int64]:
+        """(detection thresholds, their top 32 bits, atan2 table, its reach) for the dense
+        kernel: built on first use, covering every offset within range."""
         if self._tables is None:
             reach = math.floor(self.sensing.max_range)
             thresholds = (cell_grid.detection_thresholds(
                 math.floor(self.sensing.max_range ** 2) + 1,
                 float(self.sensing.mean_detection_range))
                 if self.sensing.imperfect else np.zeros(1, np.int64))
-            self._tables = (thresholds, cell_grid.bearing_table(np.int64(reach)),
-                            np.int64(reach))
+            self._tables = (thresholds, avx2.thresholds_high(thresholds),
+                            cell_grid.bearing_table(np.int64(reach)), np.int64(reach))
         return self._tables
 
 

@@ -134,3 +134,71 @@ def test_constants_shared_with_cell_grid() -> None:
     assert avx2._ADJACENT_DIRECTION == int(cell_grid.ADJACENT_DIRECTION)
     assert avx2.OFFSET_BIAS32 >= cell_grid.MAX_RANGE and 2 * avx2.OFFSET_BIAS32 <= 2**16
     assert 2 * ((1 << cell_grid.NARROW_SHIFT_MAX) + cell_grid.MAX_RANGE) ** 2 < 2**31
+
+
+MASK64 = (1 << 64) - 1
+
+
+def _splitmix64(z: int) -> int:
+    z = (z + 0x9E3779B97F4A7C15) & MASK64
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK64
+    return z ^ (z >> 31)
+
+
+def _unshift(z: int, shift: int) -> int:
+    """The inverse of z ^ (z >> shift) on 64 bits."""
+    value = z
+    for _ in range(64 // shift + 1):
+        value = z ^ (value >> shift)
+    return value & MASK64
+
+
+def _splitmix64_inverse(h: int) -> int:
+    z = _unshift(h, 31)
+    z = (z * pow(0x94D049BB133111EB, -1, 1 << 64)) & MASK64
+    z = _unshift(z, 27)
+    z = (z * pow(0xBF58476D1CE4E5B9, -1, 1 << 64)) & MASK64
+    z = _unshift(z, 30)
+    return (z - 0x9E3779B97F4A7C15) & MASK64
+
+
+@pytest.mark.skipif(not avx2.AVX2_STEPS, reason="the int32 steps need AVX2")
+def test_detection_draws_whose_top_bits_tie_with_the_threshold_take_the_exact_test() -> None:
+    """The narrow draw first compares the top 32 bits of draw and threshold; a tie (odds
+    2**-32) must fall to the 53-bit test. Lane 0's hash is made to tie (splitmix64 is a
+    bijection: its inverse gives the key), its low bits one below, equal to and one above
+    the threshold's; the other lanes draw at random. Checked against the scalar rule."""
+    from numba import njit
+
+    @njit
+    def detect(d2s, ids, ikey, thresholds, high):
+        offsets = np.zeros(d2s.shape[0], np.int32)
+        nearest = np.empty(8, np.int64)
+        n = d2s.shape[0] - 8
+        kept = avx2.detect_narrow(d2s, ids, offsets, n, ikey, 0, thresholds.shape[0] - 1,
+                                  thresholds, high, avx2.COMPRESS_8, nearest)
+        return ids[:kept].copy()
+
+    thresholds = cell_grid.detection_thresholds(10001, 40.0)
+    high = avx2.thresholds_high(thresholds)
+    assert np.array_equal(high.view(np.uint32)[1:], thresholds[1:] >> 21)
+    assert _splitmix64(_splitmix64_inverse(0x0123456789ABCDEF)) == 0x0123456789ABCDEF
+    rng = np.random.default_rng(5)
+    ties = 0
+    for d2 in (1, 2, 50, 777, 1600, 5000, 9999, 10000):
+        t = int(thresholds[d2])
+        for low in (-1, 0, 1):
+            draw = t + low  # same top 32 of 53 bits as t (t's low 21 bits are not all 0 or 1)
+            if draw >> 21 != t >> 21:
+                continue
+            ties += 1
+            ids = np.concatenate([[7], rng.integers(0, 2**28, 10), np.zeros(8)]).astype(np.int32)
+            d2s = np.concatenate([[d2], rng.integers(1, 10001, 10), np.zeros(8)]).astype(np.int32)
+            ikey = _splitmix64_inverse((draw << 11) | int(rng.integers(0, 2**11))) ^ 7
+            want = [int(j) for j, d in zip(ids[:11], d2s[:11])
+                    if _splitmix64(ikey ^ int(j)) >> 11 < int(thresholds[d])]
+            got = detect(d2s, ids, np.uint64(ikey), thresholds, high)  # compacts in place
+            assert got.tolist() == want, (d2, low)
+            assert (7 in want) == (low < 0)
+    assert ties >= 20

@@ -42,7 +42,7 @@ def captured() -> tuple:
 def test_the_whole_copy_gives_the_kernels_bits(captured: tuple) -> None:
     whole = kernel_stages.outputs_of(kernel_stages.truncated_kernel("outputs"), captured)
     real = kernel_stages.outputs_of(cell_grid.sense_dense_serial, captured)
-    observers = captured[4]
+    observers = captured[kernel_stages._position("order")]
     assert np.array_equal(whole["out"][observers].view(np.uint32),
                           real["out"][observers].view(np.uint32))
     assert np.array_equal(whole["nn_out"][observers], real["nn_out"][observers])
