@@ -7,7 +7,8 @@ a few random steps), and copies of ``cell_grid._sense_dense`` are compiled that 
 observer after a given stage (a ``continue`` inserted at the stage's end, ``STAGES``); the
 copies and the whole kernel (compiled the same way) are called in alternating rounds, so
 the machine's drift falls on every copy alike. A stage's cost is the difference between
-its cut and the one before: ns per observer, one thread.
+its cut and the one before, taken within each round (the median over rounds): ns per
+observer, one thread.
 
 The stages are those of the narrow (int32, AVX2) build; the tool refuses where the kernel
 takes its scalar loops. The truncated copies are timing instruments only: their outputs
@@ -165,9 +166,11 @@ def _median_call(kernel: Callable[..., None], args: tuple[Any, ...], calls: int)
 def measure(args: tuple[Any, ...], stages: Sequence[str] = STAGE_NAMES, rounds: int = 9,
             calls: int = 5) -> list[dict[str, Any]]:
     """Per stage of ``stages`` (in ``STAGES`` order): ns per observer of the kernel cut after
-    it (``cumulative_ns``) and over the previous stage measured (``stage_ns``), the median
-    over ``rounds`` rounds in which every copy runs ``calls`` calls (their median); the
-    copies alternate within each round."""
+    it (``cumulative_ns``: the median over ``rounds`` rounds, in each of which every copy
+    runs ``calls`` calls, their median) and over the previous stage measured (``stage_ns``:
+    the median of the rounds' differences, each taken within one round, so that the
+    machine's drift between rounds cancels). The copies run in stage order in even rounds
+    and in reverse in odd ones (against a bias of position)."""
     wanted = [name for name in STAGE_NAMES if name in stages]
     unknown = sorted(set(stages) - set(STAGE_NAMES))
     if unknown:
@@ -178,17 +181,19 @@ def measure(args: tuple[Any, ...], stages: Sequence[str] = STAGE_NAMES, rounds: 
     for kernel in kernels.values():
         kernel(*args)  # compile, and warm the caches
     per_round: dict[str, list[float]] = {name: [] for name in wanted}
-    for _ in range(rounds):
-        for name, kernel in kernels.items():
-            per_round[name].append(_median_call(kernel, args, calls))
-    observers = args[_position("order")].shape[0]
+    for r in range(rounds):
+        for name in wanted if r % 2 == 0 else wanted[::-1]:
+            per_round[name].append(_median_call(kernels[name], args, calls))
+    scale = 1e9 / args[_position("order")].shape[0]
     rows = []
-    previous = 0.0
+    previous = [0.0] * rounds
     for name in wanted:
-        cumulative = 1e9 * statistics.median(per_round[name]) / observers
+        times = per_round[name]
         rows.append({"stage": name, "adds": ADDS[name],
-                     "cumulative_ns": cumulative, "stage_ns": cumulative - previous})
-        previous = cumulative
+                     "cumulative_ns": scale * statistics.median(times),
+                     "stage_ns": scale * statistics.median(
+                         [t - p for t, p in zip(times, previous)])})
+        previous = times
     return rows
 
 

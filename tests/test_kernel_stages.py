@@ -4,6 +4,7 @@ whole copy is the kernel, and the command's input checks."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -72,8 +73,10 @@ def test_measure_gives_a_row_a_stage_in_the_kernels_order(captured: tuple) -> No
     rows = kernel_stages.measure(captured, ["outputs", "scan"], rounds=1, calls=1)
     assert [row["stage"] for row in rows] == ["scan", "outputs"]
     assert rows[0]["stage_ns"] == rows[0]["cumulative_ns"] > 0
+    # one round: the stage's cost is its cut's time less the previous cut's
     assert rows[1]["stage_ns"] == pytest.approx(rows[1]["cumulative_ns"]
                                                 - rows[0]["cumulative_ns"])
+    assert all(math.isfinite(row["stage_ns"]) for row in rows)
 
 
 @needs_avx2
