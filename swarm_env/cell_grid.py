@@ -28,8 +28,9 @@ again (the nearest neighbour taken in the same pass); then gives pseudo-angles t
 detected ones within the sectors' span and takes the per-sector minima sector by sector,
 the sure nearest's offset carried along (its bearing then needs no read of its coordinates,
 nor, where every type is 0, of its type: in a large world those rows miss the caches).
-``swarm bench-stages`` (:mod:`swarm_env.kernel_stages`) times these stages. Measured on an AMD EPYC (Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer;
-on a Zen 5 (AVX-512), 346 -> 250 ns. (An 8-lane int64 build for AVX-512 CPUs, which
+``swarm bench-stages`` (:mod:`swarm_env.kernel_stages`) times these stages. Measured on an
+AMD EPYC (Zen 3, AVX2), N = 2,000, one thread: 690 -> 460 ns per observer; on a Zen 5
+(AVX-512), 346 -> 250 ns. (An 8-lane int64 build for AVX-512 CPUs, which
 fused the detection draws into the scan, was removed: on that Zen 5 it took 242 ns per
 observer against these steps' 250, 1.03 x, under the 1.3 x that code for one vector
 extension must earn.)
