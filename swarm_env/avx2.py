@@ -229,19 +229,36 @@ def _permd(builder: ir.IRBuilder, value: ir.Value, indices: ir.Value) -> ir.Valu
 def _gather(builder: ir.IRBuilder, table: ir.Value, index: ir.Value) -> ir.Value:
     """table[index[k]] for 4 int32 indices into an int64 table (``vpgatherdq``: LLVM
     would split it into scalar loads on AMD CPUs; elsewhere, LLVM's generic gather)."""
+    return _gather_lanes(builder, table, index, _V4_I64, "llvm.x86.avx2.gather.d.q.256")
+
+
+def _gather32(builder: ir.IRBuilder, table: ir.Value, index: ir.Value) -> ir.Value:
+    """table[index[k]] for 8 int32 indices into an int32 table (``vpgatherdd``; elsewhere,
+    LLVM's generic gather)."""
+    return _gather_lanes(builder, table, index, _V8_I32, "llvm.x86.avx2.gather.d.d.256")
+
+
+def _gather_lanes(builder: ir.IRBuilder, table: ir.Value, index: ir.Value,
+                  result: ir.VectorType, avx2_name: str) -> ir.Value:
+    """table[index[k]] for a vector of int32 indices, as ``result`` (one lane an index):
+    the AVX2 gather ``avx2_name`` where the CPU has it, else LLVM's generic gather."""
+    lanes = result.count
+    width = result.element.width // 8  # bytes an element
     if AVX2_STEPS:
-        gather = _declare(builder, "llvm.x86.avx2.gather.d.q.256", _V4_I64,
-                          [_V4_I64, ir.PointerType(_I8), _V4_I32, _V4_I64, _I8])
-        return builder.call(gather, [_const(_V4_I64, 0), builder.bitcast(table, ir.PointerType(
-            _I8)), index, _const(_V4_I64, -1), ir.Constant(_I8, 8)])
-    base = _splat(builder, builder.ptrtoint(table, _I64), _V4_I64)
-    pointers = builder.inttoptr(builder.add(base, builder.shl(builder.zext(index, _V4_I64),
-                                                              _const(_V4_I64, 3))),
-                                ir.VectorType(table.type, 4))
-    name = f"llvm.masked.gather.v4i64.v4{table.type.intrinsic_name}"
-    gather = _declare(builder, name, _V4_I64, [pointers.type, _I32, _V4_I1, _V4_I64])
-    return builder.call(gather, [pointers, ir.Constant(_I32, 8), _const(_V4_I1, 1),
-                                 _const(_V4_I64, 0)])
+        gather = _declare(builder, avx2_name, result,
+                          [result, ir.PointerType(_I8), index.type, result, _I8])
+        return builder.call(gather, [_const(result, 0), builder.bitcast(table, ir.PointerType(
+            _I8)), index, _const(result, -1), ir.Constant(_I8, width)])
+    wide = ir.VectorType(_I64, lanes)
+    base = _splat(builder, builder.ptrtoint(table, _I64), wide)
+    offsets = builder.shl(builder.zext(index, wide), _const(wide, width.bit_length() - 1))
+    pointers = builder.inttoptr(builder.add(base, offsets), ir.VectorType(table.type, lanes))
+    name = (f"llvm.masked.gather.v{lanes}i{result.element.width}"
+            f".v{lanes}{table.type.intrinsic_name}")
+    mask = ir.VectorType(_I1, lanes)
+    gather = _declare(builder, name, result, [pointers.type, _I32, mask, result])
+    return builder.call(gather, [pointers, ir.Constant(_I32, width), _const(mask, 1),
+                                 _const(result, 0)])
 
 
 _V8_F32 = ir.VectorType(ir.FloatType(), 8)
@@ -393,25 +410,6 @@ def _half(builder: ir.IRBuilder, value: ir.Value, high: bool) -> ir.Value:
     lanes = [4, 5, 6, 7] if high else [0, 1, 2, 3]
     return builder.shuffle_vector(value, ir.Constant(value.type, ir.Undefined),
                                   ir.Constant(_V4_I32, lanes))
-
-
-def _gather32(builder: ir.IRBuilder, table: ir.Value, index: ir.Value) -> ir.Value:
-    """table[index[k]] for 8 int32 indices into an int32 table (``vpgatherdd``; elsewhere,
-    LLVM's generic gather)."""
-    if AVX2_STEPS:
-        gather = _declare(builder, "llvm.x86.avx2.gather.d.d.256", _V8_I32,
-                          [_V8_I32, ir.PointerType(_I8), _V8_I32, _V8_I32, _I8])
-        return builder.call(gather, [_const(_V8_I32, 0), builder.bitcast(table, ir.PointerType(
-            _I8)), index, _const(_V8_I32, -1), ir.Constant(_I8, 4)])
-    base = _splat(builder, builder.ptrtoint(table, _I64), _V8_I64)
-    pointers = builder.inttoptr(builder.add(base, builder.shl(builder.zext(index, _V8_I64),
-                                                              _const(_V8_I64, 2))),
-                                ir.VectorType(table.type, 8))
-    name = f"llvm.masked.gather.v8i32.v8{table.type.intrinsic_name}"
-    v8_i1 = ir.VectorType(_I1, 8)
-    gather = _declare(builder, name, _V8_I32, [pointers.type, _I32, v8_i1, _V8_I32])
-    return builder.call(gather, [pointers, ir.Constant(_I32, 4), _const(v8_i1, 1),
-                                 _const(_V8_I32, 0)])
 
 
 def _high_halves(builder: ir.IRBuilder, low: ir.Value, high: ir.Value) -> ir.Value:
