@@ -21,6 +21,7 @@ import os
 import sys
 from typing import Any
 
+from swarm_env.bench import write_json
 from swarm_env.config import PRESETS
 
 from .cli_common import check_output_path, fail
@@ -136,14 +137,7 @@ def run(args: argparse.Namespace) -> int:
                 differs.append(world)
         print(f"{world:>16} {value}{verdict}")
     if args.json:
-        document = {"machine": description, **settings, "worlds": prints}
-        if args.json == "-":
-            json.dump(document, sys.stdout, indent=2)
-            print()
-        else:
-            with open(args.json, "w") as handle:
-                json.dump(document, handle, indent=2)
-                handle.write("\n")
+        write_json({"machine": description, **settings, "worlds": prints}, args.json)
     if differs:
         other = expected.get("machine", {})
         print(f"swarm fingerprint: {', '.join(differs)} differ from {args.check} (made on "

@@ -454,13 +454,28 @@ def _check_args(args: argparse.Namespace) -> str | None:
     if "magent2" in args.against and not bench_magent2.available():
         return ("--against magent2: MAgent2 is not installed (install it beside the "
                 f"project with '{bench_magent2.INSTALL}')")
-    if args.json not in (None, "-"):
-        folder = os.path.dirname(os.path.abspath(args.json))
-        if not os.path.isdir(folder) or not os.access(folder, os.W_OK) or os.path.isdir(
-                args.json):
-            return (f"--json {args.json!r} is invalid: allowed a file in an existing folder "
+    return json_path_error(args.json)
+
+
+def json_path_error(path: str | None) -> str | None:
+    """Why ``--json PATH`` could not be written (checked before anything is measured), or
+    None (None and '-' pass)."""
+    if path not in (None, "-"):
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder) or not os.access(folder, os.W_OK) or os.path.isdir(path):
+            return (f"--json {path!r} is invalid: allowed a file in an existing folder "
                     "this user can write, or '-' for stdout")
     return None
+
+
+def write_json(document: Any, path: str) -> None:
+    """``document`` as indented JSON to ``path`` ('-': stdout), a newline after it."""
+    text = json.dumps(document, indent=2)
+    if path == "-":
+        print(text)
+    else:
+        with open(path, "w") as handle:
+            handle.write(text + "\n")
 
 
 COLUMNS: tuple[tuple[str, str], ...] = (
@@ -583,11 +598,6 @@ def run(args: argparse.Namespace) -> int:
         for error in row.get("magent2_errors", []):
             print(f"  ({error})", flush=True)
     if args.json:
-        text = json.dumps({"machine": description, "threads": args.threads,
-                           "repeats": args.repeats, "rows": rows}, indent=2)
-        if args.json == "-":
-            print(text)
-        else:
-            with open(args.json, "w") as handle:
-                handle.write(text + "\n")
+        write_json({"machine": description, "threads": args.threads,
+                    "repeats": args.repeats, "rows": rows}, args.json)
     return 0

@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import functools
 import inspect
-import json
 import math
 import statistics
 import sys
@@ -218,6 +217,7 @@ def _calls_for(n: int) -> int:
 
 def run(args: argparse.Namespace) -> int:
     from . import machine
+    from .bench import json_path_error, write_json
     from .config import PRESETS
 
     if args.preset not in PRESETS:
@@ -233,6 +233,10 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         print(f"--stages {' '.join(unknown)} is invalid: allowed {', '.join(STAGE_NAMES)}",
               file=sys.stderr)
+        return 2
+    bad_path = json_path_error(args.json)
+    if bad_path:
+        print(bad_path, file=sys.stderr)
         return 2
     description = machine.describe(1)
     print(f"Dense sensing kernel by stage, {args.preset!r} as it comes, on "
@@ -256,10 +260,5 @@ def run(args: argparse.Namespace) -> int:
         results["sizes"].append({"n_agents": n, "observers": int(observers),
                                  "rows": rows})
     if args.json:
-        text = json.dumps(results, indent=2)
-        if args.json == "-":
-            print(text)
-        else:
-            with open(args.json, "w") as f:
-                f.write(text + "\n")
+        write_json(results, args.json)
     return 0

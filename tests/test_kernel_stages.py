@@ -97,6 +97,8 @@ def test_the_command_prints_and_writes_the_figures(tmp_path: Path,
     (["--n-agents", "1"], "--n-agents=1 is invalid: allowed ints >= 2"),
     (["--rounds", "0"], "--rounds=0 is invalid: allowed ints >= 1"),
     (["--stages", "scan", "warp"], "--stages warp is invalid: allowed scan, adjacency"),
+    (["--json", "/no/such/folder/stages.json"],
+     "--json '/no/such/folder/stages.json' is invalid: allowed a file in an existing folder"),
 ])
 def test_the_command_refuses_bad_arguments(argv: list[str], message: str,
                                            capsys: pytest.CaptureFixture) -> None:
