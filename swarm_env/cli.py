@@ -15,6 +15,7 @@ from collections.abc import Sequence
 COMMANDS: dict[str, str] = {
     "bench": "swarm_env.bench",
     "bench-stages": "swarm_env.kernel_stages",
+    "bench-versions": "swarm_env.bench_versions",
     "table1": "baselines.table1",
     "figures": "baselines.figures",
     "remedies": "baselines.remedies",
