@@ -51,6 +51,7 @@ from .layers import World, build_world
 from .metrics import SwarmMetrics, in_tolerance, motion_columns
 from .mission_metrics import contour_radius
 from .parallel import use_parallel
+from .recycling import Recycler, recycles
 from .rewards import REWARD_TERMS, TERM_NAMES, TaskSignals, compute_rewards
 from .row_copies import ROW_COPIES, c_contiguous, mask_rows
 from .sensors import SensingContext, Sensor, default_sensors
@@ -136,6 +137,10 @@ class Swarm:
         self._pending_rng: np.random.Generator | None = None
         """The generator before the first reset (``np_random``)."""
         self._state: SwarmState | None = None
+        self._obs_arrays = Recycler(recycles((self.n_agents, self.obs_dim), np.float32))
+        """Each step's observation array: last step's again where the caller dropped it."""
+        self._term_arrays = Recycler(recycles((len(REWARD_TERMS), self.n_agents), np.float32))
+        """Each step's (terms, N) reward-term rows, likewise (``info["reward_terms"]``)."""
 
     # -- public state -------------------------------------------------------------------------
     def _require_reset(self) -> SwarmState:
@@ -532,8 +537,10 @@ class Swarm:
         """Stage 4: (rewards (N,) float32, the named terms (N,) float32) of the agents that
         acted (``rewards.REWARD_TERMS``)."""
         share = new_cells / max(int(np.count_nonzero(acted)), 1) if new_cells else 0.0
+        rows = self._term_arrays.take((len(REWARD_TERMS), self.n_agents), np.float32,
+                                      zero=False)
         return compute_rewards(acted, dx, blocked, nearest, self._spacing_band_sq, share,
-                               self._reward_weights, task)
+                               self._reward_weights, task, rows)
 
     def nearest_neighbour_sq(self, observer: np.ndarray | None = None,
                              radius: float | None = None) -> np.ndarray:
@@ -571,7 +578,7 @@ class Swarm:
         s = self._state
         n = self.n_agents
         ctx = self._sensing_context(s, observer, key, self._nearest_radius)
-        obs = np.zeros((n, self.obs_dim), dtype=np.float32)
+        obs = self._obs_arrays.take((n, self.obs_dim), np.float32, zero=True)
         for sensor, state, cols in zip(self.sensors, s.sensor_states, self.obs_slices.values()):
             sensor.observe(ctx, state, obs[:, cols])
         nearest = (ctx.nearest_sq if ctx.nearest_sq is not None

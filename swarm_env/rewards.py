@@ -156,14 +156,18 @@ class TaskSignals:
 
 def compute_rewards(acted: np.ndarray, dx: np.ndarray, blocked: np.ndarray,
                     nearest: np.ndarray, band_sq: tuple[float, float], share: float,
-                    weights: np.ndarray, task: TaskSignals | None = None
+                    weights: np.ndarray, task: TaskSignals | None = None,
+                    rows: np.ndarray | None = None
                     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(rewards (N,) float32, {name: (N,) float32 term}) of one step (the arguments are the
     terms', see :class:`RewardTerm`; ``task`` None: zeros); ``weights``
-    (len(REWARD_TERMS),) float32 in ``REWARD_TERMS`` order."""
+    (len(REWARD_TERMS),) float32 in ``REWARD_TERMS`` order. ``rows``: a (len(REWARD_TERMS),
+    N) float32 C-ordered array the terms are written to (and the dict's values are views
+    of), or None for a new one."""
     n = acted.shape[0]
     task = TaskSignals.zeros(n) if task is None else task
-    rows = np.empty((len(REWARD_TERMS), n), dtype=np.float32)
+    if rows is None:
+        rows = np.empty((len(REWARD_TERMS), n), dtype=np.float32)
     rewards = np.empty(n, dtype=np.float32)
     _step_kernel(acted, dx, blocked, nearest, band_sq[0], band_sq[1], np.float32(share),
                  task.along, task.gap, task.approach, np.float32(task.contour_band),
