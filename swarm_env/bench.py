@@ -142,14 +142,16 @@ def _time_steps(step: Callable[[], Any], n_steps: int,
     return elapsed
 
 
-def world_stepper(config: Any, n: int) -> tuple[Callable[[], int], Callable[[], Any], Any]:
+def world_stepper(config: Any, n: int, swarm_class: type | None = None
+                  ) -> tuple[Callable[[], int], Callable[[], Any], Any]:
     """(step, reset, swarm) of ``Swarm.step`` with random actions, reset to seed 0: ``step()``
-    returns the agents stepped (n)."""
+    returns the agents stepped (n). ``swarm_class``: another version's ``Swarm``
+    (``bench_versions``), default this one's."""
     import numpy as np
 
     from .core import Swarm
 
-    swarm = Swarm(config)
+    swarm = (swarm_class or Swarm)(config)
     actions = np.random.default_rng(0).integers(0, 9, size=(8, n)).astype(np.int64)
     counter = iter(range(10**12))
 

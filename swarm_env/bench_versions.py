@@ -138,17 +138,12 @@ def import_version(folder: Path, name: str) -> ModuleType:
 def stepper(package: ModuleType, preset: str, n: int
             ) -> tuple[Callable[[], int], Callable[[], Any], Any]:
     """(step, reset, swarm) of ``package``'s ``Swarm`` on ``preset`` as it comes at ``n``
-    agents, stepping ``swarm bench``'s random actions: ``step()`` returns n."""
+    agents, stepping ``swarm bench``'s random actions (``bench.world_stepper``): ``step()``
+    returns n."""
+    from .bench import world_stepper
+
     config = package.SwarmConfig.preset(preset, n_agents=n, max_steps=10**9)
-    swarm = package.Swarm(config)
-    actions = np.random.default_rng(0).integers(0, 9, size=(8, n)).astype(np.int64)
-    counter = iter(range(10**12))
-
-    def step() -> int:
-        swarm.step(actions[next(counter) % 8])
-        return n
-
-    return step, lambda: swarm.reset(seed=0), swarm
+    return world_stepper(config, n, package.Swarm)
 
 
 def same_bits(swarms: tuple[Any, Any], n: int, steps: int = BITS_STEPS) -> bool:
