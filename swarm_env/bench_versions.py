@@ -59,6 +59,9 @@ def project_root() -> Path:
     except (OSError, subprocess.CalledProcessError) as err:
         raise ValueError(f"swarm_env at {folder} is not in a git checkout (git: {err}); "
                          "bench-versions takes its versions from the project's history") from err
+    if Path(top).resolve() != folder:  # an installed copy inside some other checkout
+        raise ValueError(f"swarm_env at {folder} is not at the top of the git checkout {top}; "
+                         "bench-versions takes its versions from the project's history")
     return Path(top)
 
 

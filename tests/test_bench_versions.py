@@ -33,6 +33,19 @@ def test_the_package_is_renamed_where_it_is_a_name_and_nowhere_else() -> None:
         "x = swarm_env_other + my_swarm_env\n")
 
 
+def test_a_copy_outside_a_checkout_or_inside_another_has_no_history(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    installed = tmp_path / "site-packages" / "swarm_env"
+    installed.mkdir(parents=True)
+    monkeypatch.setattr(bench_versions, "__file__", str(installed / "bench_versions.py"))
+    monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path.parent))
+    with pytest.raises(ValueError, match="is not in a git checkout"):
+        bench_versions.project_root()
+    subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
+    with pytest.raises(ValueError, match="is not at the top of the git checkout"):
+        bench_versions.project_root()
+
+
 def test_a_revision_that_names_no_commit_is_refused_with_the_option(root: Path) -> None:
     for rev in ("no-such-branch-xyz", "", "--all"):
         with pytest.raises(ValueError, match=r"--head .* is invalid: allowed a commit"):
