@@ -152,7 +152,7 @@ class SensingContext:
         pass over the visible agents can tell the adjacent cells too (computed once)."""
         if self.occupants_visible is None:
             self.occupants_visible = (self.present is not None
-                                      and not (self.present & ~self.visible).any())
+                                      and not np.count_nonzero(self.present > self.visible))
         return self.occupants_visible
 
     def grid(self) -> tuple[np.ndarray, np.ndarray, int]:
@@ -338,7 +338,8 @@ class NeighbourDetector:
         shift_x, shift_y = self._shift_args
         order = cell_grid.observer_order(ids[:starts[-1]], ctx.observer, ctx.visible, ctx.y,
                                          self._band)
-        types = ctx.types if ctx.types.any() else NO_TYPES  # all 0: the kernel reads none
+        # all 0: the kernel reads none (count_nonzero: a third of any()'s 3 us at small N)
+        types = ctx.types if np.count_nonzero(ctx.types) else NO_TYPES
         kernel(ctx.x, ctx.y, ctx.heading, types, order, starts, ids, xs, ys, shift_x,
                shift_y, min_cx, min_cy, width, height, float(max_range), HEADING_ANGLES,
                HEADING_CS, self.sector_lo, self.sector_hi, state, edges, self.sensing.imperfect,
