@@ -118,8 +118,8 @@ OFFSET_BIAS32 = 1024
 """Added to each half of a narrow packed offset (dx + b) | (dy + b) << 16 (|dx|, |dy| <= the
 range < 1024 for the candidates kept)."""
 NARROW_LIMIT = 1 << 29
-"""Coordinates relative to the grid's origin below this (with the range and sentinels)
-keep every int32 difference the scan forms exact; ``narrow_grid`` checks."""
+"""The narrow steps take ids below this (int32 lanes, packed keys); ``narrow_grid`` checks.
+Coordinates have no limit: the scan's differences are taken modulo 2**16, exact within a run."""
 
 _I1 = ir.IntType(1)
 _I4 = ir.IntType(4)
@@ -128,6 +128,7 @@ _I32 = ir.IntType(32)
 _I64 = ir.IntType(64)
 _F64 = ir.DoubleType()
 _V8_I32 = ir.VectorType(_I32, 8)
+_V16_I16 = ir.VectorType(ir.IntType(16), 16)
 _V8_I64 = ir.VectorType(_I64, 8)
 _V4_I32 = ir.VectorType(_I32, 4)
 _V4_I64 = ir.VectorType(_I64, 4)
@@ -305,50 +306,84 @@ def _fmin(builder: ir.IRBuilder, a: ir.Value, b: ir.Value) -> ir.Value:
     return builder.select(builder.fcmp_ordered("<", a, b), a, b)
 
 
-@intrinsic
-def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, cone, table,
-                    d2_out, id_out, offset_out, kept, adjacency):
-    """Scan the run of grid members ``first .. first + length - 1`` (int32 copies, read in
-    whole blocks of 8): append at ``kept`` the squared distance, id and narrow packed offset
-    (``OFFSET_BIAS32``) of each member in range (0 < d2 <= r2, int32) that is not behind the
-    observer (``cone``) or is within the nearest-neighbour radius (d2 <= nn_r2); returns the
-    new count.
+def _pmaddwd(builder: ir.IRBuilder, a: ir.Value, b: ir.Value) -> ir.Value:
+    """``vpmaddwd``: lane k of the result (8 x int32) is a[2k] b[2k] + a[2k+1] b[2k+1] over
+    16 x int16 lanes (exact, but for all four -32768); elsewhere (no AVX2) the same sum
+    lane by lane."""
+    if AVX2_STEPS:
+        pmadd = _declare(builder, "llvm.x86.avx2.pmadd.wd", _V8_I32, [_V16_I16, _V16_I16])
+        return builder.call(pmadd, [a, b])
+    wide = ir.VectorType(_I32, 16)
+    products = builder.mul(builder.sext(a, wide), builder.sext(b, wide))
+    even = builder.shuffle_vector(products, products, ir.Constant(_V8_I32, list(range(0, 16, 2))))
+    odd = builder.shuffle_vector(products, products, ir.Constant(_V8_I32, list(range(1, 16, 2))))
+    return builder.add(even, odd)
 
-    ``xi``, ``yi``: the observer's coordinates relative to the grid's origin (int64, within
-    int32); ``cone``: (5,) int64 ``behind_cones`` row of the observer's heading (a member at
-    offset d is behind when cross(a, d) > 0 and (or, ``union``) cross(b, d) < 0; a = b = 0:
-    none is); ``table``: ``COMPRESS_8``; ``adjacency``: (8,) int64 running lanes of the
-    adjacency bits (``cell_grid._scan_run``), of every member in range. The outputs need
-    room for kept + 8.
+
+def _pair(builder: ir.IRBuilder, low: ir.Value, high: ir.Value) -> ir.Value:
+    """8 x (low, high) int16 pairs (int64 scalars, taken modulo 2**16) as 16 x int16."""
+    packed = builder.or_(builder.and_(low, ir.Constant(_I64, 0xFFFF)),
+                         builder.shl(builder.and_(high, ir.Constant(_I64, 0xFFFF)),
+                                     ir.Constant(_I64, 16)))
+    return builder.bitcast(_splat(builder, builder.trunc(packed, _I32), _V8_I32), _V16_I16)
+
+
+def _offset_d2(builder: ir.IRBuilder, packed: ir.Value) -> ir.Value:
+    """dx**2 + dy**2 (8 x int32) of 8 narrow packed offsets (dx + b) | (dy + b) << 16
+    (``OFFSET_BIAS32``): the pairs less the bias, one ``vpmaddwd``."""
+    pairs = builder.sub(builder.bitcast(packed, _V16_I16), _const(_V16_I16, OFFSET_BIAS32))
+    return _pmaddwd(builder, pairs, pairs)
+
+
+@intrinsic
+def scan_run_narrow(typingctx, xys, ids, first, length, xi, yi, r2, nn_r2, cone, table,
+                    id_out, offset_out, kept, adjacency):
+    """Scan the run of grid members ``first .. first + length - 1`` (``narrow_grid``'s
+    int16 coordinate pairs and int32 ids, read in whole blocks of 8): append at ``kept``
+    the id and narrow packed offset (``OFFSET_BIAS32``; the later passes take the squared
+    distance from it, ``_offset_d2``) of each member in range (0 < d2 <= r2, int32) that is not behind the observer (``cone``) or is within the
+    nearest-neighbour radius (d2 <= nn_r2); returns the new count.
+
+    The offsets are int16 differences of coordinates taken modulo 2**16, exact for every
+    member of a run (its cells lie within the range plus a cell of the observer: under
+    2**15 inches); d2 and the cones' cross products are one ``vpmaddwd`` each. ``xi``,
+    ``yi``: the observer's coordinates relative to the grid's origin (int64); ``cone``:
+    (5,) int64 ``behind_cones`` row of the observer's heading (a member at offset d is
+    behind when cross(a, d) > 0 and (or, ``union``) cross(b, d) < 0; a = b = 0: none is);
+    ``table``: ``COMPRESS_8``; ``adjacency``: (8,) int64 running lanes of the adjacency
+    bits (``cell_grid._scan_run``), of every member in range. The outputs need room for
+    kept + 8.
     """
     i64 = types.int64
-    sig = i64(xs, ys, ids, i64, i64, i64, i64, i64, i64, cone, table, d2_out, id_out,
-              offset_out, i64, adjacency)
+    sig = i64(xys, ids, i64, i64, i64, i64, i64, i64, cone, table, id_out, offset_out, i64,
+              adjacency)
 
     def codegen(context, builder, signature, args):
-        xs_p, ys_p, ids_p = (_data(context, builder, signature.args[k], args[k])
-                             for k in range(3))
-        first, length, xi, yi, r2, nn_r2 = args[3:9]
-        cone_p = _data(context, builder, signature.args[9], args[9])
-        table_p, d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k])
-                                      for k in range(10, 14))
-        kept_in = args[14]
-        adj_p = _data(context, builder, signature.args[15], args[15])
-        xi_v = _splat(builder, builder.trunc(xi, _I32), _V8_I32)
-        yi_v = _splat(builder, builder.trunc(yi, _I32), _V8_I32)
+        xys_p, ids_p = (_data(context, builder, signature.args[k], args[k]) for k in range(2))
+        first, length, xi, yi, r2, nn_r2 = args[2:8]
+        cone_p = _data(context, builder, signature.args[8], args[8])
+        table_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k])
+                                for k in range(9, 12))
+        kept_in = args[12]
+        adj_p = _data(context, builder, signature.args[13], args[13])
+        own = _pair(builder, xi, yi)
         # d2 <= r2 as the sign of d2 - (r2 + 1) (r2 < MAX_RANGE**2: no wrap)
         r2_v = _splat(builder, builder.trunc(builder.add(r2, ir.Constant(_I64, 1)), _I32),
                       _V8_I32)
         nn_r2_v = _splat(builder, builder.trunc(builder.add(nn_r2, ir.Constant(_I64, 1)), _I32),
                          _V8_I32)
-        ax, ay, bx, by = (_splat(builder, builder.trunc(builder.load(builder.gep(
-            cone_p, [ir.Constant(_I64, k)])), _I32), _V8_I32) for k in range(4))
+        ax, ay, bx, by = (builder.load(builder.gep(cone_p, [ir.Constant(_I64, k)]))
+                          for k in range(4))
+        # cross(a, d) = ax dy - ay dx: the pairs (dx, dy) times (-ay, ax), summed
+        zero64 = ir.Constant(_I64, 0)
+        ray_a = _pair(builder, builder.sub(zero64, ay), ax)
+        ray_b = _pair(builder, builder.sub(zero64, by), bx)
         union = builder.icmp_signed("!=", builder.load(builder.gep(
             cone_p, [ir.Constant(_I64, 4)])), ir.Constant(_I64, 0))
         length_v = _splat(builder, builder.trunc(length, _I32), _V8_I32)
         iota = ir.Constant(_V8_I32, list(range(8)))
         zero = _const(_V8_I32, 0)
-        bias = _const(_V8_I32, OFFSET_BIAS32)
+        bias = _const(_V16_I16, OFFSET_BIAS32)
         adj_slot = cgutils.alloca_once_value(builder, _vload(builder, adj_p, ir.Constant(
             _I64, 0), _V8_I64, 8))
         kept_slot = cgutils.alloca_once_value(builder, kept_in)
@@ -356,20 +391,19 @@ def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, co
         with cgutils.for_range(builder, blocks) as loop:
             skip = builder.shl(loop.index, ir.Constant(_I64, 3))
             start = builder.add(first, skip)
-            dx = builder.sub(_vload(builder, xs_p, start, _V8_I32, 4), xi_v)
-            dy = builder.sub(_vload(builder, ys_p, start, _V8_I32, 4), yi_v)
+            dxy = builder.sub(builder.bitcast(_vload(builder, xys_p, start, _V8_I32, 4),
+                                              _V16_I16), own)
             agent = _vload(builder, ids_p, start, _V8_I32, 4)
-            d2 = builder.add(builder.mul(dx, dx), builder.mul(dy, dy))
+            d2 = _pmaddwd(builder, dxy, dxy)
             # The tests as sign bits of int32 lanes (x < y: the sign of x - y, exact for the
             # lanes in range), combined bitwise and read by one movmsk: as i1 vectors, AVX2
             # lowering packs every compare to 16-bit lanes first.
             in_run = builder.sub(builder.add(_splat(builder, builder.trunc(skip, _I32),
                                                     _V8_I32), iota), length_v)
             real = builder.and_(in_run, builder.sub(zero, d2))  # in the run, d2 > 0
-            # Behind the observer, beyond every sector's reach: in no sector (the members
-            # out of range wrap the int32 cross products, and are dropped anyway).
-            past_a = builder.sub(zero, builder.sub(builder.mul(ax, dy), builder.mul(ay, dx)))
-            short_of_b = builder.sub(builder.mul(bx, dy), builder.mul(by, dx))
+            # Behind the observer, beyond every sector's reach: in no sector.
+            past_a = builder.sub(zero, _pmaddwd(builder, dxy, ray_a))
+            short_of_b = _pmaddwd(builder, dxy, ray_b)
             behind = builder.select(union, builder.or_(past_a, short_of_b),
                                     builder.and_(past_a, short_of_b))
             seen = builder.or_(builder.not_(behind), builder.sub(d2, nn_r2_v))
@@ -379,8 +413,10 @@ def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, co
                                                  ir.Constant(_I64, 0))
             with builder.if_then(any_adjacent, likely=False):  # rare: neighbours 1 cell away
                 adjacent = builder.icmp_signed("<", adjacent_sign, zero)
-                dx64 = builder.sext(dx, _V8_I64)
-                dy64 = builder.sext(dy, _V8_I64)
+                pairs = builder.bitcast(dxy, _V8_I32)
+                dx64 = builder.sext(builder.ashr(builder.shl(pairs, _const(_V8_I32, 16)),
+                                                 _const(_V8_I32, 16)), _V8_I64)
+                dy64 = builder.sext(builder.ashr(pairs, _const(_V8_I32, 16)), _V8_I64)
                 code = builder.and_(builder.shl(builder.add(builder.add(dx64, builder.mul(
                     dy64, _const(_V8_I64, 3))), _const(_V8_I64, 4)), _const(_V8_I64, 2)),
                     _const(_V8_I64, 63))
@@ -389,13 +425,13 @@ def scan_run_narrow(typingctx, xs, ys, ids, first, length, xi, yi, r2, nn_r2, co
                 bit = builder.select(adjacent, builder.shl(_const(_V8_I64, 1), direction),
                                      _const(_V8_I64, 0))
                 builder.store(builder.or_(builder.load(adj_slot), bit), adj_slot)
-            offset = builder.or_(builder.add(dx, bias), builder.shl(builder.add(dy, bias),
-                                                                     _const(_V8_I32, 16)))
+            # (dx + bias) | (dy + bias) << 16: the pairs plus the bias (in [0, 2 bias) for
+            # the members kept)
+            offset = builder.bitcast(builder.add(dxy, bias), _V8_I32)
             mask = _sign_bits(builder, valid)
             order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32,
                            4)
             kept = builder.load(kept_slot)
-            _vstore(builder, _permd(builder, d2, order), d2_p, kept, 4)
             _vstore(builder, _permd(builder, agent, order), id_p, kept, 4)
             _vstore(builder, _permd(builder, offset, order), off_p, kept, 4)
             builder.store(builder.add(kept, _popcount(builder, mask)), kept_slot)
@@ -426,10 +462,10 @@ def _sign_of_true(builder: ir.IRBuilder, mask: ir.Value) -> ir.Value:
 
 
 def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value:
-    d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k]) for k in range(3))
-    n, ikey, nn_r2, t_max = args[3:7]
+    id_p, off_p = (_data(context, builder, signature.args[k], args[k]) for k in range(2))
+    n, ikey, nn_r2, t_max = args[2:6]
     thresholds_p, high_p, table_p, nn_p = (_data(context, builder, signature.args[k], args[k])
-                                           for k in (7, 8, 9, 10))
+                                           for k in (6, 7, 8, 9))
     n_v = _splat(builder, builder.trunc(n, _I32), _V8_I32)
     ikey_v = _splat(builder, ikey, _V4_I64)
     nn_r2_v = _splat(builder, builder.trunc(nn_r2, _I32), _V8_I32)
@@ -445,7 +481,8 @@ def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value
     blocks = builder.ashr(builder.add(n, ir.Constant(_I64, 7)), ir.Constant(_I64, 3))
     with cgutils.for_range(builder, blocks) as loop:
         start = builder.shl(loop.index, ir.Constant(_I64, 3))
-        d2 = _vload(builder, d2_p, start, _V8_I32, 4)
+        offset = _vload(builder, off_p, start, _V8_I32, 4)
+        d2 = _offset_d2(builder, offset)  # lanes past n: anything
         agent = _vload(builder, id_p, start, _V8_I32, 4)
         valid = builder.icmp_signed("<", builder.add(_splat(builder, builder.trunc(
             start, _I32), _V8_I32), iota), n_v)
@@ -491,8 +528,7 @@ def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value
             mask = builder.and_(builder.load(mask_slot), valid_bits)
             order = _vload(builder, table_p, builder.shl(mask, ir.Constant(_I64, 3)), _V8_I32, 4)
             kept = builder.load(kept_slot)
-            for base_p, value in ((d2_p, d2), (id_p, agent),
-                                  (off_p, _vload(builder, off_p, start, _V8_I32, 4))):
+            for base_p, value in ((id_p, agent), (off_p, offset)):
                 _vstore(builder, _permd(builder, value, order), base_p, kept, 4)
             builder.store(builder.add(kept, _popcount(builder, mask)), kept_slot)
     nn_key = builder.or_(builder.shl(builder.zext(builder.load(nn_d2_slot), _V8_I64),
@@ -502,10 +538,10 @@ def _detect_codegen(context, builder, signature, args, detect: bool) -> ir.Value
     return builder.load(kept_slot) if detect else n
 
 
-def _detect_signature(d2s, ids, offsets, thresholds, thresholds_high, table, nearest):
+def _detect_signature(ids, offsets, thresholds, thresholds_high, table, nearest):
     i64 = types.int64
-    return i64(d2s, ids, offsets, i64, types.uint64, i64, i64, thresholds, thresholds_high,
-               table, nearest)
+    return i64(ids, offsets, i64, types.uint64, i64, i64, thresholds, thresholds_high, table,
+               nearest)
 
 
 def thresholds_high(thresholds: np.ndarray) -> np.ndarray:
@@ -517,7 +553,7 @@ def thresholds_high(thresholds: np.ndarray) -> np.ndarray:
 
 
 @intrinsic
-def detect_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, thresholds,
+def detect_narrow(typingctx, ids, offsets, n, ikey, nn_r2, t_max, thresholds,
                   thresholds_high, table, nearest):
     """Over the n candidates in range of ``scan_run_narrow`` (8 a step): keep, compacted in
     place and in order, those detected ((splitmix64(ikey ^ id) >> 11) < thresholds[min(d2,
@@ -528,7 +564,7 @@ def detect_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, threshold
     the lanes' least packed key (d2 << 32 | id) with d2 <= nn_r2 among all n (detected or
     not). Room for n + 8.
     """
-    sig = _detect_signature(d2s, ids, offsets, thresholds, thresholds_high, table, nearest)
+    sig = _detect_signature(ids, offsets, thresholds, thresholds_high, table, nearest)
 
     def codegen(context, builder, signature, args):
         return _detect_codegen(context, builder, signature, args, detect=True)
@@ -537,11 +573,11 @@ def detect_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, threshold
 
 
 @intrinsic
-def nearest_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, thresholds,
+def nearest_narrow(typingctx, ids, offsets, n, ikey, nn_r2, t_max, thresholds,
                    thresholds_high, table, nearest):
     """``detect_narrow``'s ``nearest`` alone (perfect sensing: every candidate kept; returns
     n; ``ikey``, ``t_max``, the thresholds and ``table`` unused)."""
-    sig = _detect_signature(d2s, ids, offsets, thresholds, thresholds_high, table, nearest)
+    sig = _detect_signature(ids, offsets, thresholds, thresholds_high, table, nearest)
 
     def codegen(context, builder, signature, args):
         return _detect_codegen(context, builder, signature, args, detect=False)
@@ -550,7 +586,7 @@ def nearest_narrow(typingctx, d2s, ids, offsets, n, ikey, nn_r2, t_max, threshol
 
 
 @intrinsic
-def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span_hi, table,
+def angles_in_span_narrow(typingctx, ids, offsets, n, hc, hs, span_lo, span_hi, table,
                           keys, q, kept_offsets):
     """Packed keys (d2 << 32 | id) and pseudo-angles (narrow offsets turned by the heading,
     cos hc, sin hs, with the IEEE operations of ``cell_grid.pseudo_angle``) of the n
@@ -561,16 +597,15 @@ def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span
     ``table``: ``COMPRESS_4``; ``keys``, ``q``, ``kept_offsets``: room for n + 4.
     """
     f64 = types.float64
-    sig = types.int64(d2s, ids, offsets, types.int64, f64, f64, f64, f64, table, keys, q,
+    sig = types.int64(ids, offsets, types.int64, f64, f64, f64, f64, table, keys, q,
                       kept_offsets)
 
     def codegen(context, builder, signature, args):
-        d2_p, id_p, off_p = (_data(context, builder, signature.args[k], args[k])
-                             for k in range(3))
-        n = args[3]
-        hc, hs, span_lo, span_hi = args[4:8]
+        id_p, off_p = (_data(context, builder, signature.args[k], args[k]) for k in range(2))
+        n = args[2]
+        hc, hs, span_lo, span_hi = args[3:7]
         table_p, keys_p, q_p, kept_off_p = (_data(context, builder, signature.args[k], args[k])
-                                            for k in range(8, 12))
+                                            for k in range(7, 11))
         q_bits_p = builder.bitcast(q_p, _I64.as_pointer())
         n_v = _splat(builder, builder.trunc(n, _I32), _V4_I32)
         hc_v, hs_v, lo_v, hi_v = (_splat(builder, v, _V4_F64)
@@ -581,13 +616,13 @@ def angles_in_span_narrow(typingctx, d2s, ids, offsets, n, hc, hs, span_lo, span
         blocks = builder.ashr(builder.add(n, ir.Constant(_I64, 3)), ir.Constant(_I64, 2))
         with cgutils.for_range(builder, blocks) as loop:
             start = builder.shl(loop.index, ir.Constant(_I64, 2))
-            d2 = _vload(builder, d2_p, start, _V4_I32, 4)
             agent = _vload(builder, id_p, start, _V4_I32, 4)
             packed = _vload(builder, off_p, start, _V4_I32, 4)
-            key = builder.or_(builder.shl(builder.zext(d2, _V4_I64), _const(_V4_I64, 32)),
-                              builder.zext(agent, _V4_I64))
             dx = builder.sub(builder.and_(packed, _const(_V4_I32, 0xFFFF)), bias)
             dy = builder.sub(builder.lshr(packed, _const(_V4_I32, 16)), bias)
+            d2 = builder.add(builder.mul(dx, dx), builder.mul(dy, dy))
+            key = builder.or_(builder.shl(builder.zext(d2, _V4_I64), _const(_V4_I64, 32)),
+                              builder.zext(agent, _V4_I64))
             qv = pseudo_angle_ir(builder, builder.sitofp(dx, _V4_F64),
                                  builder.sitofp(dy, _V4_F64), hc_v, hs_v)
             # span_lo <= q < span_hi as sign bits: q - lo >= +0 exactly when q >= lo (a
@@ -710,21 +745,18 @@ def sector_minima_narrow(typingctx, q, keys, n, bounds, n_sectors, seam_q, best,
 
 @njit(cache=True)
 def narrow_grid(xs, ys, ids, origin_x, origin_y):
-    """int32 copies of a dense grid's xs - origin_x, ys - origin_y and ids (with the
-    sentinels), or three empty arrays when some value would not fit (``NARROW_LIMIT``)."""
+    """(xys, ids) int32 copies of a dense grid (with the sentinels) for ``scan_run_narrow``:
+    xys holds (xs - origin_x) mod 2**16 in its low half and (ys - origin_y) mod 2**16 in its
+    high half; two empty arrays when some id would not fit (``NARROW_LIMIT``)."""
     m = xs.shape[0]
     fits = True
     for t in range(m):
-        fits &= ((xs[t] - origin_x < NARROW_LIMIT) & (xs[t] - origin_x > -NARROW_LIMIT)
-                 & (ys[t] - origin_y < NARROW_LIMIT) & (ys[t] - origin_y > -NARROW_LIMIT)
-                 & (ids[t] < NARROW_LIMIT))
+        fits &= ids[t] < NARROW_LIMIT
     if not fits:
-        return np.empty(0, np.int32), np.empty(0, np.int32), np.empty(0, np.int32)
-    x32 = np.empty(m, np.int32)
-    y32 = np.empty(m, np.int32)
+        return np.empty(0, np.int32), np.empty(0, np.int32)
+    xy32 = np.empty(m, np.int32)
     id32 = np.empty(m, np.int32)
     for t in range(m):
-        x32[t] = np.int32(xs[t] - origin_x)
-        y32[t] = np.int32(ys[t] - origin_y)
+        xy32[t] = np.int32(((xs[t] - origin_x) & 0xFFFF) | (((ys[t] - origin_y) & 0xFFFF) << 16))
         id32[t] = np.int32(ids[t])
-    return x32, y32, id32
+    return xy32, id32

@@ -19,8 +19,9 @@ affordable (a swarm with far outliers uses the hashed grid of ``kernels``).
 
 Two builds of the kernel's inner steps give the same bits: the scalar loops (any CPU,
 and plain Python) and the int32 steps of :mod:`swarm_env.avx2` (``narrow``, every CPU with
-AVX2, AVX-512 ones included). The narrow build scans int32 copies of the grid
-(coordinates relative to its origin, ``avx2.narrow_grid``), compacting those in range with
+AVX2, AVX-512 ones included). The narrow build scans 32-bit copies of the grid
+(int16 coordinate pairs relative to its origin and int32 ids, ``avx2.narrow_grid``; the
+distance and the cones' cross products one ``vpmaddwd`` each), compacting those in range with
 a permutation table (less those behind every sector's reach, ``behind_cones``, unless near
 enough to be the nearest neighbour; their detection draws are counter-based, so no other
 draw changes); then, under imperfect sensing, draws detection for those only and compacts
@@ -92,8 +93,9 @@ of another run (a min-reduction does not mind a duplicate), or these sentinels, 
 SENTINEL_GAP = 4 * 1024
 """Sentinels lie this far (inches, > MAX_RANGE) beyond every member in x and y."""
 NARROW_SHIFT_MAX = 12
-"""The int32 steps (``avx2``) take cells up to 2**this inches (a run's members then lie
-within 2**12 + MAX_RANGE inches of the observer each way: their d2 fits in int32)."""
+"""The narrow steps (``avx2``) take cells up to 2**this inches (a run's members then lie
+within 2**12 + MAX_RANGE inches of the observer each way: their offsets fit in int16 and
+their d2 in int32)."""
 
 
 @njit(cache=True)
@@ -454,9 +456,9 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
         half_width[gap] = np.int64(math.floor(math.sqrt(r2 - np.float64(gap * gap))))
     origin_x = min_cx << shift_x
     origin_y = min_cy << shift_y
-    narrow_x = narrow_y = narrow_ids = np.empty(0, np.int32)
+    narrow_xys = narrow_ids = np.empty(0, np.int32)
     if narrow is not None and max(shift_x, shift_y) <= NARROW_SHIFT_MAX:
-        narrow_x, narrow_y, narrow_ids = narrow_grid(xs, ys, ids, origin_x, origin_y)
+        narrow_xys, narrow_ids = narrow_grid(xs, ys, ids, origin_x, origin_y)
     narrowed = narrow_ids.shape[0] > 0  # else (too far apart for int32): the scalar loops
     nn_r2_narrow = min(nn_r2_cells, r2_cells)
     t_max = np.int64(thresholds.shape[0] - 1)
@@ -489,8 +491,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
         keys = np.empty(capacity, np.int64)
         deltas = np.empty(capacity, np.int64)
         draws = np.empty(capacity if not narrowed and imperfect else 0, np.int64)
-        d2s = np.empty(capacity if narrowed else 0, np.int32)  # the narrow scan's outputs
-        js = np.empty(capacity if narrowed else 0, np.int32)
+        js = np.empty(capacity if narrowed else 0, np.int32)  # the narrow scan's outputs
         deltas32 = np.empty(capacity if narrowed else 0, np.int32)
         kept_deltas = np.empty(capacity if narrowed else 0, np.int64)  # of those in a span
         delta_of = np.empty(n_sectors, np.int64)  # each sector's sure nearest's offset
@@ -525,10 +526,10 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                 a = starts[row * width + col_lo]
                 b = starts[row * width + col_hi + 1]
                 if narrowed:  # int32 lanes: scan and compact those in range
-                    n = scan_run_narrow(narrow_x, narrow_y, narrow_ids, a, b - a, xi - origin_x,
+                    n = scan_run_narrow(narrow_xys, narrow_ids, a, b - a, xi - origin_x,
                                         yi - origin_y, r2_cells, nn_r2_narrow,
-                                        cones[own_heading[u]], COMPRESS_8, d2s, js, deltas32,
-                                        n, adjacency_lanes)
+                                        cones[own_heading[u]], COMPRESS_8, js, deltas32, n,
+                                        adjacency_lanes)
                     continue
                 c = a + ((b - a + RUN_PAD - 1) // RUN_PAD) * RUN_PAD  # whole blocks (RUN_PAD)
                 nn_best, adjacent_bits = _scan_run(
@@ -564,13 +565,13 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     span_lo = -np.inf
                     span_hi = np.inf
                 if imperfect:
-                    n = detect_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
-                                      thresholds, thresholds_high, COMPRESS_8, nn_lanes)
+                    n = detect_narrow(js, deltas32, n, ikey, nn_r2_narrow, t_max, thresholds,
+                                      thresholds_high, COMPRESS_8, nn_lanes)
                 else:
-                    n = nearest_narrow(d2s, js, deltas32, n, ikey, nn_r2_narrow, t_max,
-                                       thresholds, thresholds_high, COMPRESS_8, nn_lanes)
-                n = angles_in_span_narrow(d2s, js, deltas32, n, hc, hs, span_lo, span_hi,
-                                          COMPRESS_4, keys, q, kept_deltas)
+                    n = nearest_narrow(js, deltas32, n, ikey, nn_r2_narrow, t_max, thresholds,
+                                       thresholds_high, COMPRESS_8, nn_lanes)
+                n = angles_in_span_narrow(js, deltas32, n, hc, hs, span_lo, span_hi, COMPRESS_4,
+                                          keys, q, kept_deltas)
                 for k in range(LANES):
                     nn_best = min(nn_best, nn_lanes[k])
                 sector_minima_narrow(q, keys, n, bounds, n_sectors, EDGE_Q, best_of, wide_of,

@@ -42,19 +42,29 @@ def test_compress_tables_list_the_selected_lanes_in_order() -> None:
         assert avx2.COMPRESS_4[m, :len(pairs)].tolist() == pairs
 
 
-def test_narrow_grid_copies_or_gives_up() -> None:
-    xs = np.array([5, 9, 2**40], np.int64)
-    ys = np.array([7, 3, 1], np.int64)
-    ids = np.array([0, 1, -1], np.int64)
-    x32, y32, id32 = avx2.narrow_grid(xs[:2], ys[:2], ids[:2], np.int64(4), np.int64(3))
-    assert x32.tolist() == [1, 5] and y32.tolist() == [4, 0] and id32.tolist() == [0, 1]
-    assert x32.dtype == np.int32
-    assert avx2.narrow_grid(xs, ys, ids, np.int64(0), np.int64(0))[0].shape == (0,)
+def test_narrow_grid_packs_coordinate_pairs_or_gives_up() -> None:
+    """Low half (x - origin_x) mod 2**16, high half (y - origin_y) mod 2**16: a world wider
+    than int16 wraps, and the int16 differences of two members under 2**15 apart are still
+    the true ones; ids must fit."""
+    xs = np.array([5, 9, 4 + 65_530, 4 + 65_540], np.int64)
+    ys = np.array([7, 3, 3 + 100_000, 3 + 99_990], np.int64)
+    ids = np.array([0, 1, 2, -1], np.int64)
+    xys, id32 = avx2.narrow_grid(xs, ys, ids, np.int64(4), np.int64(3))
+    assert xys.dtype == np.int32 and id32.dtype == np.int32
+    pairs = xys.view(np.int16).reshape(-1, 2)
+    assert pairs[:, 0].tolist() == [1, 5, -6, 4]
+    assert pairs[:, 1].tolist() == [4, 0, 100_000 - 2 * 65_536, 99_990 - 2 * 65_536]
+    assert id32.tolist() == [0, 1, 2, -1]
+    assert (pairs[3] - pairs[2]).tolist() == [10, -10]  # int16 arithmetic wraps
+    too_big = np.array([0, avx2.NARROW_LIMIT], np.int64)
+    assert avx2.narrow_grid(xs[:2], ys[:2], too_big, np.int64(0), np.int64(0))[0].shape == (0,)
 
 
-@pytest.mark.parametrize("layout", ["random", "lattice", "clustered"])
+@pytest.mark.parametrize("layout", ["random", "lattice", "clustered", "strip"])
 def test_kernel_with_and_without_narrow_steps_gives_the_same_bits(layout: str) -> None:
     """Lattices put many candidates exactly on sector edges (the exact rule settles them);
+    a strip 140,000 inches long wraps the narrow scan's int16 coordinates twice (its
+    differences stay exact);
     8 x 45 degrees reach straight behind (the seam); clustered agents share cells and stand
     next to each other (adjacency, d2 ties, the nearest); offsets 0, 2 and 30 degrees. The
     narrow scan drops candidates behind the sectors' reach (``behind_cones``): a cone of
@@ -72,6 +82,10 @@ def test_kernel_with_and_without_narrow_steps_gives_the_same_bits(layout: str) -
         x = rng.integers(0, 60, 1500).astype(np.int64)
         y = rng.integers(-30, 30, 1500).astype(np.int64)
         configs = [{}, {"max_offset_deg": 30.0, "mean_detection_range": 20.0}]
+    elif layout == "strip":
+        flat = rng.choice(140_000 * 40, size=3000, replace=False)
+        x, y = (flat % 140_000).astype(np.int64), (flat // 140_000 - 20).astype(np.int64)
+        configs = [{}, {"max_offset_deg": 30.0, "mean_detection_range": 200.0}]
     else:
         flat = rng.choice(1500 * 1500, size=2500, replace=False)
         x, y = (flat % 1500 - 700).astype(np.int64), (flat // 1500 + 10**6).astype(np.int64)
@@ -128,11 +142,13 @@ def test_narrow_steps_compile_and_agree_without_avx2(tmp_path) -> None:
 
 
 def test_constants_shared_with_cell_grid() -> None:
-    """Kept offsets fit the narrow packing; a run's d2 fits in int32; the copies of
+    """Kept offsets fit the narrow packing; a run's offsets fit in int16 and its d2 in
+    int32; the copies of
     cell_grid's constants (avx2 cannot import it) agree."""
     assert avx2._NONE == int(cell_grid.NONE)
     assert avx2._ADJACENT_DIRECTION == int(cell_grid.ADJACENT_DIRECTION)
     assert avx2.OFFSET_BIAS32 >= cell_grid.MAX_RANGE and 2 * avx2.OFFSET_BIAS32 <= 2**16
+    assert (1 << cell_grid.NARROW_SHIFT_MAX) + cell_grid.MAX_RANGE < 2**15  # int16 offsets
     assert 2 * ((1 << cell_grid.NARROW_SHIFT_MAX) + cell_grid.MAX_RANGE) ** 2 < 2**31
 
 
@@ -172,13 +188,16 @@ def test_detection_draws_whose_top_bits_tie_with_the_threshold_take_the_exact_te
     from numba import njit
 
     @njit
-    def detect(d2s, ids, ikey, thresholds, high):
-        offsets = np.zeros(d2s.shape[0], np.int32)
+    def detect(offsets, ids, ikey, thresholds, high):
         nearest = np.empty(8, np.int64)
-        n = d2s.shape[0] - 8
-        kept = avx2.detect_narrow(d2s, ids, offsets, n, ikey, 0, thresholds.shape[0] - 1,
+        n = offsets.shape[0] - 8
+        kept = avx2.detect_narrow(ids, offsets, n, ikey, 0, thresholds.shape[0] - 1,
                                   thresholds, high, avx2.COMPRESS_8, nearest)
         return ids[:kept].copy()
+
+    def packed(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+        bias = avx2.OFFSET_BIAS32
+        return ((dx + bias) | ((dy + bias) << 16)).astype(np.int32)
 
     thresholds = cell_grid.detection_thresholds(10001, 40.0)
     high = avx2.thresholds_high(thresholds)
@@ -186,7 +205,10 @@ def test_detection_draws_whose_top_bits_tie_with_the_threshold_take_the_exact_te
     assert _splitmix64(_splitmix64_inverse(0x0123456789ABCDEF)) == 0x0123456789ABCDEF
     rng = np.random.default_rng(5)
     ties = 0
-    for d2 in (1, 2, 50, 777, 1600, 5000, 9999, 10000):
+    # lane 0's offsets: d2 = 1, 2, 50, 761, 1600, 5000, 9901, 10000
+    for dx0, dy0 in ((1, 0), (-1, 1), (7, -1), (20, 19), (0, -40), (-70, -10), (99, 10),
+                     (100, 0)):
+        d2 = dx0 * dx0 + dy0 * dy0
         t = int(thresholds[d2])
         for low in (-1, 0, 1):
             draw = t + low  # same top 32 of 53 bits as t (t's low 21 bits are not all 0 or 1)
@@ -194,11 +216,12 @@ def test_detection_draws_whose_top_bits_tie_with_the_threshold_take_the_exact_te
                 continue
             ties += 1
             ids = np.concatenate([[7], rng.integers(0, 2**28, 10), np.zeros(8)]).astype(np.int32)
-            d2s = np.concatenate([[d2], rng.integers(1, 10001, 10), np.zeros(8)]).astype(np.int32)
+            dx = np.concatenate([[dx0], rng.integers(-70, 71, 10), np.zeros(8)]).astype(np.int64)
+            dy = np.concatenate([[dy0], rng.integers(1, 71, 10), np.zeros(8)]).astype(np.int64)
             ikey = _splitmix64_inverse((draw << 11) | int(rng.integers(0, 2**11))) ^ 7
-            want = [int(j) for j, d in zip(ids[:11], d2s[:11])
-                    if _splitmix64(ikey ^ int(j)) >> 11 < int(thresholds[d])]
-            got = detect(d2s, ids, np.uint64(ikey), thresholds, high)  # compacts in place
+            want = [int(j) for j, a, b in zip(ids[:11], dx[:11], dy[:11])
+                    if _splitmix64(ikey ^ int(j)) >> 11 < int(thresholds[a * a + b * b])]
+            got = detect(packed(dx, dy), ids, np.uint64(ikey), thresholds, high)  # in place
             assert got.tolist() == want, (d2, low)
             assert (7 in want) == (low < 0)
     assert ties >= 20
