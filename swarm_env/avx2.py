@@ -1,4 +1,4 @@
-"""AVX2 steps of the dense sensing kernel: int32 lanes and table-driven compaction.
+"""AVX2 steps of the dense sensing kernel: int16 and int32 lanes, table-driven compaction.
 
 The scalar loops of :mod:`swarm_env.cell_grid` spend most of their time in three places
 LLVM's loop vectoriser leaves poor or scalar: the scan of the candidates (int64 lanes,
@@ -7,19 +7,25 @@ detected (a loop with a dependent store index never vectorises) and the pseudo-a
 per-sector minima over the few candidates kept (short loops). These intrinsics
 write those steps as LLVM vector IR that maps onto AVX2:
 
-* ``scan_run_narrow``: the scan over int32 copies of the grid's coordinates and ids
-  (``narrow_grid``: 8 lanes a register, native multiplies and compares), the range
-  test, the drop of those behind every sector's reach (two int32 cross products with the
-  rays of ``cell_grid.behind_cones``; kept within the nearest-neighbour radius) and the
-  compaction of the others in the same pass. The compress is
+* ``scan_run_narrow``: the scan over 32-bit copies of the grid (``narrow_grid``: each
+  member's coordinates as an int16 pair, taken modulo 2**16, and its int32 id; 8 members a
+  register), the range test, the drop of those behind every sector's reach (the cross
+  products with the rays of ``cell_grid.behind_cones``; kept within the nearest-neighbour
+  radius) and the compaction of the others' ids and packed offsets in the same pass. One
+  ``vpsubw`` gives 8 offsets (exact: a run's members lie within 2**15 inches of the
+  observer), and the squared distance and each cross product are one ``vpmaddwd``
+  (``_pmaddwd``) where int32 lanes took two multiplies and an add or subtract; the later
+  passes take the squared distance from the packed offset (``_offset_d2``), so the scan
+  stores two arrays, not three. That took the kernel to 0.962 x its time at 2,000 agents and
+  0.932 x at 1,000,000 (alternating calls on captured arguments, a Zen 3). The compress is
   ``vpermd`` with a permutation from a table (``COMPRESS_8``: for each 8-bit mask, the
   lanes kept, in order), then a full-width store: unselected lanes land after the kept
   ones and are overwritten by the next block.
 * ``detect_narrow`` (imperfect sensing; ``nearest_narrow`` under perfect): over those in
-  range, 8 a step, the nearest neighbour (a lexicographic (d2, id) minimum in int32
-  lanes), the counter-based detection draw (``kernels.splitmix64`` over two 4 x int64
-  halves: the same bits) against the threshold table and the compaction of those
-  detected, in place. The draw's top 32 bits meet the threshold's (``thresholds_high``:
+  range, 8 a step, the squared distance from the packed offset, the nearest neighbour (a
+  lexicographic (d2, id) minimum in int32 lanes), the counter-based detection draw
+  (``kernels.splitmix64`` over two 4 x int64 halves: the same bits) against the threshold
+  table and the compaction of those detected, in place. The draw's top 32 bits meet the threshold's (``thresholds_high``:
   one ``vpgatherdd`` of 8 lanes from a table half the size, one compare, one ``movmsk``);
   only where they tie (odds 2**-32 a lane) does the block take the exact 53-bit test
   (``vpgatherdq``: LLVM would split a gather into scalar loads on AMD CPUs). That first
@@ -27,10 +33,10 @@ write those steps as LLVM vector IR that maps onto AVX2:
   (paired, captured arguments, a Zen 3).
   The draws come after the range test (half the candidates scanned are out of range);
   fusing them into the scan measured slower on a Zen 3.
-* ``angles_in_span_narrow``: over those kept, 4 a step, the packed key (d2 << 32 | id) and
-  the pseudo-angle (the IEEE operations of ``cell_grid.pseudo_angle``: the same bits),
-  keeping those within some sector's reach (``COMPRESS_4``: ``vpermd`` over int32 pairs),
-  with their narrow packed offsets.
+* ``angles_in_span_narrow``: over those kept, 4 a step, the packed key (d2 << 32 | id, d2
+  from the offset) and the pseudo-angle (the IEEE operations of ``cell_grid.pseudo_angle``:
+  the same bits), keeping those within some sector's reach (``COMPRESS_4``: ``vpermd`` over
+  int32 pairs), with their narrow packed offsets.
 * ``sector_minima_narrow``: sector by sector, the least key surely inside and maybe inside
   (``cell_grid._nearest_in_sector``'s two min-reductions), 4 candidates a step, as
   doubles (key | the bits of 1.0 is 1 + key / 2**52, normal, ordered like the key):
@@ -341,8 +347,9 @@ def scan_run_narrow(typingctx, xys, ids, first, length, xi, yi, r2, nn_r2, cone,
     """Scan the run of grid members ``first .. first + length - 1`` (``narrow_grid``'s
     int16 coordinate pairs and int32 ids, read in whole blocks of 8): append at ``kept``
     the id and narrow packed offset (``OFFSET_BIAS32``; the later passes take the squared
-    distance from it, ``_offset_d2``) of each member in range (0 < d2 <= r2, int32) that is not behind the observer (``cone``) or is within the
-    nearest-neighbour radius (d2 <= nn_r2); returns the new count.
+    distance from it, ``_offset_d2``) of each member in range (0 < d2 <= r2, int32) that
+    is not behind the observer (``cone``) or is within the nearest-neighbour radius
+    (d2 <= nn_r2); returns the new count.
 
     The offsets are int16 differences of coordinates taken modulo 2**16, exact for every
     member of a run (its cells lie within the range plus a cell of the observer: under

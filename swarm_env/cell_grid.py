@@ -18,7 +18,7 @@ The grid is dense over the bounding box; ``grid_fits`` says when that is
 affordable (a swarm with far outliers uses the hashed grid of ``kernels``).
 
 Two builds of the kernel's inner steps give the same bits: the scalar loops (any CPU,
-and plain Python) and the int32 steps of :mod:`swarm_env.avx2` (``narrow``, every CPU with
+and plain Python) and the narrow steps of :mod:`swarm_env.avx2` (``narrow``, every CPU with
 AVX2, AVX-512 ones included). The narrow build scans 32-bit copies of the grid
 (int16 coordinate pairs relative to its origin and int32 ids, ``avx2.narrow_grid``; the
 distance and the cones' cross products one ``vpmaddwd`` each), compacting those in range with
@@ -435,10 +435,10 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     ``cones``: (8, 5) int64 ``behind_cones`` per heading: the narrow scan drops the
     candidates behind every sector's reach (unless within ``nn_radius``) before their
     detection draws (the draws are counter-based, so the others' bits do not change).
-    ``narrow``: True for the int32 steps of ``avx2`` (where ``avx2.AVX2_STEPS``; cells up to
-    2**NARROW_SHIFT_MAX inches and a grid whose coordinates fit ``avx2.narrow_grid``, else
-    the scalar loops), None for the scalar loops (a kernel compiled for None has no vector
-    steps); the same results either way. Needs max_range < MAX_RANGE.
+    ``narrow``: True for the narrow (int16 and int32 lane) steps of ``avx2`` (where
+    ``avx2.AVX2_STEPS``; cells up to 2**NARROW_SHIFT_MAX inches and a grid whose
+    coordinates fit ``avx2.narrow_grid``, else the scalar loops), None for the scalar loops
+    (a kernel compiled for None has no vector steps); the same results either way. Needs max_range < MAX_RANGE.
     """
     n_sectors = sector_lo.shape[0]
     occluding = occluders.shape[0] > 0
@@ -525,7 +525,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     continue
                 a = starts[row * width + col_lo]
                 b = starts[row * width + col_hi + 1]
-                if narrowed:  # int32 lanes: scan and compact those in range
+                if narrowed:  # int16 offsets, int32 lanes: scan and compact those in range
                     n = scan_run_narrow(narrow_xys, narrow_ids, a, b - a, xi - origin_x,
                                         yi - origin_y, r2_cells, nn_r2_narrow,
                                         cones[own_heading[u]], COMPRESS_8, js, deltas32, n,

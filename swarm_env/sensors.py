@@ -270,7 +270,7 @@ class NeighbourDetector:
         self.kernel = kernel
         path = sensing_path()
         self.narrow_steps = path == "avx2"
-        """Whether the dense kernel takes the int32 steps of ``avx2`` (default: where the
+        """Whether the dense kernel takes the narrow steps of ``avx2`` (default: where the
         CPU has AVX2; ``sensing_path``); the same bits either way."""
         dense_possible = sensing.max_range < cell_grid.MAX_RANGE
         if kernel == "dense" and not dense_possible:
