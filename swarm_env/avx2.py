@@ -25,8 +25,9 @@ write those steps as LLVM vector IR that maps onto AVX2:
   range, 8 a step, the squared distance from the packed offset, the nearest neighbour (a
   lexicographic (d2, id) minimum in int32 lanes), the counter-based detection draw
   (``kernels.splitmix64`` over two 4 x int64 halves: the same bits) against the threshold
-  table and the compaction of those detected, in place. The draw's top 32 bits meet the threshold's (``thresholds_high``:
-  one ``vpgatherdd`` of 8 lanes from a table half the size, one compare, one ``movmsk``);
+  table and the compaction of those detected, in place. The draw's top 32 bits meet the
+  threshold's (``thresholds_high``: one ``vpgatherdd`` of 8 lanes from a table half the
+  size, one compare, one ``movmsk``);
   only where they tie (odds 2**-32 a lane) does the block take the exact 53-bit test
   (``vpgatherdq``: LLVM would split a gather into scalar loads on AMD CPUs). That first
   test took the kernel to 0.968 x its time at 2,000 agents and 0.955 x at 1,000,000

@@ -438,7 +438,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     ``narrow``: True for the narrow (int16 and int32 lane) steps of ``avx2`` (where
     ``avx2.AVX2_STEPS``; cells up to 2**NARROW_SHIFT_MAX inches and a grid whose
     coordinates fit ``avx2.narrow_grid``, else the scalar loops), None for the scalar loops
-    (a kernel compiled for None has no vector steps); the same results either way. Needs max_range < MAX_RANGE.
+    (a kernel compiled for None has no vector steps); the same results either way. Needs
+    max_range < MAX_RANGE.
     """
     n_sectors = sector_lo.shape[0]
     occluding = occluders.shape[0] > 0
