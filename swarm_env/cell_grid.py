@@ -90,37 +90,12 @@ RUN_PAD = 8
 of candidates in whole blocks of this many (the vectorised loop then needs no scalar tail):
 the extra entries it reads are members of the following cells, out of range or candidates
 of another run (a min-reduction does not mind a duplicate), or these sentinels, far away."""
-SCRATCH_START = 4096
-"""Entries of each chunk's candidate scratch at first (it grows where a disc holds more;
-at the paper's density a disc's runs hold about 140)."""
 SENTINEL_GAP = 4 * 1024
 """Sentinels lie this far (inches, > MAX_RANGE) beyond every member in x and y."""
 NARROW_SHIFT_MAX = 12
 """The narrow steps (``avx2``) take cells up to 2**this inches (a run's members then lie
 within 2**12 + MAX_RANGE inches of the observer each way: their offsets fit in int16 and
 their d2 in int32)."""
-
-
-@njit(cache=True)
-def _scratch(room, n, narrowed, imperfect, keys, deltas, js, deltas32):
-    """(q, keys, deltas, draws, js, deltas32, kept_deltas): ``_sense_dense``'s per-chunk
-    scratch arrays with ``room`` entries (those its build uses; the others empty), the
-    first ``n`` entries of the scan's outputs (keys and deltas, or the narrow js and
-    deltas32) copied from the arrays given."""
-    q = np.empty(room, np.float64)
-    new_keys = np.empty(room, np.int64)
-    new_deltas = np.empty(room if not narrowed else 0, np.int64)
-    draws = np.empty(room if not narrowed and imperfect else 0, np.int64)
-    new_js = np.empty(room if narrowed else 0, np.int32)  # the narrow scan's outputs
-    new_deltas32 = np.empty(room if narrowed else 0, np.int32)
-    kept_deltas = np.empty(room if narrowed else 0, np.int64)  # of those in a span
-    if n > 0 and narrowed:
-        new_js[:n] = js[:n]
-        new_deltas32[:n] = deltas32[:n]
-    elif n > 0:
-        new_keys[:n] = keys[:n]
-        new_deltas[:n] = deltas[:n]
-    return q, new_keys, new_deltas, draws, new_js, new_deltas32, kept_deltas
 
 
 @njit(cache=True)
@@ -476,11 +451,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     nn_r2_cells = np.int64(math.floor(nn_radius * nn_radius))
     n_obs = order.shape[0]
     n_chunks = (n_obs + OBSERVERS_PER_CHUNK - 1) // OBSERVERS_PER_CHUNK
-    # Each chunk's scratch starts at SCRATCH_START entries and grows when a disc holds more
-    # candidates (runs do not overlap: at most every member, then one block). Sized for the
-    # worst case (every member), a chunk's scratch at 1,000,000 agents is ~40 MB, allocated
-    # and freed per chunk: threads then wait on the allocator and the page tables.
-    room_start = min(ids.shape[0], SCRATCH_START)
+    capacity = ids.shape[0]  # runs do not overlap: at most every member, then one block
     half_width = np.empty(reach + 1, np.int64)  # of the disc, at each distance from its centre
     for gap in range(reach + 1):
         half_width[gap] = np.int64(math.floor(math.sqrt(r2 - np.float64(gap * gap))))
@@ -517,10 +488,13 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
         bounds = np.empty((5, n_sectors))  # per sector: lo_in, hi_in, lo_out, hi_out, touch
         best_of = np.empty(n_sectors, np.int64)
         wide_of = np.empty(n_sectors, np.int64)
-        room = room_start
-        q, keys, deltas, draws, js, deltas32, kept_deltas = _scratch(
-            room, 0, narrowed, imperfect, np.empty(0, np.int64), np.empty(0, np.int64),
-            np.empty(0, np.int32), np.empty(0, np.int32))
+        q = np.empty(capacity, np.float64)
+        keys = np.empty(capacity, np.int64)
+        deltas = np.empty(capacity, np.int64)
+        draws = np.empty(capacity if not narrowed and imperfect else 0, np.int64)
+        js = np.empty(capacity if narrowed else 0, np.int32)  # the narrow scan's outputs
+        deltas32 = np.empty(capacity if narrowed else 0, np.int32)
+        kept_deltas = np.empty(capacity if narrowed else 0, np.int64)  # of those in a span
         delta_of = np.empty(n_sectors, np.int64)  # each sector's sure nearest's offset
         nn_lanes = np.empty(LANES, np.int64)
         adjacency_lanes = np.empty(LANES, np.int64)  # the narrow scan's running adjacency bits
@@ -552,10 +526,6 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                     continue
                 a = starts[row * width + col_lo]
                 b = starts[row * width + col_hi + 1]
-                if n + (b - a) + RUN_PAD > room:  # a crowded disc: more scratch
-                    room = max(2 * room, n + (b - a) + RUN_PAD)
-                    q, keys, deltas, draws, js, deltas32, kept_deltas = _scratch(
-                        room, n, narrowed, imperfect, keys, deltas, js, deltas32)
                 if narrowed:  # int16 offsets, int32 lanes: scan and compact those in range
                     n = scan_run_narrow(narrow_xys, narrow_ids, a, b - a, xi - origin_x,
                                         yi - origin_y, r2_cells, nn_r2_narrow,

@@ -132,27 +132,6 @@ def test_runs_read_past_their_end_harmlessly(shape: str) -> None:
     np.testing.assert_array_equal(ctx.adjacent_occupied, np.array(adjacent, bool))
 
 
-@pytest.mark.parametrize("path", ["auto", "scalar"])
-def test_crowded_discs_grow_the_scratch(path: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A disc holding more candidates than a chunk's first scratch (``SCRATCH_START``)
-    grows it, keeping those already scanned: every cell of a 24 x 400 strip is taken and
-    the range (140) spans it across, so an observer's runs (rows of cells 256 tall) hold
-    up to 6,144 members each, and the second run of an observer near a row's edge grows the
-    scratch again after the first; the hashed kernel's bits, detection draws included
-    (they take the candidates' ids)."""
-    monkeypatch.setenv("SWARM_SENSING_PATH", path)
-    width, height = 24, 400
-    assert width * 256 > cell_grid.SCRATCH_START
-    flat = np.random.default_rng(5).permutation(width * height)
-    x = (flat % width).astype(np.int64)
-    y = (flat // width).astype(np.int64)
-    heading = np.random.default_rng(6).integers(0, 8, len(x)).astype(np.int64)
-    sensing = SensingConfig(max_range=140.0, imperfect=True, mean_detection_range=60.0)
-    out, _ = _observe_alike(sensing, ("dense", "hashed"), x, y, heading,
-                            np.ones(len(x), bool), 7, 3, n_types=3)
-    assert (out[:, 0::4] > 0).mean() > 0.5
-
-
 def test_fused_nearest_equals_the_standalone_kernel() -> None:
     swarm = Swarm(SwarmConfig.preset("death+imperfect", n_agents=600, kind="uniform"))
     swarm.reset(seed=3)
