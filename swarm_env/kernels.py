@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from .layers import cell_blocked, concentration_at, segment_hits
+from .parallel import threaded_njit
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -175,7 +176,7 @@ def _adjacent_occupancy(x, y, active, keys, values, bits, moves, arena_w, arena_
 
 
 adjacent_occupancy_serial = njit(cache=True)(_adjacent_occupancy)
-adjacent_occupancy = njit(cache=True, parallel=True)(_adjacent_occupancy)
+adjacent_occupancy = threaded_njit(_adjacent_occupancy)
 
 
 # -- simultaneous moves -------------------------------------------------------------------
@@ -481,7 +482,7 @@ def _sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits,
 
 
 sense_neighbours_serial = njit(cache=True)(_sense_neighbours)
-sense_neighbours = njit(cache=True, parallel=True)(_sense_neighbours)
+sense_neighbours = threaded_njit(_sense_neighbours)
 
 
 def _nearest_distance_sq(x, y, observer, starts, items, cell, bits, radius, out):
@@ -513,4 +514,4 @@ def _nearest_distance_sq(x, y, observer, starts, items, cell, bits, radius, out)
 
 
 nearest_distance_sq_serial = njit(cache=True)(_nearest_distance_sq)
-nearest_distance_sq = njit(cache=True, parallel=True)(_nearest_distance_sq)
+nearest_distance_sq = threaded_njit(_nearest_distance_sq)

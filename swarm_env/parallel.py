@@ -9,6 +9,9 @@ make it much slower, so the serial variants run.
 from __future__ import annotations
 
 import os
+import types
+from collections.abc import Callable
+from typing import Any
 
 import numba
 
@@ -27,3 +30,26 @@ def set_num_threads(n: int) -> None:
         raise ValueError(f"--threads={n!r} is invalid: allowed an int in "
                          f"1..{numba.config.NUMBA_NUM_THREADS}")
     numba.set_num_threads(n)
+
+
+THREADED_SUFFIX = "_threaded"
+"""Added to the qualified name of a function's threaded copy (``threaded_njit``)."""
+
+
+def threaded_njit(py_func: Callable[..., Any], **options: Any) -> Any:
+    """``njit(cache=True, parallel=True, **options)`` of a copy of ``py_func`` whose
+    qualified name ends in ``THREADED_SUFFIX``, so that it is cached apart from the serial
+    ``njit(cache=True)(py_func)``.
+
+    Numba's cache names its files by the module, qualified name and first line of the
+    function, and keys their entries by its bytecode and signature, not by its compile
+    options: a serial and a threaded dispatcher of one function share an entry, and
+    whichever compiled first is loaded for both (until this, the threaded kernels ran the
+    serial code in every process after the first, or the serial ones the threaded code)."""
+    copy = types.FunctionType(py_func.__code__, py_func.__globals__, py_func.__name__,
+                              py_func.__defaults__, py_func.__closure__)
+    copy.__qualname__ = py_func.__qualname__ + THREADED_SUFFIX
+    copy.__module__ = py_func.__module__
+    copy.__doc__ = py_func.__doc__
+    copy.__kwdefaults__ = py_func.__kwdefaults__
+    return numba.njit(cache=True, parallel=True, **options)(copy)

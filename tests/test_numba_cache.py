@@ -132,3 +132,78 @@ def test_an_edit_to_an_inlined_helper_reaches_the_cached_kernel(tmp_path) -> Non
     assert run("none") == "1", "numba now sees the helper's edit: the guard may go"
     assert run("guard") == "2"
     assert run("none") == "2"  # the fresh cache, kept
+
+
+def test_no_two_cached_kernels_share_a_cache_file() -> None:
+    """Numba names a cache file by module, qualified name and line, and keys its entries by
+    bytecode and signature, not by compile options: the serial and threaded dispatchers of
+    one function would share entries (``parallel.threaded_njit`` keeps them apart)."""
+    from swarm_env import numba_cache as cache
+
+    owners: dict[tuple[str, str], str] = {}
+    threaded = 0
+    for module in cache.package_modules("swarm_env") + cache.package_modules("baselines"):
+        for name, value in vars(module).items():
+            files = getattr(getattr(value, "_cache", None), "_cache_file", None)
+            if files is None or getattr(value, "py_func", None) is None \
+                    or value.py_func.__module__ != module.__name__:
+                continue
+            key = (str(value._cache._cache_path), files._index_name)
+            where = f"{module.__name__}.{name}"
+            assert key not in owners, f"{where} and {owners[key]} share {key[1]}"
+            owners[key] = where
+            threaded += bool(value.targetoptions.get("parallel"))
+    assert threaded >= 5, "the threaded kernels were not found"
+
+
+def test_a_threaded_copy_is_not_handed_the_serial_code(tmp_path) -> None:
+    """A process that compiles and caches a function's serial dispatcher, then one that
+    calls only its threaded one: with ``threaded_njit`` the second runs threaded code (numba
+    starts its threading layer); with ``njit(cache=True, parallel=True)`` of the same
+    function it is handed the serial code from the cache."""
+    package = tmp_path / "pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "kern.py").write_text(textwrap.dedent("""\
+        import numpy as np
+        from numba import njit, prange
+
+        from swarm_env.parallel import threaded_njit
+
+
+        def _total(a):
+            s = np.zeros(a.shape[0])
+            for i in prange(a.shape[0]):
+                s[i] = a[i] * 2.0
+            return s.sum()
+
+
+        serial = njit(cache=True)(_total)
+        threaded = threaded_njit(_total)
+        shared = njit(cache=True, parallel=True)(_total)
+        """))
+    script = textwrap.dedent(f"""\
+        import sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        import numba
+        import numpy as np
+        import pkg.kern
+        assert getattr(pkg.kern, sys.argv[1])(np.ones(64)) == 128.0
+        try:
+            numba.threading_layer()
+            print("threaded")
+        except ValueError:  # no threaded code has run
+            print("serial")
+        """)
+    env = {**os.environ, "NUMBA_NUM_THREADS": "2", "SWARM_KEEP_NUMBA_CACHE": "1"}
+    env.pop("NUMBA_CACHE_DIR", None)
+
+    def run(which: str) -> str:
+        done = subprocess.run([sys.executable, "-c", script, which], capture_output=True,
+                              text=True, timeout=300, env=env, check=False)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.strip()
+
+    assert run("serial") == "serial"  # compiled and cached
+    assert run("threaded") == "threaded"
+    assert run("shared") == "serial", "numba now keys its cache on options: the copy may go"
