@@ -2,8 +2,12 @@
 
 Results never depend on it (randomness is counter-based, every agent's row is
 computed on its own); speed does. Below ``PARALLEL_MIN_AGENTS`` agents a step
-is too short for threads to pay for their barriers, and on a busy machine they
-make it much slower, so the serial variants run.
+is too short for threads to pay for their barriers (the sensing kernel shares out
+chunks of 1,024 observers: below 2,048 agents there is one), and on a busy machine
+they make it slower, so the serial variants run. On an idle 2-core AMD EPYC (Zen 3),
+two threads took ``Swarm.step`` to 0.775 x its serial time at 2,000 agents, 0.776 x at
+10,000 and 0.64 x at 1,000,000, and to 1.08 x and 1.04 x at 350 and 1,000 (forced;
+alternating in one process, 21 to 31 rounds).
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from typing import Any
 
 import numba
 
-PARALLEL_MIN_AGENTS: int = int(os.environ.get("SWARM_PARALLEL_MIN_AGENTS", "20000"))
+PARALLEL_MIN_AGENTS: int = int(os.environ.get("SWARM_PARALLEL_MIN_AGENTS", "2000"))
 """Smallest N for which the threaded kernels run (env SWARM_PARALLEL_MIN_AGENTS)."""
 
 
