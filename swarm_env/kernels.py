@@ -279,13 +279,13 @@ def standard_normal(key, i, salt):
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(TWO_PI * u2)
 
 
-@njit(cache=True)
-def chemical_readings(x, y, observer, plumes, noise, key, salt, threshold, out):
+def _chemical_readings(x, y, observer, plumes, noise, key, salt, threshold, out):
     """The chemical sensor of every observer in one pass: out[i] (float32, any stride) =
     c at its cell (``layers.concentration_at``), times 1 + noise e with e =
     ``standard_normal(key, i, salt)`` when noise > 0, clipped at 0, and 0 below
-    ``threshold``. Rows of other agents are left as they are."""
-    for i in range(x.shape[0]):
+    ``threshold``. Rows of other agents are left as they are. (``chemical_readings``;
+    ``chemical_readings_threaded`` shares the agents out: the same bits.)"""
+    for i in prange(x.shape[0]):
         if not observer[i]:
             continue
         c = concentration_at(np.float64(x[i]), np.float64(y[i]), plumes)
@@ -293,6 +293,10 @@ def chemical_readings(x, y, observer, plumes, noise, key, salt, threshold, out):
             c = c * (1.0 + noise * standard_normal(key, np.int64(i), salt))
             c = c if c >= 0.0 or math.isnan(c) else 0.0  # as np.maximum(c, 0.0)
         out[i] = c if c >= threshold else 0.0
+
+
+chemical_readings = njit(cache=True)(_chemical_readings)
+chemical_readings_threaded = threaded_njit(_chemical_readings)
 
 
 @njit(cache=True)

@@ -475,9 +475,11 @@ class ChemicalSensor:
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
         if ctx.world is None:
             raise ValueError("ChemicalSensor needs SensingContext.world (the contamination)")
-        kernels.chemical_readings(ctx.x, ctx.y, ctx.observer, ctx.world.plumes,
-                                  self.noise if self.imperfect else 0.0, np.uint64(ctx.key),
-                                  np.int64(CHEMICAL_SALT), self.threshold, out[:, 0])
+        kernel = (kernels.chemical_readings_threaded if use_parallel(len(ctx.x))
+                  else kernels.chemical_readings)
+        kernel(ctx.x, ctx.y, ctx.observer, ctx.world.plumes,
+               self.noise if self.imperfect else 0.0, np.uint64(ctx.key),
+               np.int64(CHEMICAL_SALT), self.threshold, out[:, 0])
 
 
 CHEMICAL_SALT = -1
