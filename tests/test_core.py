@@ -488,14 +488,14 @@ def test_reward_terms_match_reference(seed: int, dormant: bool) -> None:
 @pytest.mark.parametrize("preset", ["death+imperfect", "perimeter"])
 def test_threaded_kernels_give_the_serial_results(preset: str,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
-    """The threaded variants (above SWARM_PARALLEL_MIN_AGENTS; here forced for 400 agents)
-    of every kernel, the sensing one's vector steps and the chemical sensor's included,
-    give the serial bits."""
+    """The threaded variants of every kernel (from SWARM_PARALLEL_MIN_AGENTS; here forced,
+    at 2,500 agents: the sensing kernel shares out three chunks of observers), the sensing
+    one's vector steps and the chemical sensor's included, give the serial bits."""
     from swarm_env import parallel
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")
-    cfg = SwarmConfig.preset(preset, n_agents=400, max_steps=20, mean_lifetime=60.0)
+    cfg = SwarmConfig.preset(preset, n_agents=2500, max_steps=20, mean_lifetime=60.0)
     saved = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
