@@ -437,8 +437,8 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     candidates behind every sector's reach (unless within ``nn_radius``) before their
     detection draws (the draws are counter-based, so the others' bits do not change).
     ``narrow``: True for the narrow (int16 and int32 lane) steps of ``avx2`` (where
-    ``avx2.AVX2_STEPS``; cells up to 2**NARROW_SHIFT_MAX inches and a grid whose
-    coordinates fit ``avx2.narrow_grid``, else the scalar loops), None for the scalar loops
+    ``avx2.AVX2_STEPS``; cells up to 2**NARROW_SHIFT_MAX inches and a grid whose ids
+    fit ``avx2.narrow_grid``, else the scalar loops), None for the scalar loops
     (a kernel compiled for None has no vector steps); the same results either way. Needs
     max_range < MAX_RANGE.
     """
@@ -461,7 +461,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
     narrow_xys = narrow_ids = np.empty(0, np.int32)
     if narrow is not None and max(shift_x, shift_y) <= NARROW_SHIFT_MAX:
         narrow_xys, narrow_ids = narrow_grid(xs, ys, ids, origin_x, origin_y)
-    narrowed = narrow_ids.shape[0] > 0  # else (too far apart for int32): the scalar loops
+    narrowed = narrow_ids.shape[0] > 0  # else (an id too large for int32): the scalar loops
     nn_r2_narrow = min(nn_r2_cells, r2_cells)
     t_max = np.int64(thresholds.shape[0] - 1)
     for chunk in prange(n_chunks):
