@@ -17,8 +17,8 @@ write those steps as LLVM vector IR that maps onto AVX2:
   (``_pmaddwd``) where int32 lanes took two multiplies and an add or subtract; the later
   passes take the squared distance from the packed offset (``_offset_d2``), so the scan
   stores two arrays, not three. That took the kernel to 0.962 x its time at 2,000 agents and
-  0.932 x at 1,000,000 (alternating calls on captured arguments, a Zen 3). The compress is
-  ``vpermd`` with a permutation from a table (``COMPRESS_8``: for each 8-bit mask, the
+  0.932 x at 1,000,000 (alternating calls on captured arguments of ``imperfect`` as it
+  comes, one thread, a Zen 3 without AVX-512). The compress is ``vpermd`` with a permutation from a table (``COMPRESS_8``: for each 8-bit mask, the
   lanes kept, in order), then a full-width store: unselected lanes land after the kept
   ones and are overwritten by the next block.
 * ``detect_narrow`` (imperfect sensing; ``nearest_narrow`` under perfect): over those in
