@@ -18,9 +18,10 @@ write those steps as LLVM vector IR that maps onto AVX2:
   passes take the squared distance from the packed offset (``_offset_d2``), so the scan
   stores two arrays, not three. That took the kernel to 0.962 x its time at 2,000 agents and
   0.932 x at 1,000,000 (alternating calls on captured arguments of ``imperfect`` as it
-  comes, one thread, a Zen 3 without AVX-512). The compress is ``vpermd`` with a permutation from a table (``COMPRESS_8``: for each 8-bit mask, the
-  lanes kept, in order), then a full-width store: unselected lanes land after the kept
-  ones and are overwritten by the next block.
+  comes, one thread, a Zen 3 without AVX-512). The compress is ``vpermd`` with a
+  permutation from a table (``COMPRESS_8``: for each 8-bit mask, the lanes kept, in
+  order), then a full-width store: unselected lanes land after the kept ones and are
+  overwritten by the next block.
 * ``detect_narrow`` (imperfect sensing; ``nearest_narrow`` under perfect): over those in
   range, 8 a step, the squared distance from the packed offset, the nearest neighbour (a
   lexicographic (d2, id) minimum in int32 lanes), the counter-based detection draw

@@ -5,9 +5,9 @@ computed on its own); speed does. Below ``PARALLEL_MIN_AGENTS`` agents a step
 is too short for threads to pay for their barriers (the sensing kernel shares out
 chunks of 1,024 observers: below 2,048 agents there is one), and on a busy machine
 they make it slower, so the serial variants run. On an idle 2-core AMD EPYC (Zen 3, AVX2,
-no AVX-512; ``imperfect`` as it comes, coverage on), two threads took ``Swarm.step`` to 0.775 x its serial time at 2,000 agents, 0.776 x at
-10,000 and 0.64 x at 1,000,000, and to 1.08 x and 1.04 x at 350 and 1,000 (forced;
-alternating in one process, 21 to 31 rounds).
+no AVX-512; ``imperfect`` as it comes, coverage on), two threads took ``Swarm.step`` to
+0.775 x its serial time at 2,000 agents, 0.776 x at 10,000 and 0.64 x at 1,000,000, and to
+1.08 x and 1.04 x at 350 and 1,000 (forced; alternating in one process, 21 to 31 rounds).
 """
 
 from __future__ import annotations
