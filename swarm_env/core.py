@@ -39,7 +39,7 @@ import numpy as np
 
 from . import grid_moves, kernels, mission_metrics
 from .config import COMPASS, SwarmConfig, direction_degrees
-from .coverage import SweptArea, covered_area
+from .coverage import SweptArea, band_starts, covered_area, stamps_in_bands
 from .directions import EAST, MOVES, N_ACTIONS
 from .dispersions import (
     PositionsError,
@@ -425,8 +425,7 @@ class Swarm:
         died, woke, n_died, n_woke = self._age(s, acted)
         new_cells = 0
         if cfg.track_coverage:  # a mover adds the crescent its move uncovered, a waker its disc
-            new_cells = s.swept.add_step(s.x, s.y, self._stamp_order(s, woke, n_woke), woke,
-                                         moved, s.active, acts)
+            new_cells = self._stamp_coverage(s, woke, n_woke, moved, acts)
         observers = s.active | died if n_died else s.active
         obs, nearest = self._observe(observers, self._next_key())
         rewards, terms = self._rewards(acted, dx, blocked, new_cells, nearest, task)
@@ -466,6 +465,18 @@ class Swarm:
                                        np.int64(world.terrain_origin[0]),
                                        np.int64(world.terrain_origin[1]), self._next_key())
         return new_x, new_y, moved, blocked
+
+    def _stamp_coverage(self, s: SwarmState, woke: np.ndarray, n_woke: int, moved: np.ndarray,
+                        acts: np.ndarray) -> int:
+        """The cells this step's arrivals newly cover, stamped into ``s.swept``: on threads,
+        in bands of the start-of-step grid's rows (``coverage.band_starts``), where
+        ``coverage.stamps_in_bands`` and that grid exists; else in turn (``_stamp_order``)."""
+        if s.move_grid is None or not stamps_in_bands(self.n_agents):
+            return s.swept.add_step(s.x, s.y, self._stamp_order(s, woke, n_woke), woke, moved,
+                                    s.active, acts)
+        shifts, (_, _, width, height, starts, ids, _, _) = s.move_grid
+        bands = band_starts(starts, int(width), int(height), shifts[1], s.swept.reach)
+        return s.swept.add_step_bands(s.x, s.y, ids, bands, woke, moved, s.active, acts)
 
     @staticmethod
     def _stamp_order(s: SwarmState, woke: np.ndarray, n_woke: int) -> np.ndarray:

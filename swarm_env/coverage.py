@@ -24,12 +24,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import njit, prange, types
 from numba.core import config
 from numba.extending import intrinsic
 
 from .cell_grid import bounding_cells
 from .directions import MOVES
+from .parallel import threaded_njit, use_parallel
 
 MAX_BITMAP_CELLS = 2**33
 """Largest bitmap coverage will allocate, in cells (one bit each): 1 GiB."""
@@ -211,6 +212,62 @@ def stamp_step(words, tile_x0, tile_y0, x, y, order, woke, moved, active, action
     return new
 
 
+BAND_GAP = 8
+"""Cells between the stamps of two bands stamped at once (``band_starts``): a tile's height,
+so that no tile row holds cells of both."""
+BANDS_MIN_AGENTS = 10_000
+"""Smallest N whose steps stamp on threads (``stamps_in_bands``). On a 2-core AMD EPYC
+(Zen 3, AVX2, no AVX-512; ``imperfect`` as it comes, 2 threads) the banded stamps took
+0.80, 0.72, 0.75 and 0.74 x the serial stamps' time at 2,000, 10,000, 100,000 and 1,000,000
+agents (a captured step's arguments), and the whole step 1.02-1.05, 0.983, 0.964 and 0.926 x
+(with and without, alternating chunks in one process)."""
+
+
+def stamps_in_bands(n_agents: int) -> bool:
+    """Whether a step of ``n_agents`` stamps its arrivals on threads (``stamp_step_bands``):
+    the threaded kernels run (``parallel.use_parallel``) and N >= ``BANDS_MIN_AGENTS``."""
+    return n_agents >= BANDS_MIN_AGENTS and use_parallel(n_agents)
+
+
+def band_starts(starts: np.ndarray, width: int, height: int, shift_y: int,
+                reach: int) -> np.ndarray:
+    """(B + 1,) int64: where each band of a dense grid's members begins in its ids (the last
+    entry: the members' count). A band is whole rows of cells (``cell_grid``'s, 2**shift_y
+    inches tall) at least ``2 reach + 2 + BAND_GAP`` tall, so two bands with one between
+    them, whose agents move at most a cell, stamp (``reach`` cells around) disjoint tile
+    rows: ``stamp_step_bands`` stamps those at once."""
+    rows = max(1, -(-(2 * reach + 2 + BAND_GAP) >> shift_y))  # ceil, in rows of cells
+    cells = np.append(np.arange(0, height, rows, dtype=np.int64) * width, height * width)
+    return np.ascontiguousarray(starts[cells], dtype=np.int64)
+
+
+def _stamp_step_bands(words, tile_x0, tile_y0, x, y, members, bands, woke, moved, active,
+                      actions, starts, tile_dx, tile_dy, masks):
+    """``stamp_step`` of the agents ``members[bands[b]:bands[b + 1]]`` of each band b
+    (``band_starts``), in two rounds, even bands then odd ones, the bands of a round in
+    parallel (they write disjoint words). Returns the bits that went from 0 to 1: their
+    number does not depend on the order of the stamps, so it is ``stamp_step``'s."""
+    width = words.shape[1]
+    flat = words.reshape(-1)
+    n_bands = bands.shape[0] - 1
+    new = np.int64(0)
+    for parity in range(2):
+        for j in prange((n_bands - parity + 1) // 2):
+            b = 2 * j + parity
+            band_new = np.int64(0)
+            for u in range(bands[b], bands[b + 1]):
+                i = members[u]
+                k = 0 if woke[i] else (actions[i] if moved[i] and active[i] else -1)
+                if k >= 0:
+                    band_new += _stamp_one(flat, width, tile_x0, tile_y0, x[i], y[i], k,
+                                           starts, tile_dx, tile_dy, masks)
+            new += band_new
+    return new
+
+
+stamp_step_bands = threaded_njit(_stamp_step_bands)
+
+
 @njit(cache=True)
 def arrival_bounds(x, y, present, moved, dormant, activation, t_next):
     """(min_x, min_y, max_x, max_y, count) of the cells of the agents that will stamp this
@@ -377,6 +434,24 @@ class SweptArea:
         swept cells."""
         return self._stamp(stamp_step, x, y, order, woke, moved, active, actions)
 
+    def add_step_bands(self, x: np.ndarray, y: np.ndarray, members: np.ndarray,
+                       bands: np.ndarray, woke: np.ndarray, moved: np.ndarray,
+                       active: np.ndarray, actions: np.ndarray) -> int:
+        """``add_step`` with the agents of ``order`` that were on the start-of-step grid,
+        ``members``, in the bands of ``band_starts`` (``bands``; its ``reach`` must be this
+        area's ``reach``), stamped on threads (``stamp_step_bands``), then the agents that
+        woke (on no grid) in turn; the same bits and count as ``add_step``."""
+        new = self._stamp(stamp_step_bands, x, y, members, bands, woke, moved, active, actions)
+        woken = np.flatnonzero(woke)
+        if woken.size:
+            new += self._stamp(stamp_step, x, y, woken, woke, moved, active, actions)
+        return new
+
+    @property
+    def reach(self) -> int:
+        """The largest |offset| of a cell a stamp sets, in cells."""
+        return self._stamps.reach
+
     def add(self, x: np.ndarray, y: np.ndarray, member: np.ndarray) -> int:
         """Stamp the whole discs of the member agents; returns the number of newly swept
         cells."""
@@ -402,8 +477,8 @@ class SweptArea:
 
     def _stamp(self, kernel: Callable[..., int], x: np.ndarray, y: np.ndarray, order: np.ndarray,
                *kinds: np.ndarray) -> int:
-        """Run a stamping kernel (``stamp_tiles`` or ``stamp_step``, ``kinds`` its per-agent
-        arrays) over the bitmap reserved for it; add and return the newly swept cells."""
+        """Run a stamping kernel (``stamp_tiles``, ``stamp_step`` or ``stamp_step_bands``,
+        ``kinds`` its other per-agent arrays) over the bitmap reserved for it; add and return the newly swept cells."""
         if not self._bitmap.words.size:
             return 0
         st = self._stamps

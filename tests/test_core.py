@@ -490,24 +490,32 @@ def test_threaded_kernels_give_the_serial_results(preset: str,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     """The threaded variants of every kernel (from SWARM_PARALLEL_MIN_AGENTS; here forced,
     at 2,500 agents: the sensing kernel shares out three chunks of observers), the sensing
-    one's vector steps and the chemical sensor's included, give the serial bits."""
-    from swarm_env import parallel
+    one's vector steps, the chemical sensor's and the banded coverage stamps (from
+    coverage.BANDS_MIN_AGENTS; forced too) included, give the serial bits."""
+    from swarm_env import coverage, parallel
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")
     cfg = SwarmConfig.preset(preset, n_agents=2500, max_steps=20, mean_lifetime=60.0)
+    banded = []
+    add_step_bands = coverage.SweptArea.add_step_bands
+    monkeypatch.setattr(coverage.SweptArea, "add_step_bands",
+                        lambda self, *args: banded.append(1) or add_step_bands(self, *args))
     saved = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
         serial = rollout(cfg, 4)
+        assert not banded
         numba.set_num_threads(2)
         monkeypatch.setattr(parallel, "PARALLEL_MIN_AGENTS", 0)
-        assert parallel.use_parallel(cfg.n_agents)
+        monkeypatch.setattr(coverage, "BANDS_MIN_AGENTS", 0)
+        assert parallel.use_parallel(cfg.n_agents) and coverage.stamps_in_bands(cfg.n_agents)
         threaded = rollout(cfg, 4)
     finally:
         numba.set_num_threads(saved)
     for u, v in zip(serial, threaded):
         assert_steps_equal(u, v)
+    assert len(banded) == cfg.max_steps  # every threaded step stamped in bands
 
 
 @pytest.mark.parametrize("bit_generator", [np.random.PCG64, np.random.PCG64DXSM,
