@@ -14,6 +14,12 @@ bit mask) pairs (``TileStamps``), so a stamp is a few word operations. Cells out
 the arena are set when a tile is made, so they are never counted. The bitmap grows with
 the bounding box of the area swept (at most ``MAX_BITMAP_CELLS`` cells), so a swarm
 spread very far apart needs ``track_coverage=False``.
+
+A large swarm on threads (``stamps_in_bands``) stamps its step's arrivals in bands of the
+start-of-step grid's rows of cells (``band_starts``), each band tall enough that two bands
+with one between them write disjoint words: the even bands in parallel, then the odd ones
+(``stamp_step_bands``). The bitmap and the count are the same as stamping in turn: a cell
+is swept or not whatever the order, and the count is of the cells that were not.
 """
 
 from __future__ import annotations
@@ -437,10 +443,10 @@ class SweptArea:
     def add_step_bands(self, x: np.ndarray, y: np.ndarray, members: np.ndarray,
                        bands: np.ndarray, woke: np.ndarray, moved: np.ndarray,
                        active: np.ndarray, actions: np.ndarray) -> int:
-        """``add_step`` with the agents of ``order`` that were on the start-of-step grid,
-        ``members``, in the bands of ``band_starts`` (``bands``; its ``reach`` must be this
-        area's ``reach``), stamped on threads (``stamp_step_bands``), then the agents that
-        woke (on no grid) in turn; the same bits and count as ``add_step``."""
+        """``add_step`` of one step after ``reserve_step``, the agents of the start-of-step
+        grid (``members``: its ids, in the bands ``bands`` of ``band_starts`` at this area's
+        ``reach``) stamped on threads (``stamp_step_bands``), then those that woke (on no
+        grid) in turn: the same bits and count."""
         new = self._stamp(stamp_step_bands, x, y, members, bands, woke, moved, active, actions)
         woken = np.flatnonzero(woke)
         if woken.size:
@@ -478,7 +484,8 @@ class SweptArea:
     def _stamp(self, kernel: Callable[..., int], x: np.ndarray, y: np.ndarray, order: np.ndarray,
                *kinds: np.ndarray) -> int:
         """Run a stamping kernel (``stamp_tiles``, ``stamp_step`` or ``stamp_step_bands``,
-        ``kinds`` its other per-agent arrays) over the bitmap reserved for it; add and return the newly swept cells."""
+        ``kinds`` its other arguments before the stamps) over the bitmap reserved for it;
+        add and return the newly swept cells."""
         if not self._bitmap.words.size:
             return 0
         st = self._stamps
