@@ -45,8 +45,14 @@ AGAINST = ("magent2",)
 
 EPISODE_STEPS = 100
 """Timed steps between two (untimed) resets, so the swarm stays near its drop density."""
-MIN_PAIR_ROUNDS = 8
-"""Fewest chunks each stepper of a pair (``alternate``) runs (a median needs a few)."""
+MIN_PAIR_ROUNDS = 24
+"""Fewest chunks each stepper of a pair (``alternate``) runs. With 8 (before 2026-12-25)
+the 100,000-agent pairs (8 chunks of 40 steps) read coverage's share as 19.9 and 17.0 % in
+two bench runs on a 2-core Zen 3 with 2 threads, and 10.8, 9.3 % in pairs of 30 chunks of
+10 steps there, minutes apart."""
+CHUNKS_PER_MEASURE = 4
+"""A pair's chunks are at most a quarter of ``measure``'s steps (at large N, where those are
+few, more and shorter chunks make a steadier median)."""
 PAIRED_KEYS = {"raw": "paired_x_magent2_raw", "parallel_env": "paired_x_battle_v4_env"}
 """The keys of ``measure_magent2_pair``'s figure, by what it pairs."""
 
@@ -262,9 +268,10 @@ def alternate(steps: Sequence[Callable[[], int]], resets: Sequence[Callable[[], 
 
 def _pair_rounds(n: int, agent_steps: float, min_steps: int, repeats: int) -> tuple[int, int]:
     """(chunk steps, rounds) of a pair at n agents: ``repeats`` times the steps of
-    ``measure``, in chunks of up to ``EPISODE_STEPS``, at least ``MIN_PAIR_ROUNDS`` each."""
+    ``measure``, in chunks of up to ``EPISODE_STEPS`` and up to 1 / ``CHUNKS_PER_MEASURE``
+    of those steps (at least one), at least ``MIN_PAIR_ROUNDS`` each."""
     n_steps = max(min_steps, int(agent_steps // n))
-    chunk = min(EPISODE_STEPS, n_steps)
+    chunk = max(1, min(EPISODE_STEPS, n_steps // CHUNKS_PER_MEASURE))
     return chunk, max(MIN_PAIR_ROUNDS, repeats * n_steps // chunk)
 
 

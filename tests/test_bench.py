@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swarm_env import bench
 from swarm_env.cli import main
 from swarm_env.sensors import SENSING_PATHS, resolve_sensing_path, sensing_path
 
@@ -18,6 +19,21 @@ for _path in SENSING_PATHS:
         _RUNNABLE.add(resolve_sensing_path(_path))
     except ValueError:
         pass
+
+
+@pytest.mark.parametrize("n, repeats, want", [
+    (350, 3, (100, 342)),  # 11,428 steps: chunks of 100 (a fresh episode each)
+    (2_000, 3, (100, 60)),
+    (10_000, 1, (100, 24)),  # 400 steps: a quarter a chunk, at least 24 chunks
+    (100_000, 3, (10, 24)),  # 40 steps: chunks of 10, not 8 chunks of 40 (a shaky median)
+    (1_000_000, 3, (1, 24)),  # min_steps 3: chunks of one step
+])
+def test_pair_rounds_split_large_n_into_many_short_chunks(n: int, repeats: int,
+                                                          want: tuple[int, int]) -> None:
+    """A pair runs ``repeats`` times ``measure``'s steps in chunks of at most 100 steps and a
+    quarter of those steps, and at least ``MIN_PAIR_ROUNDS`` (24) chunks."""
+    assert bench.MIN_PAIR_ROUNDS == 24
+    assert bench._pair_rounds(n, 4e6, 3, repeats) == want
 
 
 def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -39,7 +55,8 @@ def test_bench_writes_every_figure(tmp_path: Path, capsys: pytest.CaptureFixture
             assert row[key] > 0, key
         assert row["coverage_share"] < 1.0
         # measured as a pair in a process of its own, in alternating chunks from fresh episodes
-        assert row["coverage_pair_chunks"] >= 2 and row["coverage_pair_chunk_steps"] >= 2
+        assert (row["coverage_pair_chunk_steps"], row["coverage_pair_chunks"]) == (
+            bench._pair_rounds(row["n_agents"], 400, 2, 2))
         assert row["coverage_off_agent_steps_per_s"] == pytest.approx(
             row["swarm_step_agent_steps_per_s"] / (1.0 - row["coverage_share"]))
         assert row["coverage_pair_on_agent_steps_per_s"] > 0
@@ -75,7 +92,7 @@ def test_bench_relative_to_times_each_preset_against_the_base_in_pairs(
     assert "step_ratio" not in rows[0], "the base is not timed against itself"
     row = rows[1]
     assert row["relative_to"] == "perfect" and row["step_ratio"] > 0
-    assert row["relative_chunks"] >= 8 and row["relative_chunk_steps"] >= 2
+    assert (row["relative_chunk_steps"], row["relative_chunks"]) == (1, bench.MIN_PAIR_ROUNDS)
     printed = capsys.readouterr().out
     assert "x perfect" in printed.splitlines()[1]
     assert f"{row['step_ratio']:.3f}" in printed.splitlines()[3]
@@ -100,7 +117,8 @@ def test_bench_against_magent2(capsys: pytest.CaptureFixture) -> None:
     assert "MAgent2 raw" in printed and "battle_v4 env" in printed
     # each of our figures paired with MAgent2's, alternating chunks in a process of its own
     for key in ("paired_x_magent2_raw", "paired_x_battle_v4_env"):
-        assert row[key] > 0 and row[f"{key}_chunks"] >= 8 and row[f"{key}_chunk_steps"] >= 2
+        assert row[key] > 0 and row[f"{key}_chunks"] >= bench.MIN_PAIR_ROUNDS
+        assert row[f"{key}_chunk_steps"] >= 1
     header, line = printed.splitlines()[1], printed.splitlines()[2]
     assert "x raw, paired" in header and "x env, paired" in header
     assert f"{row['paired_x_magent2_raw']:.3f}" in line
@@ -181,7 +199,8 @@ def test_bench_relative_size_times_each_n_against_n0_in_pairs(tmp_path: Path,
     rows = json.loads(out.read_text())["rows"]
     assert "size_ratio" not in rows[0], "N0 is not timed against itself"
     assert rows[1]["relative_size"] == 300 and rows[1]["size_ratio"] > 0
-    assert rows[1]["size_chunk_steps"] == [5, 10] and rows[1]["size_chunks"] >= 8
+    # each pair's chunks hold the same agent-steps: a quarter of each N's measured steps
+    assert rows[1]["size_chunk_steps"] == [1, 2] and rows[1]["size_chunks"] >= 24
     printed = capsys.readouterr().out
     assert "x 300 speed" in printed.splitlines()[1]
     assert f"{rows[1]['size_ratio']:.3f}" in printed.splitlines()[3]
