@@ -39,7 +39,7 @@ import numpy as np
 
 from . import grid_moves, kernels, mission_metrics
 from .config import COMPASS, SwarmConfig, direction_degrees
-from .coverage import SweptArea, band_starts, covered_area, stamps_in_bands
+from .coverage import SweptArea, covered_area, stamps_in_bands
 from .directions import EAST, MOVES, N_ACTIONS
 from .dispersions import (
     PositionsError,
@@ -251,7 +251,10 @@ class Swarm:
         ``rebuild``: recompute the state's derived fields (the start-of-step occupancy and
         the action mask) from its positions and statuses, for a state changed by hand
         (positions moved, agents killed: keep ``present``/``active``/``dormant`` and the
-        counts consistent); a snapshot restored either way continues bit for bit.
+        counts consistent); a snapshot restored either way continues bit for bit. (A state
+        changed by hand and restored without it moves against the old occupancy, and from
+        ``coverage.BANDS_MIN_AGENTS`` its coverage stamps, banded by the old cells, may
+        race.)
         """
         if not isinstance(state, SwarmState) or state.x.shape != (self.n_agents,):
             raise ValueError(f"state is invalid: allowed a SwarmState of {self.n_agents} agents "
@@ -474,9 +477,8 @@ class Swarm:
         if s.move_grid is None or not stamps_in_bands(self.n_agents):
             return s.swept.add_step(s.x, s.y, self._stamp_order(s, woke, n_woke), woke, moved,
                                     s.active, acts)
-        shifts, (_, _, width, height, starts, ids, _, _) = s.move_grid
-        bands = band_starts(starts, int(width), int(height), shifts[1], s.swept.reach)
-        return s.swept.add_step_bands(s.x, s.y, ids, bands, woke, moved, s.active, acts)
+        shifts, grid = s.move_grid
+        return s.swept.add_step_bands(s.x, s.y, grid, shifts[1], woke, moved, s.active, acts)
 
     @staticmethod
     def _stamp_order(s: SwarmState, woke: np.ndarray, n_woke: int) -> np.ndarray:

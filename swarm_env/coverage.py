@@ -440,17 +440,20 @@ class SweptArea:
         swept cells."""
         return self._stamp(stamp_step, x, y, order, woke, moved, active, actions)
 
-    def add_step_bands(self, x: np.ndarray, y: np.ndarray, members: np.ndarray,
-                       bands: np.ndarray, woke: np.ndarray, moved: np.ndarray,
-                       active: np.ndarray, actions: np.ndarray) -> int:
-        """``add_step`` of one step after ``reserve_step``, the agents of the start-of-step
-        grid (``members``: its ids, in the bands ``bands`` of ``band_starts`` at this area's
-        ``reach``) stamped on threads (``stamp_step_bands``), then those that woke (on no
-        grid) in turn: the same bits and count."""
-        new = self._stamp(stamp_step_bands, x, y, members, bands, woke, moved, active, actions)
-        woken = np.flatnonzero(woke)
-        if woken.size:
-            new += self._stamp(stamp_step, x, y, woken, woke, moved, active, actions)
+    def add_step_bands(self, x: np.ndarray, y: np.ndarray, grid: tuple, shift_y: int,
+                       woke: np.ndarray, moved: np.ndarray, active: np.ndarray,
+                       actions: np.ndarray) -> int:
+        """``add_step`` of one step after ``reserve_step``: the agents of the start-of-step
+        grid ``grid`` (``cell_grid``'s (min_cx, min_cy, width, height, starts, ids, ...),
+        rows of cells 2**shift_y inches tall; each agent at most a cell from where it stood
+        then) stamped on threads in the bands of ``band_starts`` (``stamp_step_bands``),
+        then those that woke (on no grid) in turn: the same bits and count."""
+        _, _, width, height, starts, ids = grid[:6]
+        bands = band_starts(starts, int(width), int(height), int(shift_y), self.reach)
+        new = self._stamp(stamp_step_bands, x, y, ids, bands, woke, moved, active, actions)
+        if np.count_nonzero(woke):
+            new += self._stamp(stamp_step, x, y, np.flatnonzero(woke), woke, moved, active,
+                               actions)
         return new
 
     @property

@@ -26,7 +26,7 @@ for _path in SENSING_PATHS:
     (2_000, 3, (100, 60)),
     (10_000, 1, (100, 24)),  # 400 steps: a quarter a chunk, at least 24 chunks
     (100_000, 3, (10, 24)),  # 40 steps: chunks of 10, not 8 chunks of 40 (a shaky median)
-    (1_000_000, 3, (1, 24)),  # min_steps 3: chunks of one step
+    (1_000_000, 3, (1, 24)),  # 4 steps: chunks of one step
 ])
 def test_pair_rounds_split_large_n_into_many_short_chunks(n: int, repeats: int,
                                                           want: tuple[int, int]) -> None:

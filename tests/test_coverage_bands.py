@@ -32,8 +32,8 @@ def test_bands_of_one_round_stamp_disjoint_tile_rows(shift_y: int, reach: int) -
     between them, whose agents start anywhere in their rows and move a cell, stamp (``reach``
     cells around) tile rows no other band of their round does."""
     rng = np.random.default_rng(shift_y * 100 + reach)
-    x = rng.integers(0, 600, size=3000)
-    y = rng.integers(0, 900, size=3000)
+    x = rng.integers(-300, 300, size=3000)
+    y = rng.integers(-517, 383, size=3000)  # the grid's origin below 0, off the rows' edges
     _, min_cy, width, height, starts, ids = _grid(x, y, max(0, shift_y - 3), shift_y)
     bands = band_starts(starts, width, height, shift_y, reach)
     members = ids[:starts[-1]]
@@ -65,10 +65,12 @@ def test_band_height_leaves_a_tile_between_the_stamps() -> None:
 
 def _moved_swarm(seed: int, n: int, side: int, n_woke: int) -> tuple:
     """A swept area holding n agents' discs at their start cells, then each agent's random
-    move of one cell (or none) and n_woke agents appearing elsewhere, reserved."""
+    move of one cell (or none) and n_woke agents appearing elsewhere, reserved (odd seeds:
+    in a walled arena; even ones: unbounded, around the origin)."""
     rng = np.random.default_rng(seed)
-    x0 = rng.integers(0, side, size=n + n_woke)
-    y0 = rng.integers(0, side, size=n + n_woke)
+    origin = 0 if seed % 2 else -side // 2  # unbounded: cells below 0 too
+    x0 = rng.integers(0, side, size=n + n_woke) + origin
+    y0 = rng.integers(0, side, size=n + n_woke) + origin
     on_grid = np.arange(n + n_woke) < n
     actions = rng.integers(0, 9, size=n + n_woke).astype(np.int64)
     x = x0 + MOVES[actions, 0]
@@ -91,15 +93,15 @@ def test_banded_stamps_give_the_stamps_in_turn(seed: int) -> None:
     x0, y0, x, y, on_grid, woke, moved, active, actions, area = _moved_swarm(
         seed, 4000, 1400, 25)
     shift_y = 7
-    _, _, width, height, starts, ids = _grid(x0[on_grid], y0[on_grid], 4, shift_y)
-    bands = band_starts(starts, width, height, shift_y, area.reach)
-    assert bands.size - 1 >= 6  # three bands a round at least
+    grid = _grid(x0[on_grid], y0[on_grid], 4, shift_y)
+    _, _, width, height, starts, ids = grid
+    assert band_starts(starts, width, height, shift_y, area.reach).size - 1 >= 6  # 3 a round
     members = ids[:starts[-1]]
     in_turn, banded = area, copy.deepcopy(area)
     saved = numba.get_num_threads()
     numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
     try:
-        got = banded.add_step_bands(x, y, ids, bands, woke, moved, active, actions)
+        got = banded.add_step_bands(x, y, grid, shift_y, woke, moved, active, actions)
     finally:
         numba.set_num_threads(saved)
     order = np.concatenate([members, np.flatnonzero(woke)])
