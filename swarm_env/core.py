@@ -251,10 +251,8 @@ class Swarm:
         ``rebuild``: recompute the state's derived fields (the start-of-step occupancy and
         the action mask) from its positions and statuses, for a state changed by hand
         (positions moved, agents killed: keep ``present``/``active``/``dormant`` and the
-        counts consistent); a snapshot restored either way continues bit for bit. (A state
-        changed by hand and restored without it moves against the old occupancy, and from
-        ``coverage.BANDS_MIN_AGENTS`` its coverage stamps, banded by the old cells, may
-        race.)
+        counts consistent); a snapshot restored either way continues bit for bit (a state
+        changed by hand and restored without it moves against the old occupancy).
         """
         if not isinstance(state, SwarmState) or state.x.shape != (self.n_agents,):
             raise ValueError(f"state is invalid: allowed a SwarmState of {self.n_agents} agents "

@@ -18,8 +18,10 @@ spread very far apart needs ``track_coverage=False``.
 A large swarm on threads (``stamps_in_bands``) stamps its step's arrivals in bands of the
 start-of-step grid's rows of cells (``band_starts``), each band tall enough that two bands
 with one between them write disjoint words: the even bands in parallel, then the odd ones
-(``stamp_step_bands``). The bitmap and the count are the same as stamping in turn: a cell
-is swept or not whatever the order, and the count is of the cells that were not.
+(``stamp_step_bands``), then, in turn, those that woke and any agent that stands more than a
+cell beyond its band (none, unless a state was changed by hand). The bitmap and the count
+are the same as stamping in turn: a cell is swept or not whatever the order, and the count
+is of the cells that were not.
 """
 
 from __future__ import annotations
@@ -235,24 +237,37 @@ def stamps_in_bands(n_agents: int) -> bool:
     return n_agents >= BANDS_MIN_AGENTS and use_parallel(n_agents)
 
 
+def band_rows(shift_y: int, reach: int) -> int:
+    """Rows of cells (2**shift_y inches tall) a band spans: the fewest at least ``2 reach + 2
+    + BAND_GAP`` cells tall, so that two bands with one between them, whose agents stand at
+    most a cell beyond their rows, stamp (``reach`` cells around) disjoint tile rows."""
+    return max(1, -(-(2 * reach + 2 + BAND_GAP) >> shift_y))  # ceil
+
+
 def band_starts(starts: np.ndarray, width: int, height: int, shift_y: int,
                 reach: int) -> np.ndarray:
-    """(B + 1,) int64: where each band of a dense grid's members begins in its ids (the last
-    entry: the members' count). A band is whole rows of cells (``cell_grid``'s, 2**shift_y
-    inches tall) at least ``2 reach + 2 + BAND_GAP`` tall, so two bands with one between
-    them, whose agents move at most a cell, stamp (``reach`` cells around) disjoint tile
-    rows: ``stamp_step_bands`` stamps those at once."""
-    rows = max(1, -(-(2 * reach + 2 + BAND_GAP) >> shift_y))  # ceil, in rows of cells
+    """(B + 1,) int64: where each band of ``band_rows`` rows of a dense grid's cells begins in
+    its ids (the last entry: the members' count)."""
+    rows = band_rows(shift_y, reach)
     cells = np.append(np.arange(0, height, rows, dtype=np.int64) * width, height * width)
     return np.ascontiguousarray(starts[cells], dtype=np.int64)
 
 
-def _stamp_step_bands(words, tile_x0, tile_y0, x, y, members, bands, woke, moved, active,
-                      actions, starts, tile_dx, tile_dy, masks):
+def band_edges(min_cy: int, height: int, shift_y: int, reach: int) -> np.ndarray:
+    """(B + 1,) int64: the y (inches) where each band of ``band_starts`` begins (the last
+    entry: where the grid's rows end); band b's rows hold y in [edges[b], edges[b + 1])."""
+    rows = np.append(np.arange(0, height, band_rows(shift_y, reach), dtype=np.int64), height)
+    return np.ascontiguousarray((rows + min_cy) << shift_y, dtype=np.int64)
+
+
+def _stamp_step_bands(words, tile_x0, tile_y0, x, y, members, bands, edges, late, woke, moved,
+                      active, actions, starts, tile_dx, tile_dy, masks):
     """``stamp_step`` of the agents ``members[bands[b]:bands[b + 1]]`` of each band b
-    (``band_starts``), in two rounds, even bands then odd ones, the bands of a round in
-    parallel (they write disjoint words). Returns the bits that went from 0 to 1: their
-    number does not depend on the order of the stamps, so it is ``stamp_step``'s."""
+    (``band_starts``, ``band_edges``), in two rounds, even bands then odd ones, the bands of
+    a round in parallel (they write disjoint words). An agent that now stands more than a
+    cell beyond its band's rows (no move does that; a state changed by hand might) is not
+    stamped but marked in ``late`` (N,) bool, for the caller to stamp in turn. Returns the
+    bits that went from 0 to 1: their number does not depend on the order of the stamps."""
     width = words.shape[1]
     flat = words.reshape(-1)
     n_bands = bands.shape[0] - 1
@@ -260,13 +275,18 @@ def _stamp_step_bands(words, tile_x0, tile_y0, x, y, members, bands, woke, moved
     for parity in range(2):
         for j in prange((n_bands - parity + 1) // 2):
             b = 2 * j + parity
+            lo = edges[b] - 1
+            hi = edges[b + 1]  # inclusive: the row above the band's last, a cell up
             band_new = np.int64(0)
             for u in range(bands[b], bands[b + 1]):
                 i = members[u]
                 k = 0 if woke[i] else (actions[i] if moved[i] and active[i] else -1)
                 if k >= 0:
-                    band_new += _stamp_one(flat, width, tile_x0, tile_y0, x[i], y[i], k,
-                                           starts, tile_dx, tile_dy, masks)
+                    if y[i] < lo or y[i] > hi:
+                        late[i] = True
+                    else:
+                        band_new += _stamp_one(flat, width, tile_x0, tile_y0, x[i], y[i], k,
+                                               starts, tile_dx, tile_dy, masks)
             new += band_new
     return new
 
@@ -445,14 +465,18 @@ class SweptArea:
                        actions: np.ndarray) -> int:
         """``add_step`` of one step after ``reserve_step``: the agents of the start-of-step
         grid ``grid`` (``cell_grid``'s (min_cx, min_cy, width, height, starts, ids, ...),
-        rows of cells 2**shift_y inches tall; each agent at most a cell from where it stood
-        then) stamped on threads in the bands of ``band_starts`` (``stamp_step_bands``),
-        then those that woke (on no grid) in turn: the same bits and count."""
-        _, _, width, height, starts, ids = grid[:6]
+        rows of cells 2**shift_y inches tall) stamped on threads in the bands of
+        ``band_starts`` (``stamp_step_bands``), then in turn those that woke (on no grid) and
+        any that stood more than a cell beyond their band: the same bits and count."""
+        _, min_cy, width, height, starts, ids = grid[:6]
         bands = band_starts(starts, int(width), int(height), int(shift_y), self.reach)
-        new = self._stamp(stamp_step_bands, x, y, ids, bands, woke, moved, active, actions)
-        if np.count_nonzero(woke):
-            new += self._stamp(stamp_step, x, y, np.flatnonzero(woke), woke, moved, active,
+        edges = band_edges(int(min_cy), int(height), int(shift_y), self.reach)
+        late = np.zeros(x.shape[0], dtype=bool)
+        new = self._stamp(stamp_step_bands, x, y, ids, bands, edges, late, woke, moved, active,
+                          actions)
+        rest = late | woke
+        if np.count_nonzero(rest):
+            new += self._stamp(stamp_step, x, y, np.flatnonzero(rest), woke, moved, active,
                                actions)
         return new
 

@@ -8,8 +8,8 @@ import numba
 import numpy as np
 import pytest
 
-from swarm_env import cell_grid
-from swarm_env.coverage import BAND_GAP, SweptArea, band_starts
+from swarm_env import cell_grid, coverage
+from swarm_env.coverage import BAND_GAP, SweptArea, band_edges, band_starts
 from swarm_env.directions import MOVES
 
 
@@ -46,12 +46,16 @@ def test_bands_of_one_round_stamp_disjoint_tile_rows(shift_y: int, reach: int) -
         last = int(np.flatnonzero(starts[::width] < bands[b + 1])[-1]) if band_rows.size else first
         assert (band_rows >= first).all() and (band_rows <= last).all()
         rows.append((first, last))
+    edges = band_edges(min_cy, height, shift_y, reach)
+    assert edges.size == bands.size
+    for b, (first, last) in enumerate(rows):
+        assert edges[b] == (first + min_cy) << shift_y
+        assert (y[members[bands[b]:bands[b + 1]]] < edges[b + 1]).all()
     for b in range(len(rows) - 2):
-        lo_a = ((rows[b][0] + min_cy) << shift_y) - 1 - reach
-        hi_a = ((rows[b][1] + min_cy + 1) << shift_y) + reach  # the last start y is one less
-        lo_c = ((rows[b + 2][0] + min_cy) << shift_y) - 1 - reach
+        # what the kernel stamps of band b: agents at y in [edges[b] - 1, edges[b + 1]]
+        hi_a = edges[b + 1] + reach
+        lo_c = edges[b + 2] - 1 - reach
         assert hi_a >> 3 < lo_c >> 3, (b, rows[b], rows[b + 2])
-        assert lo_a < hi_a
 
 
 def test_band_height_leaves_a_tile_between_the_stamps() -> None:
@@ -108,4 +112,38 @@ def test_banded_stamps_give_the_stamps_in_turn(seed: int) -> None:
     want = in_turn.add_step(x, y, order, woke, moved, active, actions)
     assert got == want > 0
     assert banded.total == in_turn.total
+    np.testing.assert_array_equal(banded._bitmap.words, in_turn._bitmap.words)
+
+
+def test_an_agent_beyond_its_band_is_stamped_after_the_bands() -> None:
+    """An agent of the grid that now stands more than a cell beyond its band's rows (a state
+    changed by hand) is left out of the parallel rounds, marked late, and stamped in turn
+    after them: the same bits and count as ``add_step``."""
+    x0, y0, x, y, on_grid, woke, moved, active, actions, area = _moved_swarm(3, 4000, 1400, 0)
+    shift_y = 7
+    grid = _grid(x0, y0, 4, shift_y)
+    _, min_cy, width, height, starts, ids = grid
+    moved[:] = True
+    active[:] = True
+    actions[:] = np.where(actions == 0, 1, actions)
+    far = np.array([5, 77, 1234, 3999])
+    y = y.copy()
+    y[far] = y0[far] + np.array([300, -300, 2, -2])  # two cells off for the last two
+    area.reserve(x, y, np.ones(x.shape[0], dtype=bool))
+    in_turn, banded = area, copy.deepcopy(area)
+    bands = band_starts(starts, width, height, shift_y, area.reach)
+    edges = band_edges(min_cy, height, shift_y, area.reach)
+    late = np.zeros(x.shape[0], dtype=bool)
+    st = area._stamps
+    words = banded._bitmap.words.copy()
+    held = banded._bitmap.tiles
+    coverage.stamp_step_bands(words, held[0], held[1], x, y, ids, bands, edges, late, woke,
+                              moved, active, actions, st.starts, st.tile_dx, st.tile_dy,
+                              st.masks)
+    band_of = np.searchsorted(edges, y0, side="right") - 1  # each agent's band, by start y
+    beyond = (y < edges[band_of] - 1) | (y > edges[band_of + 1])
+    assert beyond[far[:2]].all() and late.tolist() == beyond.tolist()
+    got = banded.add_step_bands(x, y, grid, shift_y, woke, moved, active, actions)
+    want = in_turn.add_step(x, y, ids[:starts[-1]], woke, moved, active, actions)
+    assert got == want > 0
     np.testing.assert_array_equal(banded._bitmap.words, in_turn._bitmap.words)
