@@ -119,7 +119,7 @@ def test_an_agent_beyond_its_band_is_stamped_after_the_bands() -> None:
     """An agent of the grid that now stands more than a cell beyond its band's rows (a state
     changed by hand) is left out of the parallel rounds, marked late, and stamped in turn
     after them: the same bits and count as ``add_step``."""
-    x0, y0, x, y, on_grid, woke, moved, active, actions, area = _moved_swarm(3, 4000, 1400, 0)
+    x0, y0, x, y, _, woke, moved, active, actions, area = _moved_swarm(3, 4000, 1400, 0)
     shift_y = 7
     grid = _grid(x0, y0, 4, shift_y)
     _, min_cy, width, height, starts, ids = grid
