@@ -276,7 +276,7 @@ def _stamp_step_bands(words, tile_x0, tile_y0, x, y, members, bands, edges, late
         for j in prange((n_bands - parity + 1) // 2):
             b = 2 * j + parity
             lo = edges[b] - 1
-            hi = edges[b + 1]  # inclusive: the row above the band's last, a cell up
+            hi = edges[b + 1]  # inclusive: one cell past the band's last y
             band_new = np.int64(0)
             for u in range(bands[b], bands[b + 1]):
                 i = members[u]
