@@ -48,9 +48,9 @@ EPISODE_STEPS = 100
 MIN_PAIR_ROUNDS = 24
 """Fewest chunks each stepper of a pair (``alternate``) runs. With 8 (before 2026-12-25)
 the 100,000-agent pairs (8 chunks of 40 steps) read coverage's share as 19.9 and 17.0 % in
-two bench runs on a 2-core Zen 3 with 2 threads, and 10.8, 9.3 % in pairs of 30 chunks of
-10 steps there, minutes apart (the next bench run, 24 chunks of 10, read 18.8 %: a steadier
-median, not a steady machine)."""
+two bench runs on a 2-core Zen 3 (no AVX-512) with 2 threads, ``imperfect`` as it comes,
+and 10.8, 9.3 % in pairs of 30 chunks of 10 steps there, minutes apart (the next bench run,
+24 chunks of 10, read 18.8 %: a steadier median, not a steady machine)."""
 CHUNKS_PER_MEASURE = 4
 """A pair's chunks are at most a quarter of ``measure``'s steps (at large N, where those are
 few, more and shorter chunks make a steadier median)."""
