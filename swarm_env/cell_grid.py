@@ -59,7 +59,7 @@ from .avx2 import (
 )
 from .kernels import splitmix64, wrap_pi, write_sector
 from .layers import cell_blocked, segment_hits
-from .parallel import threaded_njit
+from .parallel import serial_and_threaded
 
 DELTA_Q = 1e-9
 """Candidates within this of a sector edge, in pseudo-angle units (at most ~2e-9 rad),
@@ -620,8 +620,7 @@ def _sense_dense(x, y, heading, types, order, starts, ids, xs, ys, shift_x, shif
                 write_sector(out, i, s, found, best >> 32, bearing, kind)
 
 
-sense_dense_serial = njit(cache=True, error_model="numpy")(_sense_dense)
-sense_dense_parallel = threaded_njit(_sense_dense, error_model="numpy")
+sense_dense = serial_and_threaded(_sense_dense, error_model="numpy")
 
 
 def sector_edges(sector_lo: np.ndarray, sector_hi: np.ndarray,

@@ -50,7 +50,6 @@ from .dispersions import (
 from .layers import World, build_world
 from .metrics import SwarmMetrics, in_tolerance, motion_columns
 from .mission_metrics import contour_radius
-from .parallel import use_parallel
 from .recycling import Recycler, recycles
 from .rewards import REWARD_TERMS, TERM_NAMES, TaskSignals, compute_rewards
 from .row_copies import ROW_COPIES, c_contiguous, mask_rows
@@ -272,7 +271,7 @@ class Swarm:
             state.move_grid = None  # the hash-table path: the same moves as the grid's
             state.nearest = np.full(self.n_agents, -1, dtype=np.int64)  # not read by it
             adjacent = np.zeros((self.n_agents, 8), dtype=bool)
-            kernels.adjacent_occupancy_serial(state.x, state.y, state.active, keys, values,
+            kernels.adjacent_occupancy.serial(state.x, state.y, state.active, keys, values,
                                               bits, MOVES, *state.world.blocked_args, adjacent)
             state.action_mask = np.empty((self.n_agents, N_ACTIONS), dtype=bool)
             kernels.action_mask(state.active, adjacent, state.action_mask)
@@ -451,8 +450,7 @@ class Swarm:
         world_args = s.world.blocked_args
         if s.move_grid is not None:  # the cells at the start of this step, as a grid
             shifts, (min_cx, min_cy, width, height, starts, ids, xs, ys) = s.move_grid
-            resolve = (grid_moves.resolve_moves_on_grid_parallel if use_parallel(self.n_agents)
-                       else grid_moves.resolve_moves_on_grid)
+            resolve = grid_moves.resolve_moves_on_grid.for_agents(self.n_agents)
             resolve(s.x, s.y, acts, acted, starts, xs, ys, ids, np.int64(shifts[0]),
                     np.int64(shifts[1]), min_cx, min_cy, width, height, MOVES, *world_args,
                     move_key, s.nearest, self._nearest_r2, new_x, new_y, moved, blocked)
@@ -564,8 +562,7 @@ class Swarm:
         bits = np.int64(kernels.table_bits(int(s.active.sum())))
         starts, items = kernels.build_grid(s.x, s.y, s.active, np.int64(cell), bits)
         out = np.empty(self.n_agents, dtype=np.int64)
-        kernel = (kernels.nearest_distance_sq if use_parallel(self.n_agents)
-                  else kernels.nearest_distance_sq_serial)
+        kernel = kernels.nearest_distance_sq.for_agents(self.n_agents)
         kernel(s.x, s.y, observer, starts, items, np.int64(cell), bits, radius, out)
         return out
 

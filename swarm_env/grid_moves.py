@@ -26,7 +26,7 @@ from numba import njit, prange
 
 from .kernels import agent_priority
 from .layers import cell_blocked
-from .parallel import threaded_njit
+from .parallel import serial_and_threaded
 
 
 @njit(cache=True, inline="always")
@@ -104,5 +104,4 @@ def _free_and_won(i, tx, ty, actions, starts, xs, ys, ids, shift_x, shift_y, min
     return wins
 
 
-resolve_moves_on_grid = njit(cache=True)(_resolve_moves_on_grid)
-resolve_moves_on_grid_parallel = threaded_njit(_resolve_moves_on_grid)
+resolve_moves_on_grid = serial_and_threaded(_resolve_moves_on_grid)

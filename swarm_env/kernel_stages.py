@@ -72,7 +72,7 @@ def kernel_source() -> str:
 @functools.cache
 def truncated_kernel(stage: str) -> Callable[..., None]:
     """A serial copy of the dense kernel that stops each observer after ``stage`` (one of
-    ``STAGE_NAMES``; "outputs": the whole kernel), compiled like ``sense_dense_serial``
+    ``STAGE_NAMES``; "outputs": the whole kernel), compiled like ``sense_dense.serial``
     (not cached on disk: each copy compiles once a process, ~10 s)."""
     from numba import njit
 
@@ -103,27 +103,28 @@ def capture_arguments(preset: str, n: int, warm_steps: int = 3) -> tuple[Any, ..
 
     from . import avx2, cell_grid
     from .bench import bench_config, world_stepper
+    from .parallel import KernelPair
 
     if not avx2.AVX2_STEPS:
         raise RuntimeError("the stages are those of the AVX2 build; this CPU (or "
                            "NUMBA_DISABLE_JIT) takes the scalar loops")
     calls: list[tuple[Any, ...]] = []
-    real = cell_grid.sense_dense_serial
+    real = cell_grid.sense_dense
 
     def spy(*args: Any) -> None:
         calls.append(tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args))
-        real(*args)
+        real.serial(*args)
 
     threads = numba.get_num_threads()
     step, reset, _ = world_stepper(bench_config(preset, n), n)
     numba.set_num_threads(1)
     reset()
-    cell_grid.sense_dense_serial = spy
+    cell_grid.sense_dense = KernelPair(serial=spy, threaded=spy)  # one thread: serial
     try:
         for _ in range(warm_steps):
             step()
     finally:
-        cell_grid.sense_dense_serial = real
+        cell_grid.sense_dense = real
         numba.set_num_threads(threads)
     if not calls:
         raise RuntimeError(f"preset {preset!r} at {n} agents never called the dense kernel")

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from .layers import cell_blocked, concentration_at, segment_hits
-from .parallel import threaded_njit
+from .parallel import serial_and_threaded
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -175,8 +175,7 @@ def _adjacent_occupancy(x, y, active, keys, values, bits, moves, arena_w, arena_
                 out[i, k] = lookup(keys, values, bits, pack_cell(tx, ty)) >= 0
 
 
-adjacent_occupancy_serial = njit(cache=True)(_adjacent_occupancy)
-adjacent_occupancy = threaded_njit(_adjacent_occupancy)
+adjacent_occupancy = serial_and_threaded(_adjacent_occupancy)
 
 
 # -- simultaneous moves -------------------------------------------------------------------
@@ -283,8 +282,8 @@ def _chemical_readings(x, y, observer, plumes, noise, key, salt, threshold, out)
     """The chemical sensor of every observer in one pass: out[i] (float32, any stride) =
     c at its cell (``layers.concentration_at``), times 1 + noise e with e =
     ``standard_normal(key, i, salt)`` when noise > 0, clipped at 0, and 0 below
-    ``threshold``. Rows of other agents are left as they are. (``chemical_readings``;
-    ``chemical_readings_threaded`` shares the agents out: the same bits.)"""
+    ``threshold``. Rows of other agents are left as they are. (``chemical_readings.serial``;
+    ``.threaded`` shares the agents out: the same bits.)"""
     for i in prange(x.shape[0]):
         if not observer[i]:
             continue
@@ -295,8 +294,7 @@ def _chemical_readings(x, y, observer, plumes, noise, key, salt, threshold, out)
         out[i] = c if c >= threshold else 0.0
 
 
-chemical_readings = njit(cache=True)(_chemical_readings)
-chemical_readings_threaded = threaded_njit(_chemical_readings)
+chemical_readings = serial_and_threaded(_chemical_readings)
 
 
 @njit(cache=True)
@@ -485,8 +483,7 @@ def _sense_neighbours(x, y, heading, types, observer, starts, items, cell, bits,
                          types[best_j[s]] if found else 0)
 
 
-sense_neighbours_serial = njit(cache=True)(_sense_neighbours)
-sense_neighbours = threaded_njit(_sense_neighbours)
+sense_neighbours = serial_and_threaded(_sense_neighbours)
 
 
 def _nearest_distance_sq(x, y, observer, starts, items, cell, bits, radius, out):
@@ -517,5 +514,4 @@ def _nearest_distance_sq(x, y, observer, starts, items, cell, bits, radius, out)
         out[i] = best
 
 
-nearest_distance_sq_serial = njit(cache=True)(_nearest_distance_sq)
-nearest_distance_sq = threaded_njit(_nearest_distance_sq)
+nearest_distance_sq = serial_and_threaded(_nearest_distance_sq)

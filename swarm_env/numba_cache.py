@@ -65,9 +65,14 @@ def package_roots() -> list[Path]:
 def cache_dirs(modules: Iterable[ModuleType]) -> set[Path]:
     """The directories numba caches these modules' kernels in (``cache=True`` dispatchers;
     wherever numba's locator put them: ``__pycache__``, ``NUMBA_CACHE_DIR`` or the user's)."""
+    from .parallel import KernelPair
+
     dirs = set()
     for module in modules:
+        values = []
         for value in vars(module).values():
+            values += [value.serial, value.threaded] if isinstance(value, KernelPair) else [value]
+        for value in values:
             cache = getattr(value, "_cache", None)
             path = getattr(cache, "_cache_path", None)
             if path is not None and getattr(value, "py_func", None) is not None \

@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import types
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numba
@@ -57,3 +58,25 @@ def threaded_njit(py_func: Callable[..., Any], **options: Any) -> Any:
     copy.__doc__ = py_func.__doc__
     copy.__kwdefaults__ = py_func.__kwdefaults__
     return numba.njit(cache=True, parallel=True, **options)(copy)
+
+
+@dataclass(frozen=True)
+class KernelPair:
+    """One kernel compiled twice, ``serial`` and ``threaded`` (its ``prange`` loops shared
+    out over numba's threads), which give the same results (``serial_and_threaded``)."""
+
+    serial: Any
+    """``njit(cache=True)`` of the function: ``prange`` runs as ``range``."""
+    threaded: Any
+    """``threaded_njit`` of it."""
+
+    def for_agents(self, n_agents: int) -> Any:
+        """The variant a step over ``n_agents`` runs: ``threaded`` where ``use_parallel``."""
+        return self.threaded if use_parallel(n_agents) else self.serial
+
+
+def serial_and_threaded(py_func: Callable[..., Any], **options: Any) -> KernelPair:
+    """The ``KernelPair`` of ``py_func``: ``njit(cache=True, **options)`` and
+    ``threaded_njit(py_func, **options)``, cached apart."""
+    return KernelPair(serial=numba.njit(cache=True, **options)(py_func),
+                      threaded=threaded_njit(py_func, **options))

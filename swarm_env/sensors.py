@@ -41,7 +41,6 @@ from . import avx2, cell_grid, kernels
 from .config import SensingConfig, SwarmConfig
 from .directions import HEADING_ANGLES, MOVES
 from .layers import World
-from .parallel import use_parallel
 from .row_copies import (
     ROW_COPIES,
     bool_rows_as_float32,
@@ -132,8 +131,7 @@ class SensingContext:
                                  "for the object detector")
             keys, values, bits = self.occupancy_table()
             out = np.zeros((len(self.x), 8), dtype=bool)
-            kernel = (kernels.adjacent_occupancy if use_parallel(len(self.x))
-                      else kernels.adjacent_occupancy_serial)
+            kernel = kernels.adjacent_occupancy.for_agents(len(self.x))
             kernel(self.x, self.y, self.observer, keys, values, bits, MOVES,
                    *self.blocked_args(), out)
             self.adjacent_occupied = out
@@ -334,7 +332,7 @@ class NeighbourDetector:
         want_adjacent = (ctx.adjacent_occupied is None and max_range >= 2.0
                          and ctx.visible_are_all_occupants())
         adjacent = np.zeros((n if want_adjacent else 0, 8), dtype=bool)
-        kernel = cell_grid.sense_dense_parallel if use_parallel(n) else cell_grid.sense_dense_serial
+        kernel = cell_grid.sense_dense.for_agents(n)
         shift_x, shift_y = self._shift_args
         order = cell_grid.observer_order(ids[:starts[-1]], ctx.observer, ctx.visible, ctx.y,
                                          self._band)
@@ -354,8 +352,7 @@ class NeighbourDetector:
 
     def _observe_hashed(self, ctx: SensingContext, state: np.ndarray, out: np.ndarray) -> None:
         starts, items, bits = ctx.grid()
-        kernel = (kernels.sense_neighbours if use_parallel(len(ctx.x))
-                  else kernels.sense_neighbours_serial)
+        kernel = kernels.sense_neighbours.for_agents(len(ctx.x))
         kernel(
             ctx.x, ctx.y, ctx.heading, ctx.types, ctx.observer, starts, items,
             np.int64(ctx.grid_cell), np.int64(bits), float(self.sensing.max_range),
@@ -475,8 +472,7 @@ class ChemicalSensor:
     def observe(self, ctx: SensingContext, state: None, out: np.ndarray) -> None:
         if ctx.world is None:
             raise ValueError("ChemicalSensor needs SensingContext.world (the contamination)")
-        kernel = (kernels.chemical_readings_threaded if use_parallel(len(ctx.x))
-                  else kernels.chemical_readings)
+        kernel = kernels.chemical_readings.for_agents(len(ctx.x))
         kernel(ctx.x, ctx.y, ctx.observer, ctx.world.plumes,
                self.noise if self.imperfect else 0.0, np.uint64(ctx.key),
                np.int64(CHEMICAL_SALT), self.threshold, out[:, 0])

@@ -501,11 +501,22 @@ def test_threaded_kernels_give_the_serial_results(preset: str,
     add_step_bands = coverage.SweptArea.add_step_bands
     monkeypatch.setattr(coverage.SweptArea, "add_step_bands",
                         lambda self, *args: banded.append(1) or add_step_bands(self, *args))
+    chosen: list[tuple[int, bool]] = []  # (pair, threaded?) of every for_agents call
+    for_agents = parallel.KernelPair.for_agents
+
+    def spy(pair: parallel.KernelPair, n_agents: int) -> object:
+        kernel = for_agents(pair, n_agents)
+        chosen.append((id(pair), kernel is pair.threaded))
+        return kernel
+
+    monkeypatch.setattr(parallel.KernelPair, "for_agents", spy)
     saved = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
         serial = rollout(cfg, 4)
-        assert not banded
+        assert not banded and chosen and not any(threaded for _, threaded in chosen)
+        pairs = {pair for pair, _ in chosen}
+        chosen.clear()
         numba.set_num_threads(2)
         monkeypatch.setattr(parallel, "PARALLEL_MIN_AGENTS", 0)
         monkeypatch.setattr(coverage, "BANDS_MIN_AGENTS", 0)
@@ -516,6 +527,8 @@ def test_threaded_kernels_give_the_serial_results(preset: str,
     for u, v in zip(serial, threaded):
         assert_steps_equal(u, v)
     assert len(banded) == cfg.max_steps  # every threaded step stamped in bands
+    assert all(threaded for _, threaded in chosen)  # every kernel pair ran its threaded copy
+    assert {pair for pair, _ in chosen} == pairs  # ... the same pairs as the serial run
 
 
 @pytest.mark.parametrize("bit_generator", [np.random.PCG64, np.random.PCG64DXSM,

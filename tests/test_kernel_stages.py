@@ -42,7 +42,7 @@ def captured() -> tuple:
 @needs_avx2
 def test_the_whole_copy_gives_the_kernels_bits(captured: tuple) -> None:
     whole = kernel_stages.outputs_of(kernel_stages.truncated_kernel("outputs"), captured)
-    real = kernel_stages.outputs_of(cell_grid.sense_dense_serial, captured)
+    real = kernel_stages.outputs_of(cell_grid.sense_dense.serial, captured)
     observers = captured[kernel_stages._position("order")]
     assert np.array_equal(whole["out"][observers].view(np.uint32),
                           real["out"][observers].view(np.uint32))
@@ -58,7 +58,7 @@ def test_a_cut_copy_stops_each_observer_where_its_stage_ends(captured: tuple) ->
     out.fill(-7.0)
     nn_out.fill(-9)
     adjacent.fill(True)
-    real = kernel_stages.outputs_of(cell_grid.sense_dense_serial, tuple(args))
+    real = kernel_stages.outputs_of(cell_grid.sense_dense.serial, tuple(args))
     assert not real["adjacent"].all()
     after_scan = kernel_stages.outputs_of(kernel_stages.truncated_kernel("scan"), tuple(args))
     assert after_scan["adjacent"].all() and (after_scan["out"] == -7.0).all()

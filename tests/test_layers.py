@@ -95,7 +95,7 @@ def dense_moves(x, y, actions, arena, grid, origin, key, shifts, nearest_r2) -> 
     starts, ids, xs, ys = cell_grid.build_dense_grid(x, y, active, sx, sy, min_cx, min_cy,
                                                      width, height)
     out = move_outputs(n)
-    grid_moves.resolve_moves_on_grid(x, y, actions, active, starts, xs, ys, ids, sx, sy,
+    grid_moves.resolve_moves_on_grid.serial(x, y, actions, active, starts, xs, ys, ids, sx, sy,
                                      min_cx, min_cy, width, height, MOVES,
                                      *world_args(arena, grid, origin), np.uint64(key), nearest,
                                      np.int64(nearest_r2), *out)
@@ -226,7 +226,7 @@ def test_object_detector_reports_obstacles(world, data, walled: bool) -> None:
     bits = np.int64(kernels.table_bits(n))
     keys, values = kernels.build_occupancy(x, y, present, bits)
     got = np.zeros((n, 8), bool)
-    kernels.adjacent_occupancy_serial(x, y, observer, keys, values, bits, MOVES,
+    kernels.adjacent_occupancy.serial(x, y, observer, keys, values, bits, MOVES,
                                       *world_args(arena, grid, origin), got)
     want = ref.adjacent_occupied(x, y, observer, present, arena, ref.layer_cells(grid, origin))
     np.testing.assert_array_equal(got, want)
@@ -301,7 +301,7 @@ def test_occluded_neighbour_detector_matches_reference(world, key: int, imperfec
     bits = kernels.table_bits(int(visible.sum()))
     starts, items = kernels.build_grid(x, y, visible, np.int64(grid_cell), np.int64(bits))
     got = np.zeros((n, det.width), np.float32)
-    kernels.sense_neighbours_serial(
+    kernels.sense_neighbours.serial(
         x, y, heading, types, observer, starts, items, np.int64(grid_cell), np.int64(bits),
         max_range, HEADING_ANGLES, det.sector_lo, det.sector_hi, offsets, imperfect, 10.0,
         np.uint64(key), np.ascontiguousarray(grid, np.uint8), np.int64(origin[0]),
