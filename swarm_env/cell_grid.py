@@ -84,8 +84,20 @@ adjacent offset (dx, dy); nibble 4 (the agent's own cell) is unused."""
 OBSERVERS_PER_CHUNK = 1024
 """Observers per unit of parallel work (each unit allocates its own scratch arrays)."""
 
+MIN_DENSE_CELLS = 2**14
+"""A dense grid of this many cells always fits (``grid_fits``)."""
+PAYING_CELLS_PER_AGENT = 256
+"""Up to this many cells per member a dense grid pays for itself (to ``MAX_PAYING_CELLS``
+cells): on a 2-core AMD EPYC (Zen 3, AVX2, no AVX-512; ``imperfect``, coverage on, one
+thread; agents uniform in a square) a step took 0.99 x the hashed kernel's time at 350
+agents and 256 cells each, 1.83 x at 1,024 and 6.8 x at 3,000; at 2,000 agents 1.04 x at 256,
+0.57 x at 64; at 20 agents 0.89 x at 256, 1.04 x at 1,024 (a counting sort that zeroes and sums
+every cell each step)."""
+MAX_PAYING_CELLS = 2**22
+"""The most cells ``PAYING_CELLS_PER_AGENT`` allows (32 MiB of cell starts)."""
 MAX_CELLS_PER_AGENT = 16
-"""A dense grid may have up to this many cells per member (and at least 2**20 cells)."""
+"""Beyond ``MAX_PAYING_CELLS``, a dense grid may still have this many cells per member (a
+million agents at the paper's density fill about 0.2 cells each)."""
 RUN_PAD = 8
 """Sentinel entries after the members in a dense grid's arrays. The kernel scans every run
 of candidates in whole blocks of this many (the vectorised loop then needs no scalar tail):
@@ -122,11 +134,14 @@ def bounding_cells(x, y, member, shift_x, shift_y):
 
 
 def grid_fits(bounds: tuple[int, int, int, int, int]) -> bool:
-    """Whether a dense grid over these bounds stays within the cell budget (an empty
-    one, a single cell, always does)."""
+    """Whether a dense grid over these bounds stays within the cell budget, where it is
+    faster than the hashed grid and its memory bounded: at most ``MIN_DENSE_CELLS``, or
+    ``PAYING_CELLS_PER_AGENT`` per member up to ``MAX_PAYING_CELLS``, or
+    ``MAX_CELLS_PER_AGENT`` per member (an empty grid, a single cell, always fits)."""
     min_cx, min_cy, max_cx, max_cy, count = bounds
     cells = (max_cx - min_cx + 1) * (max_cy - min_cy + 1)
-    return cells <= max(MAX_CELLS_PER_AGENT * count, 2**20)
+    return cells <= max(MIN_DENSE_CELLS, min(PAYING_CELLS_PER_AGENT * count, MAX_PAYING_CELLS),
+                        MAX_CELLS_PER_AGENT * count)
 
 
 @njit(cache=True)

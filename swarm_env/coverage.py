@@ -541,15 +541,19 @@ class SweptArea:
                     max(need[2], held[2]), max(need[3], held[3]))
         # Grow with a margin (64 cells, or an eighth of the box: a million agents' box
         # grows by half its area, not four-fold), so that a drifting swarm does not
-        # reallocate every step, but not beyond the arena's tiles.
+        # reallocate every step, but not beyond the arena's tiles. Near the size limit,
+        # the widest margin that fits (half, a quarter, ...), so that a swarm spreading
+        # there does not reallocate (seconds, at a gigabyte) whenever an agent goes further.
         mx = max(8, (need[2] - need[0]) // 8)
         my = max(8, (need[3] - need[1]) // 8)
         lo_x, lo_y, hi_x, hi_y = self._clip
-        roomy = (max(need[0] - mx, min(need[0], lo_x >> _SHIFT)),
-                 max(need[1] - my, min(need[1], lo_y >> _SHIFT)),
-                 min(need[2] + mx, max(need[2], ((hi_x - 1) >> _SHIFT) + 1)),
-                 min(need[3] + my, max(need[3], ((hi_y - 1) >> _SHIFT) + 1)))
-        for tiles in (roomy, need):
-            if _cells_of(tiles) <= MAX_BITMAP_CELLS:
-                return tiles
-        raise _refuse((need[2] - need[0]) * TILE, (need[3] - need[1]) * TILE)
+        while True:
+            roomy = (max(need[0] - mx, min(need[0], lo_x >> _SHIFT)),
+                     max(need[1] - my, min(need[1], lo_y >> _SHIFT)),
+                     min(need[2] + mx, max(need[2], ((hi_x - 1) >> _SHIFT) + 1)),
+                     min(need[3] + my, max(need[3], ((hi_y - 1) >> _SHIFT) + 1)))
+            if _cells_of(roomy) <= MAX_BITMAP_CELLS:
+                return roomy
+            if mx == my == 0:
+                raise _refuse((need[2] - need[0]) * TILE, (need[3] - need[1]) * TILE)
+            mx, my = mx // 2, my // 2

@@ -146,6 +146,21 @@ def test_fused_nearest_equals_the_standalone_kernel() -> None:
     assert fused.any(), "some agents should be within the spacing band"
 
 
+def test_dense_grid_budget() -> None:
+    """A dense grid fits up to MIN_DENSE_CELLS cells, or PAYING_CELLS_PER_AGENT cells a
+    member up to MAX_PAYING_CELLS, or MAX_CELLS_PER_AGENT a member: no more (a sparse swarm
+    takes the hashed grid, which is faster there, instead of zeroing a million cells)."""
+    def fits(cells: int, count: int) -> bool:
+        return cell_grid.grid_fits((0, 0, cells - 1, 0, count))
+
+    assert cell_grid.MIN_DENSE_CELLS == 2**14 and cell_grid.PAYING_CELLS_PER_AGENT == 256
+    assert fits(2**14, 1) and not fits(2**14 + 1, 1)
+    assert fits(256 * 350, 350) and not fits(256 * 350 + 1, 350)
+    assert fits(2**22, 100_000) and not fits(2**22 + 1, 100_000)  # 25.6 M would pay: capped
+    assert fits(16 * 10**6, 10**6) and not fits(16 * 10**6 + 1, 10**6)
+    assert cell_grid.grid_fits((5, -3, 5, -3, 0))  # empty
+
+
 def test_spread_out_swarm_falls_back_to_the_hashed_kernel() -> None:
     """A far outlier makes the dense grid too big; 'auto' must still give the same bits."""
     x, y, heading, visible = _layout(5, 300, 500)

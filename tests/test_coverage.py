@@ -141,6 +141,25 @@ def test_too_spread_is_refused_before_the_world_changes(monkeypatch) -> None:
     np.testing.assert_array_equal(swarm.state(), before)
 
 
+def test_growth_near_the_size_limit_keeps_a_margin(monkeypatch) -> None:
+    """Where an eighth more on each side would pass MAX_BITMAP_CELLS, the bitmap still grows
+    with the widest margin that fits, not to the bare box (which reallocated the whole
+    bitmap whenever an agent went a tile further), and the swept cells stay right."""
+    monkeypatch.setattr(coverage, "MAX_BITMAP_CELLS", 40_000)
+    swept = SweptArea(2.0)
+    x, y = np.array([0, 160]), np.array([0, 160])  # discs in 22 x 22 tiles: 30,976 cells
+    want = ref.covered_cells(zip(x.tolist(), y.tolist()), 2.0)
+    assert swept.add(x, y, np.ones(2, bool)) == len(want)
+    tiles = swept._bitmap.tiles
+    held = (tiles[2] - tiles[0]) * (tiles[3] - tiles[1]) * 64
+    assert 30_976 < held <= 40_000  # a margin of a tile (8 tiles each side: 92,416 cells)
+    words = swept._bitmap.words
+    x2, y2 = x + np.array([0, 7]), y + np.array([0, 7])  # a tile further: no reallocation
+    new = swept.add(x2, y2, np.ones(2, bool))
+    assert swept._bitmap.words is words
+    assert new == len(ref.covered_cells(zip(x2.tolist(), y2.tolist()), 2.0) - want)
+
+
 @pytest.mark.parametrize("arena", [None, (70, 60)])
 def test_crescent_stamps_sweep_what_whole_discs_would(arena) -> None:
     """A step stamps only the crescent a move uncovers (a waking agent its whole disc): the
