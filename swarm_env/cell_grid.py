@@ -15,7 +15,8 @@ a second radius (for the spacing term) and its adjacent occupied cells (for the
 object detector), from the same pass.
 
 The grid is dense over the bounding box; ``grid_fits`` says when that is
-affordable (a swarm with far outliers uses the hashed grid of ``kernels``).
+affordable, and a swarm spread out or with far outliers takes coarser cells
+(``fitting_shape``), or where none fits, the hashed grid of ``kernels``.
 
 Two builds of the kernel's inner steps give the same bits: the scalar loops (any CPU,
 and plain Python) and the narrow steps of :mod:`swarm_env.avx2` (``narrow``, every CPU with
@@ -86,18 +87,10 @@ OBSERVERS_PER_CHUNK = 1024
 
 MIN_DENSE_CELLS = 2**14
 """A dense grid of this many cells always fits (``grid_fits``)."""
-PAYING_CELLS_PER_AGENT = 256
-"""Up to this many cells per member a dense grid pays for itself (to ``MAX_PAYING_CELLS``
-cells): on a 2-core AMD EPYC (Zen 3, AVX2, no AVX-512; ``imperfect``, coverage on, one
-thread; agents uniform in a square) a step took 0.99 x the hashed kernel's time at 350
-agents and 256 cells each, 1.83 x at 1,024 and 6.8 x at 3,000; at 2,000 agents 1.04 x at 256,
-0.57 x at 64; at 20 agents 0.89 x at 256, 1.04 x at 1,024 (a counting sort that zeroes and sums
-every cell each step)."""
-MAX_PAYING_CELLS = 2**22
-"""The most cells ``PAYING_CELLS_PER_AGENT`` allows (32 MiB of cell starts)."""
 MAX_CELLS_PER_AGENT = 16
-"""Beyond ``MAX_PAYING_CELLS``, a dense grid may still have this many cells per member (a
-million agents at the paper's density fill about 0.2 cells each)."""
+"""Beyond ``MIN_DENSE_CELLS``, a dense grid may have this many cells per member (the
+paper's density fills about 0.2 cells each); a swarm more spread out takes coarser cells
+(``fitting_shape``)."""
 RUN_PAD = 8
 """Sentinel entries after the members in a dense grid's arrays. The kernel scans every run
 of candidates in whole blocks of this many (the vectorised loop then needs no scalar tail):
@@ -134,14 +127,51 @@ def bounding_cells(x, y, member, shift_x, shift_y):
 
 
 def grid_fits(bounds: tuple[int, int, int, int, int]) -> bool:
-    """Whether a dense grid over these bounds stays within the cell budget, where it is
-    faster than the hashed grid and its memory bounded: at most ``MIN_DENSE_CELLS``, or
-    ``PAYING_CELLS_PER_AGENT`` per member up to ``MAX_PAYING_CELLS``, or
-    ``MAX_CELLS_PER_AGENT`` per member (an empty grid, a single cell, always fits)."""
+    """Whether a dense grid over these bounds stays within the cell budget: at most
+    ``MIN_DENSE_CELLS``, or ``MAX_CELLS_PER_AGENT`` per member (an empty grid, a single
+    cell, always fits)."""
     min_cx, min_cy, max_cx, max_cy, count = bounds
     cells = (max_cx - min_cx + 1) * (max_cy - min_cy + 1)
-    return cells <= max(MIN_DENSE_CELLS, min(PAYING_CELLS_PER_AGENT * count, MAX_PAYING_CELLS),
-                        MAX_CELLS_PER_AGENT * count)
+    return cells <= max(MIN_DENSE_CELLS, MAX_CELLS_PER_AGENT * count)
+
+
+def shift_ladder(shifts: tuple[int, int]) -> list[tuple[int, int]]:
+    """Cell shapes (shift_x, shift_y) to try, finest first: ``shifts``, then cells twice as
+    wide until square, then twice as wide and tall, to 2**``NARROW_SHIFT_MAX`` inches (the
+    kernel's results do not depend on the shape; its speed little: see ``fitting_shape``)."""
+    shift_x, shift_y = shifts
+    ladder = [(shift_x, shift_y)]
+    while max(shift_x, shift_y) < NARROW_SHIFT_MAX:
+        shift_x, shift_y = (shift_x + 1, shift_y) if shift_x < shift_y else (shift_x + 1,
+                                                                             shift_y + 1)
+        ladder.append((shift_x, shift_y))
+    return ladder
+
+
+def fitting_shape(inch_bounds: tuple[int, int, int, int, int], shifts: tuple[int, int]
+                  ) -> tuple[tuple[int, int], tuple[int, int, int, int, int]] | None:
+    """The first shape of ``shift_ladder(shifts)`` whose dense grid over members with these
+    bounds (``bounding_cells`` at shifts 0, 0: inches) ``grid_fits``, with its cell bounds;
+    None if none does.
+
+    Coarser cells, not the hashed kernel (7 to 11 x slower than the dense one at the
+    paper's density) and not a finer grid of mostly empty cells (zeroed and summed each
+    step, the bigger ones in fresh pages), for a swarm with far outliers or spread out.
+    ``Swarm.step``, ``imperfect`` (coverage on), one thread, a 2-core AMD EPYC (Zen 3, AVX2,
+    no AVX-512), against the rule before (the finest shape within 2**20 or 16 cells a
+    member, else the hashed kernel), alternating in one process: 350 agents at the paper's
+    density and one 40,000 inches away, 1,481 -> 365 us (alone: 289 us); 2,000 and one
+    40,000 away, 2,501 -> 1,440 us (alone: 1,155); uniform at 1,024 cells of 16 x 128 inches
+    each, 2,656 -> 239 us (350 agents) and 1,469 -> 694 us (2,000: the hashed kernel
+    before); the same at the paper's density. A budget of 4 cells a member timed the same
+    as 16; of 64 and 256, up to 3.5 x slower."""
+    min_x, min_y, max_x, max_y, count = (int(v) for v in inch_bounds)
+    for shift_x, shift_y in shift_ladder(shifts):
+        bounds = (np.int64(min_x >> shift_x), np.int64(min_y >> shift_y),
+                  np.int64(max_x >> shift_x), np.int64(max_y >> shift_y), np.int64(count))
+        if grid_fits(bounds):
+            return (shift_x, shift_y), bounds
+    return None
 
 
 @njit(cache=True)

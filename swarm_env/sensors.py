@@ -118,9 +118,9 @@ class SensingContext:
     def built_dense_grid(self) -> tuple[tuple[int, int], tuple] | None:
         """((shift_x, shift_y), grid) of a dense grid some sensor built (``dense_grid``),
         or None."""
-        for shifts, grid in self._dense.items():
-            if grid is not None:
-                return shifts, grid
+        for built in self._dense.values():
+            if built is not None:
+                return built
         return None
 
     def adjacent(self) -> np.ndarray:
@@ -162,21 +162,24 @@ class SensingContext:
             self._grid = (starts, items, bits)
         return self._grid
 
-    def dense_grid(self, shifts: tuple[int, int]) -> tuple | None:
-        """The dense grid of cells 2**shift_x inches wide and 2**shift_y tall over the
-        visible agents (``cell_grid``), or None when they are too spread out for one
-        (built once per cell shape)."""
+    def dense_grid(self, shifts: tuple[int, int]) -> tuple[tuple[int, int], tuple] | None:
+        """((shift_x, shift_y), grid): the dense grid over the visible agents (``cell_grid``)
+        of cells 2**shift_x inches wide and 2**shift_y tall, or of the first coarser shape of
+        ``cell_grid.shift_ladder`` that fits the budget where that one does not (a swarm
+        spread out, or with far outliers); None when none fits (built once per ``shifts``)."""
         if shifts not in self._dense:
-            shift_x, shift_y = np.int64(shifts[0]), np.int64(shifts[1])
-            bounds = cell_grid.bounding_cells(self.x, self.y, self.visible, shift_x, shift_y)
-            if not cell_grid.grid_fits(bounds):
+            fit = cell_grid.fitting_shape(cell_grid.bounding_cells(
+                self.x, self.y, self.visible, np.int64(0), np.int64(0)), shifts)
+            if fit is None:
                 self._dense[shifts] = None
             else:
-                min_cx, min_cy, max_cx, max_cy, _ = bounds
+                (shift_x, shift_y), (min_cx, min_cy, max_cx, max_cy, _) = fit
                 width, height = max_cx - min_cx + 1, max_cy - min_cy + 1
-                arrays = cell_grid.build_dense_grid(self.x, self.y, self.visible, shift_x,
-                                                    shift_y, min_cx, min_cy, width, height)
-                self._dense[shifts] = (min_cx, min_cy, width, height, *arrays)
+                arrays = cell_grid.build_dense_grid(self.x, self.y, self.visible,
+                                                    np.int64(shift_x), np.int64(shift_y),
+                                                    min_cx, min_cy, width, height)
+                self._dense[shifts] = ((shift_x, shift_y),
+                                       (min_cx, min_cy, width, height, *arrays))
         return self._dense[shifts]
 
 
@@ -315,14 +318,19 @@ class NeighbourDetector:
         one; both give the same bits. Also fills ``ctx.nearest_sq`` when asked for a
         radius within range and the dense kernel runs.
         """
-        grid = ctx.dense_grid(self._dense_shifts) if self._dense_ok else None
-        if grid is None and self.kernel == "dense":
+        built = ctx.dense_grid(self._dense_shifts) if self._dense_ok else None
+        if built is None and self.kernel == "dense":
             raise ValueError("kernel='dense' cannot run here: the visible agents are too "
                              "spread out for a dense grid (use kernel='auto')")
-        if grid is None:
+        if built is None:
             self._observe_hashed(ctx, state, out)
             return
-        min_cx, min_cy, width, height, starts, ids, xs, ys = grid
+        shifts, (min_cx, min_cy, width, height, starts, ids, xs, ys) = built
+        if shifts == self._dense_shifts:
+            (shift_x, shift_y), band = self._shift_args, self._band
+        else:  # a coarser shape (cell_grid.shift_ladder)
+            shift_x, shift_y = np.int64(shifts[0]), np.int64(shifts[1])
+            band = np.int64(1) << shift_y
         edges, cones = self._edges(state)
         thresholds, thresholds_high, bearings, b_reach = self._dense_tables()
         max_range = self.sensing.max_range
@@ -333,9 +341,8 @@ class NeighbourDetector:
                          and ctx.visible_are_all_occupants())
         adjacent = np.zeros((n if want_adjacent else 0, 8), dtype=bool)
         kernel = cell_grid.sense_dense.for_agents(n)
-        shift_x, shift_y = self._shift_args
         order = cell_grid.observer_order(ids[:starts[-1]], ctx.observer, ctx.visible, ctx.y,
-                                         self._band)
+                                         band)
         # all 0: the kernel reads none (count_nonzero: a third of any()'s 3 us at small N)
         types = ctx.types if np.count_nonzero(ctx.types) else NO_TYPES
         kernel(ctx.x, ctx.y, ctx.heading, types, order, starts, ids, xs, ys, shift_x,

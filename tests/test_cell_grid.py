@@ -147,18 +147,63 @@ def test_fused_nearest_equals_the_standalone_kernel() -> None:
 
 
 def test_dense_grid_budget() -> None:
-    """A dense grid fits up to MIN_DENSE_CELLS cells, or PAYING_CELLS_PER_AGENT cells a
-    member up to MAX_PAYING_CELLS, or MAX_CELLS_PER_AGENT a member: no more (a sparse swarm
-    takes the hashed grid, which is faster there, instead of zeroing a million cells)."""
+    """A dense grid fits up to MIN_DENSE_CELLS cells, or MAX_CELLS_PER_AGENT cells a member:
+    no more."""
     def fits(cells: int, count: int) -> bool:
         return cell_grid.grid_fits((0, 0, cells - 1, 0, count))
 
-    assert cell_grid.MIN_DENSE_CELLS == 2**14 and cell_grid.PAYING_CELLS_PER_AGENT == 256
+    assert cell_grid.MIN_DENSE_CELLS == 2**14 and cell_grid.MAX_CELLS_PER_AGENT == 16
     assert fits(2**14, 1) and not fits(2**14 + 1, 1)
-    assert fits(256 * 350, 350) and not fits(256 * 350 + 1, 350)
-    assert fits(2**22, 100_000) and not fits(2**22 + 1, 100_000)  # 25.6 M would pay: capped
+    assert fits(16 * 2000, 2000) and not fits(16 * 2000 + 1, 2000)
     assert fits(16 * 10**6, 10**6) and not fits(16 * 10**6 + 1, 10**6)
     assert cell_grid.grid_fits((5, -3, 5, -3, 0))  # empty
+
+
+def test_shift_ladder_and_fitting_shape() -> None:
+    """The ladder widens the cells to square, then doubles both sides, to 2**12 inches; the
+    first shape that fits is taken, with its cell bounds (floor division, negative
+    coordinates included), and None where none fits."""
+    assert cell_grid.shift_ladder((4, 7)) == [(4, 7), (5, 7), (6, 7), (7, 7), (8, 8), (9, 9),
+                                              (10, 10), (11, 11), (12, 12)]
+    assert cell_grid.shift_ladder((0, 0))[:2] == [(0, 0), (1, 1)]
+    assert cell_grid.shift_ladder((12, 12)) == [(12, 12)]
+    # 350 members (a budget of 2**14 cells): over 32,000 x 400 inches, 2,000 x 5 cells of
+    # 16 x 128 fit; over 800,000 x 400 (from -5, -10), 50,001 x 5 do not, nor 25,001 x 5,
+    # 12,501 x 5 or 6,251 x 5 (32, 64, 128 inches wide), and 256 x 256 cells do: 3,126 x 3.
+    assert cell_grid.fitting_shape((0, -10, 31_999, 389, 350), (4, 7)) == (
+        (4, 7), (0, -1, 1999, 3, 350))
+    shape, bounds = cell_grid.fitting_shape((-5, -10, 799_994, 389, 350), (4, 7))
+    assert shape == (8, 8) and bounds == (-1, -1, 3124, 1, 350)
+    assert cell_grid.fitting_shape((0, 0, 10**9, 10**9, 350), (4, 7)) is None
+
+
+def test_an_outlier_takes_coarser_cells_with_the_same_bits() -> None:
+    """A swarm with one far outlier senses on a coarser dense grid (not the hashed kernel),
+    with the hashed kernel's bits, and the next step's moves use that grid."""
+    cfg = SwarmConfig.preset("imperfect", n_agents=300, max_steps=6)
+    rng = np.random.default_rng(3)
+    cells = rng.choice(400 * 400, size=300, replace=False)
+    positions = np.stack([cells % 400, cells // 400], axis=1)
+    positions[0] = (40_000, -30_000)
+    runs = []
+    for kernel in ("auto", "hashed"):
+        swarm = Swarm(cfg)
+        swarm.sensors[0].kernel = kernel
+        swarm.sensors[0]._dense_ok = kernel != "hashed"
+        obs = [swarm.reset(seed=5, options={"positions": positions})]
+        shapes = []
+        actions = np.random.default_rng(4)
+        while not swarm.done:
+            obs.append(swarm.step(actions.integers(0, 9, 300))[0])
+            grid = swarm._state.move_grid
+            shapes.append(None if grid is None else grid[0])
+        runs.append((obs, swarm.positions.copy(), shapes))
+    (auto_obs, auto_pos, auto_shapes), (hashed_obs, hashed_pos, hashed_shapes) = runs
+    for u, v in zip(auto_obs, hashed_obs):
+        np.testing.assert_array_equal(u, v)
+    np.testing.assert_array_equal(auto_pos, hashed_pos)
+    assert hashed_shapes == [None] * 6
+    assert all(shape is not None and shape != (4, 7) for shape in auto_shapes), auto_shapes
 
 
 def test_spread_out_swarm_falls_back_to_the_hashed_kernel() -> None:
