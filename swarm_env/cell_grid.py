@@ -40,6 +40,7 @@ extension must earn.)
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -135,7 +136,8 @@ def grid_fits(bounds: tuple[int, int, int, int, int]) -> bool:
     return cells <= max(MIN_DENSE_CELLS, MAX_CELLS_PER_AGENT * count)
 
 
-def shift_ladder(shifts: tuple[int, int]) -> list[tuple[int, int]]:
+@functools.cache
+def shift_ladder(shifts: tuple[int, int]) -> tuple[tuple[int, int], ...]:
     """Cell shapes (shift_x, shift_y) to try, finest first: ``shifts``, then cells twice as
     wide until square, then twice as wide and tall, to 2**``NARROW_SHIFT_MAX`` inches (the
     kernel's results do not depend on the shape; its speed little: see ``fitting_shape``)."""
@@ -145,14 +147,14 @@ def shift_ladder(shifts: tuple[int, int]) -> list[tuple[int, int]]:
         shift_x, shift_y = (shift_x + 1, shift_y) if shift_x < shift_y else (shift_x + 1,
                                                                              shift_y + 1)
         ladder.append((shift_x, shift_y))
-    return ladder
+    return tuple(ladder)
 
 
 def fitting_shape(inch_bounds: tuple[int, int, int, int, int], shifts: tuple[int, int]
                   ) -> tuple[tuple[int, int], tuple[int, int, int, int, int]] | None:
     """The first shape of ``shift_ladder(shifts)`` whose dense grid over members with these
-    bounds (``bounding_cells`` at shifts 0, 0: inches) ``grid_fits``, with its cell bounds;
-    None if none does.
+    bounds (``bounding_cells`` at shifts 0, 0: inches) ``grid_fits``, with its cell bounds
+    (ints); None if none does.
 
     Coarser cells, not the hashed kernel (7 to 11 x slower than the dense one at the
     paper's density) and not a finer grid of mostly empty cells (zeroed and summed each
@@ -165,10 +167,9 @@ def fitting_shape(inch_bounds: tuple[int, int, int, int, int], shifts: tuple[int
     each, 2,656 -> 239 us (350 agents) and 1,469 -> 694 us (2,000: the hashed kernel
     before); the same at the paper's density. A budget of 4 cells a member timed the same
     as 16; of 64 and 256, up to 3.5 x slower."""
-    min_x, min_y, max_x, max_y, count = (int(v) for v in inch_bounds)
+    min_x, min_y, max_x, max_y, count = map(int, inch_bounds)
     for shift_x, shift_y in shift_ladder(shifts):
-        bounds = (np.int64(min_x >> shift_x), np.int64(min_y >> shift_y),
-                  np.int64(max_x >> shift_x), np.int64(max_y >> shift_y), np.int64(count))
+        bounds = (min_x >> shift_x, min_y >> shift_y, max_x >> shift_x, max_y >> shift_y, count)
         if grid_fits(bounds):
             return (shift_x, shift_y), bounds
     return None

@@ -175,9 +175,8 @@ class SensingContext:
             else:
                 (shift_x, shift_y), (min_cx, min_cy, max_cx, max_cy, _) = fit
                 width, height = max_cx - min_cx + 1, max_cy - min_cy + 1
-                arrays = cell_grid.build_dense_grid(self.x, self.y, self.visible,
-                                                    np.int64(shift_x), np.int64(shift_y),
-                                                    min_cx, min_cy, width, height)
+                arrays = cell_grid.build_dense_grid(self.x, self.y, self.visible, shift_x,
+                                                    shift_y, min_cx, min_cy, width, height)
                 self._dense[shifts] = ((shift_x, shift_y),
                                        (min_cx, min_cy, width, height, *arrays))
         return self._dense[shifts]

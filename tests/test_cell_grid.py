@@ -163,10 +163,10 @@ def test_shift_ladder_and_fitting_shape() -> None:
     """The ladder widens the cells to square, then doubles both sides, to 2**12 inches; the
     first shape that fits is taken, with its cell bounds (floor division, negative
     coordinates included), and None where none fits."""
-    assert cell_grid.shift_ladder((4, 7)) == [(4, 7), (5, 7), (6, 7), (7, 7), (8, 8), (9, 9),
-                                              (10, 10), (11, 11), (12, 12)]
-    assert cell_grid.shift_ladder((0, 0))[:2] == [(0, 0), (1, 1)]
-    assert cell_grid.shift_ladder((12, 12)) == [(12, 12)]
+    assert cell_grid.shift_ladder((4, 7)) == ((4, 7), (5, 7), (6, 7), (7, 7), (8, 8), (9, 9),
+                                              (10, 10), (11, 11), (12, 12))
+    assert cell_grid.shift_ladder((0, 0))[:2] == ((0, 0), (1, 1))
+    assert cell_grid.shift_ladder((12, 12)) == ((12, 12),)
     # 350 members (a budget of 2**14 cells): over 32,000 x 400 inches, 2,000 x 5 cells of
     # 16 x 128 fit; over 800,000 x 400 (from -5, -10), 50,001 x 5 do not, nor 25,001 x 5,
     # 12,501 x 5 or 6,251 x 5 (32, 64, 128 inches wide), and 256 x 256 cells do: 3,126 x 3.
