@@ -136,14 +136,26 @@ def grid_fits(bounds: tuple[int, int, int, int, int]) -> bool:
     return cells <= max(MIN_DENSE_CELLS, MAX_CELLS_PER_AGENT * count)
 
 
+LADDER_STEPS_MAX = 4
+"""The coarsest cells of ``shift_ladder`` are 2**this times the starting height (16 x 128
+inches: 2,048 x 2,048). Cells much larger than the sensing range make a dense swarm's
+observers scan many times the members in range: 100,000 agents at the paper's density with
+one agent 10**9 inches east took 1,649 ms a step on 4,096-inch cells, 841 ms on the hashed
+kernel (what this limit gives), and with the agent 5 x 10**8 inches east, 541 ms on
+2,048-inch cells (``imperfect``, coverage off, one thread, a 2-core AMD EPYC, Zen 3, AVX2,
+no AVX-512)."""
+
+
 @functools.cache
 def shift_ladder(shifts: tuple[int, int]) -> tuple[tuple[int, int], ...]:
     """Cell shapes (shift_x, shift_y) to try, finest first: ``shifts``, then cells twice as
-    wide until square, then twice as wide and tall, to 2**``NARROW_SHIFT_MAX`` inches (the
-    kernel's results do not depend on the shape; its speed little: see ``fitting_shape``)."""
+    wide until square, then twice as wide and tall, up to 2**``LADDER_STEPS_MAX`` times the
+    first height and 2**``NARROW_SHIFT_MAX`` inches (the kernel's results do not depend on
+    the shape; see ``fitting_shape`` for its speed)."""
     shift_x, shift_y = shifts
+    top = min(NARROW_SHIFT_MAX, shift_y + LADDER_STEPS_MAX)
     ladder = [(shift_x, shift_y)]
-    while max(shift_x, shift_y) < NARROW_SHIFT_MAX:
+    while max(shift_x, shift_y) < top:
         shift_x, shift_y = (shift_x + 1, shift_y) if shift_x < shift_y else (shift_x + 1,
                                                                              shift_y + 1)
         ladder.append((shift_x, shift_y))

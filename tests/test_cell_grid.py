@@ -160,12 +160,13 @@ def test_dense_grid_budget() -> None:
 
 
 def test_shift_ladder_and_fitting_shape() -> None:
-    """The ladder widens the cells to square, then doubles both sides, to 2**12 inches; the
-    first shape that fits is taken, with its cell bounds (floor division, negative
-    coordinates included), and None where none fits."""
+    """The ladder widens the cells to square, then doubles both sides, to 16 times the first
+    height (at most 2**12 inches); the first shape that fits is taken, with its cell bounds
+    (floor division, negative coordinates included), and None where none fits."""
     assert cell_grid.shift_ladder((4, 7)) == ((4, 7), (5, 7), (6, 7), (7, 7), (8, 8), (9, 9),
-                                              (10, 10), (11, 11), (12, 12))
-    assert cell_grid.shift_ladder((0, 0))[:2] == ((0, 0), (1, 1))
+                                              (10, 10), (11, 11))
+    assert cell_grid.shift_ladder((0, 0)) == ((0, 0), (1, 1), (2, 2), (3, 3), (4, 4))
+    assert cell_grid.shift_ladder((7, 10))[-1] == (12, 12)
     assert cell_grid.shift_ladder((12, 12)) == ((12, 12),)
     # 350 members (a budget of 2**14 cells): over 32,000 x 400 inches, 2,000 x 5 cells of
     # 16 x 128 fit; over 800,000 x 400 (from -5, -10), 50,001 x 5 do not, nor 25,001 x 5,
@@ -211,8 +212,8 @@ def test_spread_out_swarm_falls_back_to_the_hashed_kernel() -> None:
     x, y, heading, visible = _layout(5, 300, 500)
     visible[:] = True
     x[0], y[0] = 10**8, -(10**8)
-    bounds = cell_grid.bounding_cells(x, y, visible, np.int64(4), np.int64(7))
-    assert not cell_grid.grid_fits(bounds)
+    bounds = cell_grid.bounding_cells(x, y, visible, np.int64(0), np.int64(0))
+    assert cell_grid.fitting_shape(bounds, (4, 7)) is None  # no shape of the ladder fits
     sensing = SensingConfig(imperfect=True)
     _, offsets = _observe_alike(sensing, ("auto", "hashed"), x, y, heading, visible, 9, 0)
     with pytest.raises(ValueError, match="kernel='dense' cannot run here"):

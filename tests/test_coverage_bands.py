@@ -90,14 +90,16 @@ def _moved_swarm(seed: int, n: int, side: int, n_woke: int) -> tuple:
     return x0, y0, x, y, on_grid, woke, moved, active, actions, area
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_banded_stamps_give_the_stamps_in_turn(seed: int) -> None:
+@pytest.mark.parametrize(("seed", "shape"), [(0, (4, 7)), (1, (4, 7)), (2, (4, 7)),
+                                            (3, (6, 7)), (4, (8, 8))])
+def test_banded_stamps_give_the_stamps_in_turn(seed: int, shape: tuple[int, int]) -> None:
     """``add_step_bands`` (threaded where numba has two threads) sets the same bits and counts
-    the same newly swept cells as ``add_step`` over the grid's members then those that woke."""
+    the same newly swept cells as ``add_step`` over the grid's members then those that woke,
+    on the sensor's cells and on coarser ones (``cell_grid.shift_ladder``)."""
     x0, y0, x, y, on_grid, woke, moved, active, actions, area = _moved_swarm(
         seed, 4000, 1400, 25)
-    shift_y = 7
-    grid = _grid(x0[on_grid], y0[on_grid], 4, shift_y)
+    shift_x, shift_y = shape
+    grid = _grid(x0[on_grid], y0[on_grid], shift_x, shift_y)
     _, _, width, height, starts, ids = grid
     assert band_starts(starts, width, height, shift_y, area.reach).size - 1 >= 6  # 3 a round
     members = ids[:starts[-1]]

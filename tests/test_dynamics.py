@@ -105,9 +105,10 @@ def grid_moves_of(x: np.ndarray, y: np.ndarray, actions: np.ndarray,
                                                      width, height)
     got = [np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, bool), np.empty(n, bool)]
     aw, ah = (np.int64(arena[0]), np.int64(arena[1])) if arena else (np.int64(-1), np.int64(-1))
-    grid_moves.resolve_moves_on_grid.serial(x, y, actions.astype(np.int64), active, starts, xs, ys,
-                                     ids, sx, sy, min_cx, min_cy, width, height, MOVES, aw, ah,
-                                     *NO_OBSTACLES, np.uint64(key), nearest, np.int64(nearest_r2), *got)
+    grid_moves.resolve_moves_on_grid.serial(
+        x, y, actions.astype(np.int64), active, starts, xs, ys, ids, sx, sy, min_cx, min_cy,
+        width, height, MOVES, aw, ah, *NO_OBSTACLES, np.uint64(key), nearest,
+        np.int64(nearest_r2), *got)
     return got
 
 

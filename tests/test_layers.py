@@ -95,10 +95,10 @@ def dense_moves(x, y, actions, arena, grid, origin, key, shifts, nearest_r2) -> 
     starts, ids, xs, ys = cell_grid.build_dense_grid(x, y, active, sx, sy, min_cx, min_cy,
                                                      width, height)
     out = move_outputs(n)
-    grid_moves.resolve_moves_on_grid.serial(x, y, actions, active, starts, xs, ys, ids, sx, sy,
-                                     min_cx, min_cy, width, height, MOVES,
-                                     *world_args(arena, grid, origin), np.uint64(key), nearest,
-                                     np.int64(nearest_r2), *out)
+    grid_moves.resolve_moves_on_grid.serial(
+        x, y, actions, active, starts, xs, ys, ids, sx, sy, min_cx, min_cy, width, height,
+        MOVES, *world_args(arena, grid, origin), np.uint64(key), nearest,
+        np.int64(nearest_r2), *out)
     return out
 
 
