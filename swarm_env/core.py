@@ -52,7 +52,7 @@ from .metrics import SwarmMetrics, in_tolerance, motion_columns
 from .mission_metrics import contour_radius
 from .recycling import Recycler, recycles
 from .rewards import REWARD_TERMS, TERM_NAMES, TaskSignals, compute_rewards
-from .row_copies import ROW_COPIES, c_contiguous, mask_rows
+from .row_copies import ROW_COPIES, c_contiguous, mask_rows, zero_fill
 from .sensors import SensingContext, Sensor, default_sensors
 from .state import SwarmState
 
@@ -586,7 +586,12 @@ class Swarm:
         s = self._state
         n = self.n_agents
         ctx = self._sensing_context(s, observer, key, self._nearest_radius)
-        obs = self._obs_arrays.take((n, self.obs_dim), np.float32, zero=True)
+        # Rows the sensors leave alone read 0: zeroed on threads at large N.
+        fill = zero_fill.for_agents(n)
+        obs = self._obs_arrays.take((n, self.obs_dim), np.float32,
+                                    zero=fill is not zero_fill.threaded)
+        if fill is zero_fill.threaded:
+            fill(obs.reshape(-1))
         for sensor, state, cols in zip(self.sensors, s.sensor_states, self.obs_slices.values()):
             sensor.observe(ctx, state, obs[:, cols])
         nearest = (ctx.nearest_sq if ctx.nearest_sq is not None
@@ -595,7 +600,7 @@ class Swarm:
         mask = np.empty((n, N_ACTIONS), dtype=bool)
         adjacent = ctx.adjacent()
         if ROW_COPIES and c_contiguous(adjacent, np.bool_) and adjacent.shape == (n, 8):
-            mask_rows(s.active, adjacent, mask)  # one store a row
+            mask_rows.for_agents(n)(s.active, adjacent, mask)  # one store a row
         else:
             kernels.action_mask(s.active, adjacent, mask)
         s.action_mask = mask

@@ -69,14 +69,20 @@ class KernelPair:
     """``njit(cache=True)`` of the function: ``prange`` runs as ``range``."""
     threaded: Any
     """``threaded_njit`` of it."""
+    min_agents: int = 0
+    """The fewest agents the threaded copy runs for, beyond ``use_parallel``'s (a short pass
+    over memory pays for its threads only at larger N)."""
 
     def for_agents(self, n_agents: int) -> Any:
-        """The variant a step over ``n_agents`` runs: ``threaded`` where ``use_parallel``."""
-        return self.threaded if use_parallel(n_agents) else self.serial
+        """The variant a step over ``n_agents`` runs: ``threaded`` where ``use_parallel`` and
+        N >= ``min_agents``."""
+        return (self.threaded if n_agents >= self.min_agents and use_parallel(n_agents)
+                else self.serial)
 
 
-def serial_and_threaded(py_func: Callable[..., Any], **options: Any) -> KernelPair:
+def serial_and_threaded(py_func: Callable[..., Any], min_agents: int = 0,
+                        **options: Any) -> KernelPair:
     """The ``KernelPair`` of ``py_func``: ``njit(cache=True, **options)`` and
-    ``threaded_njit(py_func, **options)``, cached apart."""
+    ``threaded_njit(py_func, **options)``, cached apart; ``min_agents``: its field."""
     return KernelPair(serial=numba.njit(cache=True, **options)(py_func),
-                      threaded=threaded_njit(py_func, **options))
+                      threaded=threaded_njit(py_func, **options), min_agents=min_agents)

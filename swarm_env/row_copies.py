@@ -4,7 +4,8 @@ Numba's loops over (N, 8) rows with a per-row condition stay scalar (the compile
 rule out that source and destination overlap); these write each row with one vector
 store, on any CPU: the object detector's columns (``bool_rows_as_float32``), the heading
 sensor's (``table_pairs``) and the action mask (``mask_rows``). The IR is target
-independent. They cannot run as plain Python (``ROW_COPIES`` is off under
+independent. Each is a ``parallel.KernelPair`` over chunks of ``ROWS_PER_CHUNK`` rows (as is
+``zero_fill``): at a million agents each pass is several milliseconds of memory traffic. They cannot run as plain Python (``ROW_COPIES`` is off under
 NUMBA_DISABLE_JIT; the callers then take the scalar kernels of ``kernels``).
 """
 
@@ -14,9 +15,11 @@ from contextlib import contextmanager
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import prange, types
 from numba.core import cgutils, config
 from numba.extending import intrinsic
+
+from .parallel import serial_and_threaded
 
 ROW_COPIES = not config.DISABLE_JIT
 """Whether the row copies can run (any CPU; not as plain Python)."""
@@ -114,23 +117,57 @@ def _mask_rows(typingctx, active, adjacent, out):
     return sig, codegen
 
 
-@njit(cache=True)
-def bool_rows_as_float32(out, source, observer):
+ROWS_PER_CHUNK = 1 << 15
+"""Rows per unit of work of the row copies."""
+THREADED_MIN_AGENTS = 100_000
+"""The row copies and ``zero_fill`` run on threads from this N (``KernelPair.min_agents``).
+``Swarm.step`` with them threaded from 2,000 agents, against serial, alternating in one
+process (``imperfect`` as it comes, 2 threads, a 2-core AMD EPYC, Zen 3, AVX2, no
+AVX-512): 1.043 x at 2,000, 1.011 x at 10,000, 0.993 x at 100,000, 0.953 x at 1,000,000."""
+
+
+def _bool_rows_as_float32_chunks(out, source, observer):
     """out[i] = source[i] (0.0 / 1.0) for the observers i, one vector store a row; other
     rows untouched. out (N, 8) float32 with contiguous rows (any row stride), source (N, 8)
     bool C-contiguous, observer (N,) bool."""
-    _bool_rows_as_float32(out, source, observer)
+    n = out.shape[0]
+    for chunk in prange((n + ROWS_PER_CHUNK - 1) // ROWS_PER_CHUNK):
+        lo = chunk * ROWS_PER_CHUNK
+        hi = min(n, lo + ROWS_PER_CHUNK)
+        _bool_rows_as_float32(out[lo:hi], source[lo:hi], observer[lo:hi])
 
 
-@njit(cache=True)
-def table_pairs(out, table, index, observer):
+def _table_pairs_chunks(out, table, index, observer):
     """out[i] = table[index[i]] for the observers i; other rows untouched. out (N, 2) float32
     with contiguous rows, table (K, 2) float32 C-contiguous, index (N,) int64 in 0..K-1."""
-    _table_pairs(out, table, index, observer)
+    n = out.shape[0]
+    for chunk in prange((n + ROWS_PER_CHUNK - 1) // ROWS_PER_CHUNK):
+        lo = chunk * ROWS_PER_CHUNK
+        hi = min(n, lo + ROWS_PER_CHUNK)
+        _table_pairs(out[lo:hi], table, index[lo:hi], observer[lo:hi])
 
 
-@njit(cache=True)
-def mask_rows(active, adjacent, out):
+def _mask_rows_chunks(active, adjacent, out):
     """``kernels.action_mask`` a row at a time: out[i] = [True, active[i] and not
     adjacent[i, k] for k in 0..7]. out (N, 9), adjacent (N, 8) bool C-contiguous."""
-    _mask_rows(active, adjacent, out)
+    n = out.shape[0]
+    for chunk in prange((n + ROWS_PER_CHUNK - 1) // ROWS_PER_CHUNK):
+        lo = chunk * ROWS_PER_CHUNK
+        hi = min(n, lo + ROWS_PER_CHUNK)
+        _mask_rows(active[lo:hi], adjacent[lo:hi], out[lo:hi])
+
+
+def _zero_chunks(flat):
+    """flat[:] = 0 (a 1-D array of any dtype)."""
+    n = flat.shape[0]
+    step = ROWS_PER_CHUNK * 32
+    for chunk in prange((n + step - 1) // step):
+        flat[chunk * step:min(n, (chunk + 1) * step)] = 0
+
+
+bool_rows_as_float32 = serial_and_threaded(_bool_rows_as_float32_chunks, min_agents=THREADED_MIN_AGENTS)
+table_pairs = serial_and_threaded(_table_pairs_chunks, min_agents=THREADED_MIN_AGENTS)
+mask_rows = serial_and_threaded(_mask_rows_chunks, min_agents=THREADED_MIN_AGENTS)
+zero_fill = serial_and_threaded(_zero_chunks, min_agents=THREADED_MIN_AGENTS)
+"""``zero_fill.for_agents(n)(array.reshape(-1))``: zeros, on threads at large N (a
+million agents' observations are 120 MB)."""

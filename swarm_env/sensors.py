@@ -422,7 +422,7 @@ class ObjectDetector:
         if (ROW_COPIES and rows_contiguous(out, np.float32, 8)
                 and c_contiguous(adjacent, np.bool_) and adjacent.shape == out.shape
                 and c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
-            bool_rows_as_float32(out, adjacent, ctx.observer)
+            bool_rows_as_float32.for_agents(len(out))(out, adjacent, ctx.observer)
         else:
             kernels.copy_observer_rows(out, adjacent, ctx.observer)
 
@@ -445,7 +445,7 @@ class HeadingSensor:
         if (ROW_COPIES and rows_contiguous(out, np.float32, 2)
                 and c_contiguous(ctx.heading, np.int64) and len(ctx.heading) == len(out)
                 and c_contiguous(ctx.observer, np.bool_) and len(ctx.observer) == len(out)):
-            table_pairs(out, HEADING_CS_F32, ctx.heading, ctx.observer)
+            table_pairs.for_agents(len(out))(out, HEADING_CS_F32, ctx.heading, ctx.observer)
         else:
             kernels.copy_table_rows(out, HEADING_CS_F32, ctx.heading, ctx.observer)
 

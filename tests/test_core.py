@@ -506,7 +506,8 @@ def test_threaded_kernels_give_the_serial_results(preset: str,
 
     def spy(pair: parallel.KernelPair, n_agents: int) -> object:
         kernel = for_agents(pair, n_agents)
-        chosen.append((id(pair), kernel is pair.threaded))
+        if pair.min_agents <= n_agents:  # (the row copies thread from 100,000 agents)
+            chosen.append((id(pair), kernel is pair.threaded))
         return kernel
 
     monkeypatch.setattr(parallel.KernelPair, "for_agents", spy)
