@@ -5,8 +5,9 @@ rule out that source and destination overlap); these write each row with one vec
 store, on any CPU: the object detector's columns (``bool_rows_as_float32``), the heading
 sensor's (``table_pairs``) and the action mask (``mask_rows``). The IR is target
 independent. Each is a ``parallel.KernelPair`` over chunks of ``ROWS_PER_CHUNK`` rows (as is
-``zero_fill``): at a million agents each pass is several milliseconds of memory traffic. They cannot run as plain Python (``ROW_COPIES`` is off under
-NUMBA_DISABLE_JIT; the callers then take the scalar kernels of ``kernels``).
+``zero_fill``): at a million agents each pass is several milliseconds of memory traffic.
+They cannot run as plain Python (``ROW_COPIES`` is off under NUMBA_DISABLE_JIT; the callers
+then take the scalar kernels of ``kernels``).
 """
 
 from __future__ import annotations
@@ -165,7 +166,8 @@ def _zero_chunks(flat):
         flat[chunk * step:min(n, (chunk + 1) * step)] = 0
 
 
-bool_rows_as_float32 = serial_and_threaded(_bool_rows_as_float32_chunks, min_agents=THREADED_MIN_AGENTS)
+bool_rows_as_float32 = serial_and_threaded(_bool_rows_as_float32_chunks,
+                                           min_agents=THREADED_MIN_AGENTS)
 table_pairs = serial_and_threaded(_table_pairs_chunks, min_agents=THREADED_MIN_AGENTS)
 mask_rows = serial_and_threaded(_mask_rows_chunks, min_agents=THREADED_MIN_AGENTS)
 zero_fill = serial_and_threaded(_zero_chunks, min_agents=THREADED_MIN_AGENTS)
