@@ -532,6 +532,59 @@ def test_threaded_kernels_give_the_serial_results(preset: str,
     assert {pair for pair, _ in chosen} == pairs  # ... the same pairs as the serial run
 
 
+def test_threaded_hashed_kernels_give_the_serial_results(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A swarm too spread out for any dense grid (``cell_grid.fitting_shape`` None: one agent
+    10**9 inches away) senses, moves and finds nearest neighbours on the hashed kernels;
+    their threaded copies (forced) give the serial bits."""
+    from swarm_env import cell_grid, kernels, parallel
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+    n = 2500
+    cfg = SwarmConfig.preset("death+imperfect", n_agents=n, max_steps=4, mean_lifetime=60.0,
+                             track_coverage=False)
+    rng = np.random.default_rng(7)
+    cells = rng.choice(500 * 500, size=n, replace=False)
+    positions = np.stack([cells % 500, cells // 500], axis=1)
+    positions[0] = (10**9, 10**9)
+    bounds = cell_grid.bounding_cells(positions[:, 0].copy(), positions[:, 1].copy(),
+                                      np.ones(n, bool), np.int64(0), np.int64(0))
+    assert cell_grid.fitting_shape(bounds, (4, 7)) is None
+    threaded_calls = []
+    threaded = kernels.sense_neighbours.threaded
+    monkeypatch.setattr(kernels, "sense_neighbours", parallel.KernelPair(
+        serial=kernels.sense_neighbours.serial,
+        threaded=lambda *a: threaded_calls.append(1) or threaded(*a)))
+
+    def run() -> list[Step]:
+        swarm = Swarm(cfg)
+        out = [(swarm.reset(seed=3, options={"positions": positions}), np.zeros(0),
+                np.zeros(0), np.zeros(0), {"state": swarm.state()})]
+        actions = np.random.default_rng(4)
+        while not swarm.done:
+            step = swarm.step(actions.integers(0, 9, n))
+            assert swarm._state.move_grid is None  # the hash-table moves too
+            step[4]["state"] = swarm.state()
+            step[4]["spacing"] = swarm.nearest_neighbour_sq()
+            out.append(step)
+        return out
+
+    saved = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        serial = run()
+        assert not threaded_calls
+        numba.set_num_threads(2)
+        monkeypatch.setattr(parallel, "PARALLEL_MIN_AGENTS", 0)
+        threaded_run = run()
+    finally:
+        numba.set_num_threads(saved)
+    assert len(threaded_calls) == cfg.max_steps + 1  # the reset's observation and each step's
+    for u, v in zip(serial, threaded_run):
+        assert_steps_equal(u, v)
+
+
 @pytest.mark.parametrize("bit_generator", [np.random.PCG64, np.random.PCG64DXSM,
                                            np.random.Philox, np.random.SFC64,
                                            np.random.MT19937])
