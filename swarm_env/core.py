@@ -587,11 +587,10 @@ class Swarm:
         n = self.n_agents
         ctx = self._sensing_context(s, observer, key, self._nearest_radius)
         # Rows the sensors leave alone read 0: zeroed on threads at large N.
-        fill = zero_fill.for_agents(n)
-        obs = self._obs_arrays.take((n, self.obs_dim), np.float32,
-                                    zero=fill is not zero_fill.threaded)
-        if fill is zero_fill.threaded:
-            fill(obs.reshape(-1))
+        zero_on_threads = zero_fill.for_agents(n) is zero_fill.threaded
+        obs = self._obs_arrays.take((n, self.obs_dim), np.float32, zero=not zero_on_threads)
+        if zero_on_threads:
+            zero_fill.threaded(obs.reshape(-1))
         for sensor, state, cols in zip(self.sensors, s.sensor_states, self.obs_slices.values()):
             sensor.observe(ctx, state, obs[:, cols])
         nearest = (ctx.nearest_sq if ctx.nearest_sq is not None

@@ -233,8 +233,8 @@ agents (a captured step's arguments), and the whole step 1.02-1.05, 0.983, 0.964
 
 def stamps_in_bands(n_agents: int) -> bool:
     """Whether a step of ``n_agents`` stamps its arrivals on threads (``stamp_step_bands``):
-    the threaded kernels run (``parallel.use_parallel``) and N >= ``BANDS_MIN_AGENTS``."""
-    return n_agents >= BANDS_MIN_AGENTS and use_parallel(n_agents)
+    ``parallel.use_parallel`` from ``BANDS_MIN_AGENTS``."""
+    return use_parallel(n_agents, BANDS_MIN_AGENTS)
 
 
 def band_rows(shift_y: int, reach: int) -> int:
@@ -244,19 +244,24 @@ def band_rows(shift_y: int, reach: int) -> int:
     return max(1, -(-(2 * reach + 2 + BAND_GAP) >> shift_y))  # ceil
 
 
+def _band_first_rows(height: int, shift_y: int, reach: int) -> np.ndarray:
+    """(B + 1,) int64: the first row of each band of ``band_rows`` rows of a grid ``height``
+    rows tall, then ``height``."""
+    return np.append(np.arange(0, height, band_rows(shift_y, reach), dtype=np.int64), height)
+
+
 def band_starts(starts: np.ndarray, width: int, height: int, shift_y: int,
                 reach: int) -> np.ndarray:
     """(B + 1,) int64: where each band of ``band_rows`` rows of a dense grid's cells begins in
     its ids (the last entry: the members' count)."""
-    rows = band_rows(shift_y, reach)
-    cells = np.append(np.arange(0, height, rows, dtype=np.int64) * width, height * width)
+    cells = _band_first_rows(height, shift_y, reach) * width
     return np.ascontiguousarray(starts[cells], dtype=np.int64)
 
 
 def band_edges(min_cy: int, height: int, shift_y: int, reach: int) -> np.ndarray:
     """(B + 1,) int64: the y (inches) where each band of ``band_starts`` begins (the last
     entry: where the grid's rows end); band b's rows hold y in [edges[b], edges[b + 1])."""
-    rows = np.append(np.arange(0, height, band_rows(shift_y, reach), dtype=np.int64), height)
+    rows = _band_first_rows(height, shift_y, reach)
     return np.ascontiguousarray((rows + min_cy) << shift_y, dtype=np.int64)
 
 

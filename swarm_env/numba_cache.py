@@ -62,17 +62,26 @@ def package_roots() -> list[Path]:
             if spec is not None and spec.origin is not None]
 
 
+def module_members(module: ModuleType) -> list[tuple[str, object]]:
+    """(name, value) of a module's globals, each ``parallel.KernelPair`` as its two
+    dispatchers (``name.serial``, ``name.threaded``)."""
+    from .parallel import KernelPair
+
+    members: list[tuple[str, object]] = []
+    for name, value in vars(module).items():
+        if isinstance(value, KernelPair):
+            members += [(f"{name}.serial", value.serial), (f"{name}.threaded", value.threaded)]
+        else:
+            members.append((name, value))
+    return members
+
+
 def cache_dirs(modules: Iterable[ModuleType]) -> set[Path]:
     """The directories numba caches these modules' kernels in (``cache=True`` dispatchers;
     wherever numba's locator put them: ``__pycache__``, ``NUMBA_CACHE_DIR`` or the user's)."""
-    from .parallel import KernelPair
-
     dirs = set()
     for module in modules:
-        values = []
-        for value in vars(module).values():
-            values += [value.serial, value.threaded] if isinstance(value, KernelPair) else [value]
-        for value in values:
+        for _, value in module_members(module):
             cache = getattr(value, "_cache", None)
             path = getattr(cache, "_cache_path", None)
             if path is not None and getattr(value, "py_func", None) is not None \

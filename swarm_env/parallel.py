@@ -24,9 +24,11 @@ PARALLEL_MIN_AGENTS: int = int(os.environ.get("SWARM_PARALLEL_MIN_AGENTS", "2000
 """Smallest N for which the threaded kernels run (env SWARM_PARALLEL_MIN_AGENTS)."""
 
 
-def use_parallel(n_agents: int) -> bool:
-    """Whether a step over ``n_agents`` should use the threaded kernels."""
-    return n_agents >= PARALLEL_MIN_AGENTS and numba.get_num_threads() > 1
+def use_parallel(n_agents: int, min_agents: int = 0) -> bool:
+    """Whether a step over ``n_agents`` should use the threaded kernels (a kernel that pays for
+    its threads only from a larger N: from ``min_agents`` too)."""
+    return (n_agents >= min_agents and n_agents >= PARALLEL_MIN_AGENTS
+            and numba.get_num_threads() > 1)
 
 
 def set_num_threads(n: int) -> None:
@@ -74,10 +76,9 @@ class KernelPair:
     over memory pays for its threads only at larger N)."""
 
     def for_agents(self, n_agents: int) -> Any:
-        """The variant a step over ``n_agents`` runs: ``threaded`` where ``use_parallel`` and
-        N >= ``min_agents``."""
-        return (self.threaded if n_agents >= self.min_agents and use_parallel(n_agents)
-                else self.serial)
+        """The variant a step over ``n_agents`` runs: ``threaded`` where
+        ``use_parallel(n_agents, min_agents)``."""
+        return self.threaded if use_parallel(n_agents, self.min_agents) else self.serial
 
 
 def serial_and_threaded(py_func: Callable[..., Any], min_agents: int = 0,

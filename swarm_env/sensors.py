@@ -283,8 +283,6 @@ class NeighbourDetector:
         # Measured at R = 100: 14 % less time than 64 x 64 cells, 8 % less than 16 x 64.
         shift_y = max(0, math.ceil(math.log2(max(sensing.max_range, 1.0))))
         self._dense_shifts = (max(0, shift_y - 3), shift_y)
-        self._shift_args = (np.int64(self._dense_shifts[0]), np.int64(shift_y))
-        self._band = np.int64(1) << np.int64(shift_y)  # observer_order's band: a row of cells
         self._shared_edges = cell_grid.sector_edges(self.sector_lo, self.sector_hi,
                                                     np.zeros((1, self.n_sectors)))
         self._edge_cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -324,12 +322,9 @@ class NeighbourDetector:
         if built is None:
             self._observe_hashed(ctx, state, out)
             return
-        shifts, (min_cx, min_cy, width, height, starts, ids, xs, ys) = built
-        if shifts == self._dense_shifts:
-            (shift_x, shift_y), band = self._shift_args, self._band
-        else:  # a coarser shape (cell_grid.shift_ladder)
-            shift_x, shift_y = np.int64(shifts[0]), np.int64(shifts[1])
-            band = np.int64(1) << shift_y
+        # The shape the grid took (``_dense_shifts``, or a coarser one of the ladder).
+        (shift_x, shift_y), (min_cx, min_cy, width, height, starts, ids, xs, ys) = built
+        band = 1 << shift_y  # observer_order's band: a row of cells (ints: numba's int64)
         edges, cones = self._edges(state)
         thresholds, thresholds_high, bearings, b_reach = self._dense_tables()
         max_range = self.sensing.max_range

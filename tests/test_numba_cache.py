@@ -139,18 +139,11 @@ def test_no_two_cached_kernels_share_a_cache_file() -> None:
     bytecode and signature, not by compile options: the serial and threaded dispatchers of
     one function would share entries (``parallel.threaded_njit`` keeps them apart)."""
     from swarm_env import numba_cache as cache
-    from swarm_env.parallel import KernelPair
 
     owners: dict[tuple[str, str], str] = {}
     threaded = 0
     for module in cache.package_modules("swarm_env") + cache.package_modules("baselines"):
-        members = []
-        for name, value in vars(module).items():
-            if isinstance(value, KernelPair):
-                members += [(f"{name}.serial", value.serial), (f"{name}.threaded", value.threaded)]
-            else:
-                members.append((name, value))
-        for name, value in members:
+        for name, value in cache.module_members(module):
             files = getattr(getattr(value, "_cache", None), "_cache_file", None)
             if files is None or getattr(value, "py_func", None) is None \
                     or value.py_func.__module__ != module.__name__:
